@@ -1,0 +1,179 @@
+"""The ``cspace-geodesic`` command line: train and query fields."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .atomic_io import write_atomic, write_json
+from .config import TrainConfig, load_train_config
+from .domain_loading import load_domain
+from .errors import InputError
+from .field import Field
+from .polygon_domain import PolygonDomain
+
+
+def parse_point(text: str, what: str) -> np.ndarray:
+    """'x1,...,xn' -> float array [n]."""
+    try:
+        values = np.array([float(v) for v in text.split(",")], dtype=np.float64)
+    except ValueError:
+        raise InputError(f"{what}: expected comma-separated numbers like 0.5,-0.2, got "
+                         f"{text!r}") from None
+    if not np.all(np.isfinite(values)):
+        raise InputError(f"{what}: values must be finite, got {text!r}")
+    return values
+
+
+def parse_data_size(text: str) -> int | None:
+    """A non-negative integer, or 'inf' for the infinite-data mode (returned as None)."""
+    if text.lower() in ("inf", "infinite", "∞"):
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        raise InputError(f"--data: expected a non-negative integer or 'inf', "
+                         f"got {text!r}") from None
+    if n < 0:
+        raise InputError(f"--data: expected a non-negative integer or 'inf', got {n}")
+    return n
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cspace-geodesic", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    tr = sub.add_parser("train", help="train a geodesic field on a domain")
+    tr.add_argument("domain", help="GeoJSON polygon file, or a built-in domain: convex, "
+                                   "non_convex, non_simply_connected")
+    tr.add_argument("--goal", required=True, help="goal point, e.g. -0.5,0.5")
+    tr.add_argument("--data", default="0", help="number of exact data points, or 'inf'")
+    tr.add_argument("--noise", type=float, default=0.0, help="noise level η of the data")
+    tr.add_argument("--seed", type=int, default=None, help="seed (default: config's, 0)")
+    tr.add_argument("--out", type=Path, default=None, help="output folder (default runs/NAME)")
+    tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
+    tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
+    tr.add_argument("--device", default=None, help="torch device (default cpu)")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+    q = sub.add_parser("query", help="distance and gradient of a trained field at points")
+    q.add_argument("directory", type=Path, help="folder written by 'train'")
+    q.add_argument("points", type=Path, help=".npy file of shape [N, dim], float")
+    q.add_argument("--out", type=Path, default=None, help="output .npz (default POINTS.out.npz)")
+    q.add_argument("--device", default="cpu", help="torch device")
+    return parser
+
+
+def command_train(args: argparse.Namespace) -> None:
+    from viz.field_figure import save_field_figure
+
+    from .polygon_training import train_polygon
+
+    config = load_train_config(args.config) if args.config else TrainConfig()
+    overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
+                                   ("device", args.device)) if v is not None}
+    if "max_iterations" in overrides:
+        overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])
+    config = config.replace(**overrides)
+    domain = load_domain(args.domain)
+    if not isinstance(domain, PolygonDomain):
+        raise InputError(f"{args.domain}: training needs a polygon domain")
+    goal = parse_point(args.goal, "--goal")
+    if goal.shape != (domain.dim,):
+        raise InputError(f"--goal: expected {domain.dim} numbers, got {len(goal)}")
+    data_size = parse_data_size(args.data)
+    out = args.out or Path("runs") / domain.name
+    run = train_polygon(domain, goal, data_size, args.noise, config, progress=not args.quiet)
+    # write everything into a fresh folder beside OUT, then move the files in: never half-written
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
+        staging = Path(tmp)
+        run.field.save(staging, extra={"data": {"size": data_size, "noise": args.noise},
+                                       "train_result": run.result.to_json()})
+        write_json(staging / "metrics.json", {"metrics": run.metrics.to_json(),
+                                              "train": run.result.to_json()})
+        if run.dataset is not None:
+            run.dataset.save(staging / "data.npz")
+        title = (f"{domain.name}, data={args.data}, η={args.noise}, seed={config.seed}: "
+                 f"e_distance={run.metrics.e_distance:.3f}")
+        save_field_figure(staging / "field.png", run.field, run.dataset, run.reference, title)
+        for item in staging.iterdir():
+            item.replace(out / item.name)
+    if not args.quiet:
+        m, r = run.metrics, run.result
+        print(f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
+              f"{'converged' if r.converged else 'not converged'}) -> {out}")
+        print(f"e_distance {m.e_distance:.4f}  e_gradient {m.e_gradient:.4f}  "
+              f"e_boundary {m.e_boundary:.4f}  mean |Δd| {m.mean_abs_distance:.4f}")
+
+
+def load_points(path: Path, dim: int) -> np.ndarray:
+    """Read an .npy of shape [N, dim] with a float dtype, or say what is wrong with it."""
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except (ValueError, OSError) as exc:
+        raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+    if not isinstance(arr, np.ndarray) or arr.dtype.kind != "f":
+        raise InputError(f"{path}: expected a float array, got dtype "
+                         f"{getattr(arr, 'dtype', type(arr))}")
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise InputError(f"{path}: expected shape [N, {dim}], got {list(arr.shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{path}: contains NaN or infinite values")
+    return arr.astype(np.float64)
+
+
+def command_query(args: argparse.Namespace) -> None:
+    field = Field.load(args.directory, device=args.device)
+    points = load_points(args.points, field.dim)
+    dist, grad = field(points)
+    out = args.out or args.points.with_suffix(".out.npz")
+
+    def _write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, distance=dist, gradient=grad)
+
+    write_atomic(out, _write)
+    inside = field.domain.contains(points)
+    print(f"{len(points)} points ({int((~inside).sum())} outside the domain): distance "
+          f"min {dist.min():.4f} mean {dist.mean():.4f} max {dist.max():.4f} -> {out}")
+
+
+POINT_OPTIONS = ("--goal", "--start")
+
+
+def join_point_options(argv: list[str]) -> list[str]:
+    """Let ``--goal -0.5,0.5`` through: argparse would read '-0.5,0.5' as an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in POINT_OPTIONS and i + 1 < len(argv):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = join_point_options(sys.argv[1:] if argv is None else list(argv))
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        {"train": command_train, "query": command_query}[args.command](args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

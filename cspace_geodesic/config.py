@@ -1,0 +1,112 @@
+"""Training configuration: a frozen dataclass, loaded from TOML, overridden field by field."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar, get_type_hints
+
+from .errors import InputError
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How one field is trained (the paper's defaults)."""
+
+    min_iterations: int = 1000
+    """Never stop before this many iterations."""
+    max_iterations: int = 10_000
+    """Stop here even if the loss has not converged."""
+    window: int = 100
+    """Convergence window: compare the mean loss of the last two windows."""
+    tolerance: float = 1e-4
+    """Converged when the two window means differ by less than this."""
+    learning_rate: float = 1e-3
+    """Adam learning rate."""
+    batch_interior: int = 256
+    """Interior points per iteration (Eikonal loss)."""
+    batch_boundary: int = 256
+    """Boundary points per iteration (Soner loss)."""
+    batch_data: int = 256
+    """Data tuples per iteration; the whole dataset when it is smaller."""
+    weight_eikonal: float = 1.0
+    """Weight of the Eikonal loss."""
+    weight_soner: float = 1.0
+    """Weight of the Soner boundary loss."""
+    weight_data: float = 1.0
+    """Weight of the data loss."""
+    use_physics: bool = True
+    """Eikonal and Soner losses on; the paper's infinite-data mode turns them off."""
+    width: int = 128
+    """Hidden units per ResMLP layer."""
+    layers: int = 5
+    """Hidden ResMLP layers."""
+    divergence_factor: float = 100.0
+    """A loss above this factor times the recent mean counts as divergence."""
+    max_rollbacks: int = 10
+    """Give up after this many divergence rollbacks."""
+    seed: int = 0
+    """Seed of every random draw (data, batches, initial weights)."""
+    device: str = "cpu"
+    """Torch device for training, e.g. 'cpu' or 'cuda'."""
+
+    def __post_init__(self) -> None:
+        positive = ("min_iterations", "max_iterations", "window", "batch_interior",
+                    "batch_boundary", "batch_data", "width", "layers")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise InputError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
+        for name in ("tolerance", "learning_rate", "divergence_factor"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
+        for name in ("weight_eikonal", "weight_soner", "weight_data"):
+            if getattr(self, name) < 0:
+                raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
+        if self.max_iterations < self.min_iterations:
+            raise InputError(f"config: max_iterations ({self.max_iterations}) is below "
+                             f"min_iterations ({self.min_iterations})")
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with the given fields changed (validated like the original)."""
+        return dataclasses.replace(self, **changes)
+
+
+def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
+    """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
+    hints = get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
+    for name, value in values.items():
+        expected = hints[name]
+        ok = (isinstance(value, bool) if expected is bool else
+              isinstance(value, int) and not isinstance(value, bool) if expected is int else
+              isinstance(value, int | float) and not isinstance(value, bool)
+              if expected is float else isinstance(value, expected))
+        if not ok:
+            raise InputError(f"{source}: field {name!r} must be {expected.__name__}, "
+                             f"got {value!r}")
+    try:
+        return cls(**values)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Read a TrainConfig from a TOML file (a ``[train]`` table, or top-level fields)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    table = raw.get("train", raw)
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: [train] must be a table")
+    return dataclass_from_mapping(TrainConfig, table, str(path))

@@ -1,0 +1,32 @@
+"""Turn a domain argument (a file or a built-in name) or checkpoint metadata into a Domain."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from .domain import Domain
+from .domains import CANONICAL_DOMAINS, canonical_domain_path
+from .errors import InputError
+from .polygon_domain import PolygonDomain
+
+
+def load_domain(spec: str | Path) -> Domain:
+    """Load a domain from a GeoJSON path or one of the built-in names in ``CANONICAL_DOMAINS``."""
+    text = str(spec)
+    if text in CANONICAL_DOMAINS and not Path(text).exists():
+        return PolygonDomain.from_geojson(canonical_domain_path(text))
+    path = Path(text)
+    if path.suffix.lower() in (".geojson", ".json"):
+        return PolygonDomain.from_geojson(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file, and not a built-in domain {CANONICAL_DOMAINS}")
+    raise InputError(f"{path}: unsupported domain file; expected .geojson or .json")
+
+
+def domain_from_metadata(meta: dict[str, Any]) -> Domain:
+    """Rebuild a Domain saved by ``Domain.to_metadata()``."""
+    kind = meta.get("kind") if isinstance(meta, dict) else None
+    if kind == "polygon":
+        return PolygonDomain.from_metadata(meta)
+    raise InputError(f"checkpoint metadata: unknown domain kind {kind!r}; expected 'polygon'")

@@ -1,0 +1,70 @@
+"""The paper's network: the symmetric factorised distance
+d(x, y) = ‖x−y‖(1 + ½(f([x,y]) + f([y,x]))).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+class ResMLP(nn.Module):
+    """f(z) = SoftPlus(ResMLP_GELU(z)): ``layers`` hidden layers of ``width`` units.
+
+    The first hidden layer projects the input to ``width``; each further hidden layer is a
+    residual block h ← h + GELU(W h + b); a linear head gives one value, passed through SoftPlus.
+    """
+
+    def __init__(self, in_dim: int, width: int = 128, layers: int = 5) -> None:
+        super().__init__()
+        if layers < 1 or width < 1:
+            raise ValueError(f"ResMLP needs layers >= 1 and width >= 1, got {layers}, {width}")
+        self.input = nn.Linear(in_dim, width)
+        self.hidden = nn.ModuleList(nn.Linear(width, width) for _ in range(layers - 1))
+        self.head = nn.Linear(width, 1)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        """z: [N, in_dim] -> [N] (positive)."""
+        h = F.gelu(self.input(z))
+        for layer in self.hidden:
+            h = h + F.gelu(layer(h))
+        return F.softplus(self.head(h)).squeeze(-1)
+
+
+class GeodesicModel(nn.Module):
+    """Learned geodesic distance between points of a domain with the given bounds.
+
+    Inputs are mapped to [-1, 1] by the bounds inside the model (so a checkpoint is
+    self-contained); the Euclidean factor ‖x − y‖ stays in domain units.
+    """
+
+    def __init__(self, bounds: np.ndarray, width: int = 128, layers: int = 5) -> None:
+        super().__init__()
+        bounds = np.asarray(bounds, dtype=np.float64)
+        if bounds.ndim != 2 or bounds.shape[0] != 2 or np.any(bounds[1] <= bounds[0]):
+            raise ValueError(f"bounds must be [2, dim] with upper > lower, got {bounds.tolist()}")
+        self.dim = bounds.shape[1]
+        self.width, self.layers = width, layers
+        self.register_buffer("center", torch.tensor(bounds.mean(axis=0), dtype=torch.float32))
+        self.register_buffer("half_extent",
+                             torch.tensor((bounds[1] - bounds[0]) / 2, dtype=torch.float32))
+        self.f = ResMLP(2 * self.dim, width, layers)
+
+    def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """d(x, y) for x, y: [N, dim] -> [N]."""
+        xn = (x - self.center) / self.half_extent
+        yn = (y - self.center) / self.half_extent
+        both = self.f(torch.cat([torch.cat([xn, yn], 1), torch.cat([yn, xn], 1)], 0))
+        f_xy, f_yx = both.chunk(2)
+        return torch.linalg.vector_norm(x - y, dim=1) * (1 + 0.5 * (f_xy + f_yx))
+
+    def distance_and_gradient(self, x: torch.Tensor, y: torch.Tensor,
+                              create_graph: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """d(x, y) [N] and ∇_x d [N, dim]; ``create_graph`` keeps the graph for training."""
+        with torch.enable_grad():
+            x = x.detach().requires_grad_(True)
+            d = self(x, y)
+            (g,) = torch.autograd.grad(d.sum(), x, create_graph=create_graph)
+        return d, g

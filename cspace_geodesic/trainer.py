@@ -1,0 +1,156 @@
+"""Train a geodesic field: Eikonal + Soner + data losses, the paper's convergence rule."""
+
+from __future__ import annotations
+
+import copy
+import logging
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .config import TrainConfig
+from .data_source import DataSource
+from .domain import Domain
+from .errors import InputError, as_points
+from .field import Field
+from .losses import data_loss, eikonal_loss, soner_loss
+from .model import GeodesicModel
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What one training run did."""
+
+    iterations: int
+    converged: bool
+    final_loss: float
+    """Mean total loss over the last window."""
+    final_terms: dict[str, float]
+    """Mean of each loss term over the last window."""
+    seconds: float
+    iterations_per_second: float
+    rollbacks: int
+    """Divergence rollbacks (NaN or loss jump) taken."""
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+class ConvergenceRule:
+    """At least ``min_iterations``; then stop when the mean loss of the last ``window``
+    iterations differs from that of the previous ``window`` by less than ``tolerance``."""
+
+    def __init__(self, min_iterations: int, window: int, tolerance: float) -> None:
+        self.min_iterations, self.window, self.tolerance = min_iterations, window, tolerance
+        self.losses: list[float] = []
+
+    def add(self, loss: float) -> bool:
+        """Record one iteration's loss; True when training should stop."""
+        self.losses.append(loss)
+        n, w = len(self.losses), self.window
+        if n < max(self.min_iterations, 2 * w):
+            return False
+        last = np.mean(self.losses[-w:])
+        prev = np.mean(self.losses[-2 * w:-w])
+        return abs(last - prev) < self.tolerance
+
+    def recent_mean(self) -> float:
+        return float(np.mean(self.losses[-self.window:])) if self.losses else float("nan")
+
+
+def seeded_model(bounds: np.ndarray, config: TrainConfig) -> GeodesicModel:
+    """A fresh model whose initial weights depend only on ``config.seed``."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        model = GeodesicModel(bounds, config.width, config.layers)
+    return model.to(config.device)
+
+
+def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: TrainConfig,
+                progress: bool = True) -> tuple[Field, TrainResult]:
+    """Train d(·, goal) on ``domain``; returns the trained Field and what training did."""
+    goal = as_points(goal, domain.dim, "goal")[0]
+    if not domain.contains(goal[None])[0]:
+        raise InputError(f"goal {goal.tolist()} lies outside the domain {domain.name!r}")
+    device = torch.device(config.device)
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
+    model = seeded_model(domain.bounds, config)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    goal_t = torch.tensor(goal, dtype=torch.float32, device=device)
+    tensor = lambda a: torch.as_tensor(a, dtype=torch.float32, device=device)  # noqa: E731
+
+    rule = ConvergenceRule(config.min_iterations, config.window, config.tolerance)
+    terms_log: dict[str, list[float]] = {"eikonal": [], "soner": [], "data": []}
+    good_state = (copy.deepcopy(model.state_dict()), copy.deepcopy(optimizer.state_dict()))
+    rollbacks, converged, it = 0, False, 0
+    start = time.perf_counter()
+    bar = tqdm(total=config.max_iterations, disable=not progress, desc="train", unit="it",
+               leave=False, mininterval=0.5)
+    while it < config.max_iterations:
+        optimizer.zero_grad(set_to_none=True)
+        terms = {}
+        if config.use_physics:
+            x = tensor(domain.sample_interior(config.batch_interior, rng))
+            _, g = model.distance_and_gradient(x, goal_t.expand_as(x), create_graph=True)
+            terms["eikonal"] = config.weight_eikonal * eikonal_loss(g)
+            xb, nb = domain.sample_boundary(config.batch_boundary, rng)
+            xb = tensor(xb)
+            _, gb = model.distance_and_gradient(xb, goal_t.expand_as(xb), create_graph=True)
+            terms["soner"] = config.weight_soner * soner_loss(gb, tensor(nb))
+        batch = data.batch(config.batch_data, rng)
+        if batch is not None:
+            xd = tensor(batch.points)
+            dd, gd = model.distance_and_gradient(xd, goal_t.expand_as(xd), create_graph=True)
+            terms["data"] = config.weight_data * data_loss(
+                dd, gd, tensor(batch.distance), tensor(batch.gradient))
+        if not terms:
+            raise InputError("nothing to train: physics losses are off and there is no data")
+        loss = sum(terms.values())
+        value = float(loss.detach())
+        if _diverged(value, rule, config):
+            rollbacks += 1
+            if rollbacks > config.max_rollbacks:
+                raise RuntimeError(f"training diverged {rollbacks} times; last loss {value}")
+            model.load_state_dict(good_state[0])
+            optimizer.load_state_dict(good_state[1])
+            for group in optimizer.param_groups:
+                group["lr"] *= 0.5
+            log.warning("iteration %d: loss %s diverged; rolled back, learning rate now %.2e",
+                        it, value, optimizer.param_groups[0]["lr"])
+            continue
+        loss.backward()
+        optimizer.step()
+        it += 1
+        for name in terms_log:
+            terms_log[name].append(float(terms[name].detach()) if name in terms else 0.0)
+        if it % config.window == 0:
+            good_state = (copy.deepcopy(model.state_dict()), copy.deepcopy(optimizer.state_dict()))
+            bar.set_postfix(loss=f"{rule.recent_mean():.2e}")
+        bar.update(1)
+        if rule.add(value):
+            converged = True
+            break
+    bar.close()
+    seconds = time.perf_counter() - start
+    result = TrainResult(
+        iterations=it, converged=converged, final_loss=rule.recent_mean(),
+        final_terms={k: float(np.mean(v[-config.window:])) if v else 0.0
+                     for k, v in terms_log.items()},
+        seconds=seconds, iterations_per_second=it / seconds if seconds > 0 else float("nan"),
+        rollbacks=rollbacks)
+    model.eval()
+    return Field(model=model, domain=domain, goal=goal, config=config), result
+
+
+def _diverged(value: float, rule: ConvergenceRule, config: TrainConfig) -> bool:
+    """A non-finite loss, or one far above the recent mean (with a floor)."""
+    if not np.isfinite(value):
+        return True
+    floor = 1e-2  # small losses fluctuate by large factors; only jumps above 100 × 1e-2 count
+    return len(rule.losses) >= rule.window and value > config.divergence_factor * max(
+        rule.recent_mean(), floor)

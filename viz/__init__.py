@@ -1,0 +1,1 @@
+"""Pictures of fields and paths (matplotlib) and, later, meshcat replays."""

@@ -1,0 +1,73 @@
+"""Matplotlib figure of a 2D field: learned contours, gradient arrows, boundary, data, goal."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.data import Dataset, Reference  # noqa: E402
+from cspace_geodesic.field import Field  # noqa: E402
+from cspace_geodesic.polygon_domain import PolygonDomain  # noqa: E402
+
+
+def draw_field(ax: plt.Axes, field: Field, data: Dataset | None = None,
+               reference: Reference | None = None, resolution: int = 161,
+               arrows: int = 17, levels: int = 20) -> None:
+    """Draw one field on ``ax``: filled learned distance, its contours (solid), the reference's
+    contours (dashed, when given), gradient arrows, the boundary, data points and the goal."""
+    domain = field.domain
+    low, high = domain.bounds
+    xs, ys = np.linspace(low[0], high[0], resolution), np.linspace(low[1], high[1], resolution)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    inside = domain.contains(pts)
+    dist = np.full(len(pts), np.nan)
+    dist[inside] = field.distance(pts[inside])
+    dist = dist.reshape(gx.shape)
+    top = np.nanmax(dist)
+    lv = np.linspace(0, top, levels)
+    ax.contourf(gx, gy, dist, levels=lv, cmap="viridis", alpha=0.85)
+    ax.contour(gx, gy, dist, levels=lv, colors="white", linewidths=0.6)
+    if reference is not None:
+        ref = np.full(len(pts), np.nan)
+        ref[inside] = reference(pts[inside])[0]
+        ax.contour(gx, gy, ref.reshape(gx.shape), levels=lv, colors="black", linewidths=0.5,
+                   linestyles="dashed")
+    ax_x, ax_y = np.linspace(low[0], high[0], arrows), np.linspace(low[1], high[1], arrows)
+    qx, qy = np.meshgrid(ax_x, ax_y)
+    q = np.stack([qx.ravel(), qy.ravel()], axis=1)
+    q = q[domain.contains(q)]
+    if len(q):
+        g = field.gradient(q)
+        ax.quiver(q[:, 0], q[:, 1], g[:, 0], g[:, 1], color="white", scale=30, width=0.003)
+    if isinstance(domain, PolygonDomain):
+        for ring in [domain.polygon.exterior, *domain.polygon.interiors]:
+            xy = np.asarray(ring.coords)
+            ax.plot(xy[:, 0], xy[:, 1], color="black", linewidth=2)
+    if data is not None and len(data):
+        ax.scatter(data.points[:, 0], data.points[:, 1], s=22, color="#d9a0ff",
+                   edgecolors="black", linewidths=0.5, zorder=4, label=f"data ({len(data)})")
+    ax.scatter([field.goal[0]], [field.goal[1]], s=80, marker="*", color="red",
+               edgecolors="black", zorder=5, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+
+
+def save_field_figure(path: str | Path, field: Field, data: Dataset | None = None,
+                      reference: Reference | None = None, title: str | None = None) -> None:
+    """Write a PNG of the field (see ``draw_field``), atomically."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_field(ax, field, data, reference)
+    ax.legend(loc="lower left", fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
