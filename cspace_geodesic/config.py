@@ -41,6 +41,8 @@ class TrainConfig:
     """Weight of the data loss."""
     use_physics: bool = True
     """Eikonal and Soner losses on; the paper's infinite-data mode turns them off."""
+    curriculum_iterations: int = 0
+    """Grow the physics region outward from the goal over this many steps (0: off)."""
     width: int = 128
     """Hidden units per ResMLP layer."""
     layers: int = 5
@@ -63,6 +65,9 @@ class TrainConfig:
         for name in ("tolerance", "learning_rate", "divergence_factor"):
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
+        if self.curriculum_iterations < 0:
+            raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
+                             f"{self.curriculum_iterations}")
         for name in ("weight_eikonal", "weight_soner", "weight_data"):
             if getattr(self, name) < 0:
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")

@@ -12,6 +12,7 @@ import torch
 from tqdm.auto import tqdm
 
 from .config import TrainConfig
+from .curriculum import GrowingRegion
 from .data_source import DataSource
 from .domain import Domain
 from .errors import InputError, as_points
@@ -84,7 +85,10 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     goal_t = torch.tensor(goal, dtype=torch.float32, device=device)
     tensor = lambda a: torch.as_tensor(a, dtype=torch.float32, device=device)  # noqa: E731
 
-    rule = ConvergenceRule(config.min_iterations, config.window, config.tolerance)
+    region = GrowingRegion(domain, goal, config.curriculum_iterations)
+    # the convergence rule starts counting once the region covers the domain
+    rule = ConvergenceRule(config.min_iterations + config.curriculum_iterations, config.window,
+                           config.tolerance)
     terms_log: dict[str, list[float]] = {"eikonal": [], "soner": [], "data": []}
     good_state = (copy.deepcopy(model.state_dict()), copy.deepcopy(optimizer.state_dict()))
     rollbacks, converged, it = 0, False, 0
@@ -95,13 +99,19 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         optimizer.zero_grad(set_to_none=True)
         terms = {}
         if config.use_physics:
-            x = tensor(domain.sample_interior(config.batch_interior, rng))
+            if region.active(it):
+                x = region.sample_interior(config.batch_interior, it, rng)
+                xb, nb = region.sample_boundary(config.batch_boundary, it, rng)
+            else:
+                x = domain.sample_interior(config.batch_interior, rng)
+                xb, nb = domain.sample_boundary(config.batch_boundary, rng)
+            x = tensor(x)
             _, g = model.distance_and_gradient(x, goal_t.expand_as(x), create_graph=True)
             terms["eikonal"] = config.weight_eikonal * eikonal_loss(g)
-            xb, nb = domain.sample_boundary(config.batch_boundary, rng)
-            xb = tensor(xb)
-            _, gb = model.distance_and_gradient(xb, goal_t.expand_as(xb), create_graph=True)
-            terms["soner"] = config.weight_soner * soner_loss(gb, tensor(nb))
+            if len(xb):
+                xb = tensor(xb)
+                _, gb = model.distance_and_gradient(xb, goal_t.expand_as(xb), create_graph=True)
+                terms["soner"] = config.weight_soner * soner_loss(gb, tensor(nb))
         batch = data.batch(config.batch_data, rng)
         if batch is not None:
             xd = tensor(batch.points)
