@@ -14,6 +14,7 @@ A 2D example::
 
 from .config import TrainConfig as TrainConfig
 from .config import load_train_config as load_train_config
+from .cspace_domain import CSpaceDomain as CSpaceDomain
 from .data import Dataset as Dataset
 from .data import add_noise as add_noise
 from .data import sample_dataset as sample_dataset
@@ -32,6 +33,12 @@ from .model import GeodesicModel as GeodesicModel
 from .polygon_domain import PolygonDomain as PolygonDomain
 from .polygon_training import PolygonRun as PolygonRun
 from .polygon_training import train_polygon as train_polygon
+from .robot import Robot as Robot
+from .robot_config import RobotConfig as RobotConfig
+from .robot_config import load_robot_config as load_robot_config
+from .robot_reference import robot_fmm_reference as robot_fmm_reference
+from .sample_bank import SampleBank as SampleBank
+from .sample_bank import load_or_create_bank as load_or_create_bank
 from .trainer import TrainResult as TrainResult
 from .trainer import train_field as train_field
 

@@ -1,9 +1,10 @@
-"""The ``cspace-geodesic`` command line: train and query fields."""
+"""The ``cspace-geodesic`` command line: train and query fields, sample and check robots."""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -66,6 +67,20 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("points", type=Path, help=".npy file of shape [N, dim], float")
     q.add_argument("--out", type=Path, default=None, help="output .npz (default POINTS.out.npz)")
     q.add_argument("--device", default="cpu", help="torch device")
+
+    sa = sub.add_parser("sample", help="free and boundary samples of a robot (cached)")
+    sa.add_argument("robot", type=Path, help="robot config, e.g. robots/planar2.toml")
+    sa.add_argument("--free", type=int, default=1000, help="free configurations (default 1000)")
+    sa.add_argument("--boundary", type=int, default=1000, help="boundary points (default 1000)")
+    sa.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    sa.add_argument("--cache-dir", type=Path, default=None,
+                    help="cache folder (default $CSPACE_GEODESIC_CACHE, else "
+                         "~/.cache/cspace-geodesic)")
+    sa.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    ch = sub.add_parser("check", help="is a configuration free? if not, what collides")
+    ch.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
+    ch.add_argument("q", help="joint values q1,...,qn, or the name of a configuration")
     return parser
 
 
@@ -146,6 +161,72 @@ def command_query(args: argparse.Namespace) -> None:
           f"min {dist.min():.4f} mean {dist.mean():.4f} max {dist.max():.4f} -> {out}")
 
 
+def command_sample(args: argparse.Namespace) -> None:
+    from .cspace_domain import CSpaceDomain
+    from .sample_bank import load_or_create_bank
+
+    for flag, n in (("--free", args.free), ("--boundary", args.boundary)):
+        if n < 0:
+            raise InputError(f"{flag}: expected a count >= 0, got {n}")
+    domain = CSpaceDomain.from_toml(args.robot)
+    bank = load_or_create_bank(domain, args.free, args.boundary, args.seed, args.cache_dir,
+                               progress=not args.quiet)
+    if bank.from_cache:
+        print(f"{domain.name}: {len(bank.free)} free, {len(bank.boundary)} boundary samples "
+              f"loaded from the cache")
+    else:
+        rate_f = len(bank.free) / bank.seconds_free if bank.seconds_free else float("nan")
+        rate_b = len(bank.boundary) / bank.seconds_boundary if bank.seconds_boundary \
+            else float("nan")
+        print(f"{domain.name}: {len(bank.free)} free samples ({rate_f:.0f}/s), "
+              f"{len(bank.boundary)} boundary samples ({rate_b:.0f}/s)")
+    share = float(bank.on_limits.mean()) if len(bank.on_limits) else float("nan")
+    print(f"boundary on joint-limit faces: {100 * share:.1f}%, next to obstacles: "
+          f"{100 * (1 - share):.1f}%")
+    print(f"cache: {bank.path}")
+
+
+def command_check(args: argparse.Namespace) -> int:
+    from .robot import Robot
+
+    robot = Robot.from_toml(args.robot)
+    text = args.q.strip()
+    if re.fullmatch(r"[A-Za-z_][\w-]*", text):
+        q = np.array(robot.config.named(text))
+    else:
+        q = parse_point(text, "configuration")
+    if q.shape != (robot.dof,):
+        raise InputError(f"configuration: expected {robot.dof} values (one per joint "
+                         f"{list(robot.config.joints)}), got {len(q)}")
+    problem = robot.why_not_free(q)
+    if problem:
+        print(f"not free: {problem}")
+        return 1
+    c = robot.collision.clearance(q[None])
+    if np.isfinite(c.distance[0]):
+        print(f"free: clearance {c.distance[0]:.4f} m (link {c.link[0]!r} to "
+              f"{'link' if c.other_is_link[0] else 'obstacle'} {c.other[0]!r})")
+    else:
+        print("free: nothing to collide with")
+    return 0
+
+
+NUMBER_LIST = re.compile(r"-[\d.]+(e[-+]?\d+)?(,[-+]?[\d.]+(e[-+]?\d+)?)*", re.IGNORECASE)
+
+
+def protect_negative_positionals(argv: list[str]) -> list[str]:
+    """Let ``check ROBOT -0.5,0.3`` through: argparse would read '-0.5,0.3' as an option.
+
+    A comma-separated number list that starts with '-' is moved after a '--'.
+    """
+    if not argv or argv[0] != "check" or "--" in argv:
+        return argv
+    numbers = [a for a in argv[1:] if NUMBER_LIST.fullmatch(a)]
+    if not numbers:
+        return argv
+    return [a for a in argv if a not in numbers] + ["--", *numbers]
+
+
 POINT_OPTIONS = ("--goal", "--start")
 
 
@@ -165,14 +246,16 @@ def join_point_options(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     argv = join_point_options(sys.argv[1:] if argv is None else list(argv))
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(protect_negative_positionals(argv))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    commands = {"train": command_train, "query": command_query, "sample": command_sample,
+                "check": command_check}
     try:
-        {"train": command_train, "query": command_query}[args.command](args)
+        rc = commands[args.command](args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    return int(rc or 0)
 
 
 if __name__ == "__main__":

@@ -12,16 +12,22 @@ from .polygon_domain import PolygonDomain
 
 
 def load_domain(spec: str | Path) -> Domain:
-    """Load a domain from a GeoJSON path or one of the built-in names in ``CANONICAL_DOMAINS``."""
+    """Load a domain: a GeoJSON path, a built-in name in ``CANONICAL_DOMAINS``, or a robot
+    config ``.toml`` (its free configuration space)."""
     text = str(spec)
     if text in CANONICAL_DOMAINS and not Path(text).exists():
         return PolygonDomain.from_geojson(canonical_domain_path(text))
     path = Path(text)
     if path.suffix.lower() in (".geojson", ".json"):
         return PolygonDomain.from_geojson(path)
+    if path.suffix.lower() == ".toml":
+        from .cspace_domain import CSpaceDomain
+
+        return CSpaceDomain.from_toml(path)
     if not path.exists():
         raise InputError(f"{path}: no such file, and not a built-in domain {CANONICAL_DOMAINS}")
-    raise InputError(f"{path}: unsupported domain file; expected .geojson or .json")
+    raise InputError(f"{path}: unsupported domain file; expected .geojson, .json or a robot "
+                     f".toml")
 
 
 def domain_from_metadata(meta: dict[str, Any]) -> Domain:
@@ -29,4 +35,9 @@ def domain_from_metadata(meta: dict[str, Any]) -> Domain:
     kind = meta.get("kind") if isinstance(meta, dict) else None
     if kind == "polygon":
         return PolygonDomain.from_metadata(meta)
-    raise InputError(f"checkpoint metadata: unknown domain kind {kind!r}; expected 'polygon'")
+    if kind == "robot":
+        from .cspace_domain import CSpaceDomain
+
+        return CSpaceDomain.from_metadata(meta)
+    raise InputError(f"checkpoint metadata: unknown domain kind {kind!r}; expected 'polygon' or "
+                     f"'robot'")

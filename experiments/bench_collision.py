@@ -1,0 +1,114 @@
+"""Collision checks and boundary samples per second for planar2, Panda and UR5.
+
+Batched (one FK call for the whole batch + FCL broadphase managers) against a naive loop (FK one
+configuration at a time, every link shape against every obstacle with ``fcl.collide``), measured
+side by side in one run; also the normal accuracy (cosine to finite differences of clearance)
+and the share of boundary samples on joint-limit faces. Writes
+experiments/results/bench_collision.json.
+
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_collision.py [--configs 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cspace_geodesic.atomic_io import write_json
+from cspace_geodesic.cspace_domain import CSpaceDomain
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
+            "platform": platform.platform(), "python": platform.python_version(),
+            "torch": torch.__version__, "torch_threads": torch.get_num_threads()}
+
+
+def rate(fn, n: int) -> float:
+    start = time.perf_counter()
+    fn()
+    return n / (time.perf_counter() - start)
+
+
+def normal_cosines(dom: CSpaceDomain, p: np.ndarray, n: np.ndarray, h: float = 1e-6):
+    col = dom.robot.collision
+    out = []
+    for q, m in zip(p, n, strict=True):
+        eye = np.eye(dom.dim) * h
+        plus, minus = col.clearance(q[None] + eye), col.clearance(q[None] - eye)
+        fd = (plus.distance - minus.distance) / (2 * h)
+        out.append(float(fd @ m / np.linalg.norm(fd)))
+    return np.array(out)
+
+
+def bench(name: str, n_cfg: int, n_naive: int, n_boundary: int, n_cos: int) -> dict:
+    dom = CSpaceDomain.from_toml(ROOT / "robots" / f"{name}.toml")
+    col = dom.robot.collision
+    rng = np.random.default_rng(0)
+    q = rng.uniform(dom.bounds[0], dom.bounds[1], size=(n_cfg, dom.dim))
+    col.in_collision(q[:10])  # warm-up
+    batched = rate(lambda: col.in_collision(q), n_cfg)
+    naive = rate(lambda: col.naive_in_collision(q[:n_naive]), n_naive)
+    agree = bool(np.array_equal(col.in_collision(q[:n_naive]),
+                                col.naive_in_collision(q[:n_naive])))
+    clearance = rate(lambda: col.clearance(q[:n_naive]), n_naive)
+    start = time.perf_counter()
+    p, nrm = dom.sample_boundary(n_boundary, rng)
+    boundary_rate = n_boundary / (time.perf_counter() - start)
+    on_limits = dom.last_boundary_on_limits
+    obs = np.flatnonzero(~on_limits)[:n_cos]
+    cos = normal_cosines(dom, p[obs], nrm[obs])
+    free_fraction = float(1 - col.in_collision(q).mean())
+    row = {"robot": name, "dof": dom.dim, "collision_free_fraction": free_fraction,
+           "checks_per_s_batched": batched, "checks_per_s_naive": naive,
+           "speedup": batched / naive, "naive_agrees": agree, "clearance_per_s": clearance,
+           "boundary_samples_per_s": boundary_rate,
+           "boundary_share_joint_limits": float(on_limits.mean()),
+           "boundary_share_obstacles": float(1 - on_limits.mean()),
+           "normal_cosine_fraction_above_0.99": float(np.mean(cos > 0.99)),
+           "normal_cosine_median": float(np.median(cos)), "normal_samples": len(cos)}
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--configs", type=int, default=2000, help="configurations per robot")
+    parser.add_argument("--boundary", type=int, default=300, help="boundary samples per robot")
+    parser.add_argument("--out", type=Path,
+                        default=ROOT / "experiments" / "results" / "bench_collision.json")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rows = [bench(name, args.configs, max(50, args.configs // 10), args.boundary, 100)
+            for name in ("planar2", "panda", "ur5")]
+    print(f"{'robot':8} {'batched/s':>10} {'naive/s':>9} {'ratio':>6} {'clear/s':>8} "
+          f"{'bound/s':>8} {'on limits':>9} {'cos>0.99':>8}")
+    for r in rows:
+        print(f"{r['robot']:8} {r['checks_per_s_batched']:10.0f} {r['checks_per_s_naive']:9.0f} "
+              f"{r['speedup']:6.1f} {r['clearance_per_s']:8.0f} {r['boundary_samples_per_s']:8.1f} "
+              f"{100 * r['boundary_share_joint_limits']:8.1f}% "
+              f"{100 * r['normal_cosine_fraction_above_0.99']:7.1f}%")
+    write_json(args.out, {"machine": machine(), "command": "OMP_NUM_THREADS=1 .venv/bin/python "
+                          "experiments/bench_collision.py", "args": {k: str(v) for k, v in
+                                                                   vars(args).items()},
+                          "results": rows})
+    print(f"-> {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,64 @@
+import json
+
+import numpy as np
+import pytest
+from robot_fixtures import ROBOT_NAMES, robot_domain
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_batched_matches_brute_force_per_pair(name):
+    col = robot_domain(name).robot.collision
+    rng = np.random.default_rng(2)
+    lim = robot_domain(name).bounds
+    q = rng.uniform(lim[0], lim[1], size=(60, lim.shape[1]))
+    batched = col.in_collision(q)
+    brute = np.array([bool(col.brute_force_pairs(x)) for x in q])
+    np.testing.assert_array_equal(batched, brute)
+    np.testing.assert_array_equal(col.naive_in_collision(q[:20]), batched[:20])
+    assert 0 < batched.mean() < 1  # the sample saw both cases
+
+
+def test_srdf_disabled_pairs_are_skipped():
+    col = robot_domain("panda").robot.collision
+    disabled = {tuple(sorted(p)) for p in col.disabled}
+    checked = {tuple(sorted((col.links[col._owner[i]], col.links[col._owner[j]])))
+               for i, j in col.self_pairs}
+    assert not checked & disabled
+    rng = np.random.default_rng(3)
+    lim = robot_domain("panda").bounds
+    witnessed = 0
+    for q in rng.uniform(lim[0], lim[1], size=(80, 7)):
+        with_all = col.brute_force_pairs(q, include_disabled=True)
+        default = col.brute_force_pairs(q)
+        only_disabled = {tuple(sorted(p)) for p in with_all - default}
+        assert only_disabled <= disabled
+        if only_disabled and not default:
+            witnessed += 1
+            assert not col.in_collision(q[None])[0]  # would collide if the pair were checked
+    assert witnessed > 0
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_clearance_witnesses(name):
+    dom = robot_domain(name)
+    col = dom.robot.collision
+    q = dom.sample_interior(8, np.random.default_rng(4))
+    c = col.clearance(q)
+    assert c.distance.shape == (8,) and c.point_link.shape == (8, 3)
+    assert np.all(c.distance > 0)
+    np.testing.assert_allclose(np.linalg.norm(c.point_link - c.point_other, axis=1), c.distance,
+                               atol=1e-6)
+    brute = np.array([col.brute_force_distance(x) for x in q])
+    np.testing.assert_allclose(c.distance, brute, atol=1e-6)
+    names = set(col.links) | {o.name for o in col.obstacles}
+    assert set(c.link) <= set(col.links) and set(c.other) <= names
+    json.dumps([str(v) for v in c.other])
+
+
+def test_colliding_configuration_reports_pair():
+    robot = robot_domain("planar2").robot
+    q = np.array([0.45, 0.2])  # link2 through the box
+    assert robot.collision.in_collision(q[None])[0]
+    assert ("link2", "box") in robot.collision.colliding_pairs(q)
+    assert robot.collision.clearance(q[None]).distance[0] == 0.0
+    assert "link 'link2' collides with obstacle 'box'" in robot.why_not_free(q)
