@@ -12,6 +12,9 @@ A 2D example::
     d, grad = run.field(np.array([[0.5, 0.5]]))
 """
 
+from .banked_domain import BankedDomain as BankedDomain
+from .comparison import CompareConfig as CompareConfig
+from .comparison import compare as compare
 from .config import TrainConfig as TrainConfig
 from .config import load_train_config as load_train_config
 from .cspace_domain import CSpaceDomain as CSpaceDomain
@@ -30,6 +33,14 @@ from .metrics import Metrics as Metrics
 from .metrics import evaluate as evaluate
 from .metrics import evaluation_set as evaluation_set
 from .model import GeodesicModel as GeodesicModel
+from .ompl_data import PathDataConfig as PathDataConfig
+from .ompl_data import ompl_path_data as ompl_path_data
+from .ompl_planner import OmplConfig as OmplConfig
+from .ompl_planner import OmplPlanner as OmplPlanner
+from .ompl_planner import OmplResult as OmplResult
+from .planner import NeuralPlanner as NeuralPlanner
+from .planner import PlannerConfig as PlannerConfig
+from .planner import PlanResult as PlanResult
 from .polygon_domain import PolygonDomain as PolygonDomain
 from .polygon_training import PolygonRun as PolygonRun
 from .polygon_training import train_polygon as train_polygon
@@ -37,6 +48,9 @@ from .robot import Robot as Robot
 from .robot_config import RobotConfig as RobotConfig
 from .robot_config import load_robot_config as load_robot_config
 from .robot_reference import robot_fmm_reference as robot_fmm_reference
+from .robot_training import RobotTrainConfig as RobotTrainConfig
+from .robot_training import load_robot_field as load_robot_field
+from .robot_training import train_robot as train_robot
 from .sample_bank import SampleBank as SampleBank
 from .sample_bank import load_or_create_bank as load_or_create_bank
 from .trainer import TrainResult as TrainResult

@@ -74,8 +74,9 @@ def variant_config(trial: Trial) -> TrainConfig:
     return config
 
 
-IMPROVED: dict[str, Any] = {}
-"""TrainConfig changes of the 'improved' variant."""
+IMPROVED: dict[str, Any] = {"data_placement": "farthest"}
+"""TrainConfig changes of the 'improved' variant: data points spread by graph-geodesic
+farthest-point placement instead of uniformly (it changes nothing without data)."""
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:

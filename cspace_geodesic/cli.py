@@ -50,10 +50,26 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     tr = sub.add_parser("train", help="train a geodesic field on a domain")
-    tr.add_argument("domain", help="GeoJSON polygon file, or a built-in domain: convex, "
-                                   "non_convex, non_simply_connected")
-    tr.add_argument("--goal", required=True, help="goal point, e.g. -0.5,0.5")
-    tr.add_argument("--data", default="0", help="number of exact data points, or 'inf'")
+    tr.add_argument("domain", help="GeoJSON polygon file, a built-in domain (convex, "
+                                   "non_convex, non_simply_connected), or a robot ROBOT.toml")
+    tr.add_argument("--goal", default=None, help="goal point, e.g. -0.5,0.5 (required for a "
+                                                 "polygon; a robot's default is its config goal, "
+                                                 "or give a configuration name)")
+    tr.add_argument("--data", default="0", help="polygon: number of exact data points, or 'inf'")
+    tr.add_argument("--paths", type=int, default=None,
+                    help="robot: number of OMPL shortest paths for the data (default 10)")
+    tr.add_argument("--path-budget", type=float, default=None,
+                    help="robot: OMPL RRT* time per path in s (default 2)")
+    tr.add_argument("--free", type=int, default=None,
+                    help="robot: free configurations in the bank (default 20000)")
+    tr.add_argument("--boundary", type=int, default=None,
+                    help="robot: boundary points in the bank (default 10000)")
+    tr.add_argument("--workers", type=int, default=1,
+                    help="robot: parallel OMPL workers for the data (default 1)")
+    tr.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="robot: run OMPL data on Ray ('local', 'auto' or an address)")
+    tr.add_argument("--cache-dir", type=Path, default=None,
+                    help="robot: cache of banks and OMPL paths (default $CSPACE_GEODESIC_CACHE)")
     tr.add_argument("--noise", type=float, default=0.0, help="noise level η of the data")
     tr.add_argument("--seed", type=int, default=None, help="seed (default: config's, 0)")
     tr.add_argument("--out", type=Path, default=None, help="output folder (default runs/NAME)")
@@ -78,10 +94,45 @@ def build_parser() -> argparse.ArgumentParser:
                          "~/.cache/cspace-geodesic)")
     sa.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    pl = sub.add_parser("plan", help="plan with a trained robot field (gradient descent)")
+    pl.add_argument("directory", type=Path, help="folder written by 'train ROBOT.toml'")
+    pl.add_argument("--start", required=True, help="start q1,...,qn or a configuration name")
+    pl.add_argument("--goal", default=None, help="goal (must be the field's goal)")
+    pl.add_argument("--hybrid", action="store_true",
+                    help="repair a failed descent with OMPL RRTConnect (reported)")
+    pl.add_argument("--robot", type=Path, default=None,
+                    help="refuse the field unless it was trained for this robot config")
+    pl.add_argument("--out", type=Path, default=None, help="output .npz (default DIR/path.npz)")
+
+    co = sub.add_parser("compare", help="neural planning against OMPL on random queries")
+    co.add_argument("directory", type=Path, help="folder written by 'train ROBOT.toml'")
+    co.add_argument("--queries", type=int, default=100, help="random free starts (default 100)")
+    co.add_argument("--ompl-budget", type=float, default=5.0,
+                    help="time budget of the optimal OMPL planner in s (default 5)")
+    co.add_argument("--optimal-planner", default="RRTstar", help="RRTstar (default) or BITstar")
+    co.add_argument("--seed", type=int, default=0, help="seed of the queries (default 0)")
+    co.add_argument("--workers", type=int, default=1,
+                    help="parallel workers for the optimal planner's queries (default 1)")
+    co.add_argument("--robot", type=Path, default=None,
+                    help="refuse the field unless it was trained for this robot config")
+    co.add_argument("--out", type=Path, default=None,
+                    help="folder for compare.json and compare.md (default DIR)")
+    co.add_argument("--quiet", action="store_true", help="no per-query progress")
+
     ch = sub.add_parser("check", help="is a configuration free? if not, what collides")
     ch.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
     ch.add_argument("q", help="joint values q1,...,qn, or the name of a configuration")
     return parser
+
+
+def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The [train] table of --config (or the defaults) with the command-line overrides."""
+    config = load_train_config(args.config) if args.config else TrainConfig()
+    overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
+                                   ("device", args.device)) if v is not None}
+    if "max_iterations" in overrides:
+        overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])
+    return config.replace(**overrides)
 
 
 def command_train(args: argparse.Namespace) -> None:
@@ -89,15 +140,20 @@ def command_train(args: argparse.Namespace) -> None:
 
     from .polygon_training import train_polygon
 
-    config = load_train_config(args.config) if args.config else TrainConfig()
-    overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
-                                   ("device", args.device)) if v is not None}
-    if "max_iterations" in overrides:
-        overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])
-    config = config.replace(**overrides)
+    if str(args.domain).lower().endswith(".toml"):
+        from .robot_cli import train_robot_command
+
+        return train_robot_command(args, train_config_from_args(args))
+    for flag, value in (("--paths", args.paths), ("--path-budget", args.path_budget),
+                        ("--free", args.free), ("--boundary", args.boundary)):
+        if value is not None:
+            raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")
+    config = train_config_from_args(args)
     domain = load_domain(args.domain)
     if not isinstance(domain, PolygonDomain):
-        raise InputError(f"{args.domain}: training needs a polygon domain")
+        raise InputError(f"{args.domain}: training needs a polygon domain or a robot .toml")
+    if args.goal is None:
+        raise InputError(f"--goal is required for the polygon domain {args.domain}")
     goal = parse_point(args.goal, "--goal")
     if goal.shape != (domain.dim,):
         raise InputError(f"--goal: expected {domain.dim} numbers, got {len(goal)}")
@@ -186,18 +242,24 @@ def command_sample(args: argparse.Namespace) -> None:
     print(f"cache: {bank.path}")
 
 
+def parse_configuration(text: str, robot, what: str = "configuration") -> np.ndarray:
+    """'q1,...,qn' or a configuration name of ``robot`` -> [dof], or an InputError."""
+    text = text.strip()
+    if re.fullmatch(r"[A-Za-z_][\w-]*", text):
+        q = np.array(robot.config.named(text))
+    else:
+        q = parse_point(text, what)
+    if q.shape != (robot.dof,):
+        raise InputError(f"{what}: expected {robot.dof} values (one per joint "
+                         f"{list(robot.config.joints)}), got {len(q)}")
+    return q
+
+
 def command_check(args: argparse.Namespace) -> int:
     from .robot import Robot
 
     robot = Robot.from_toml(args.robot)
-    text = args.q.strip()
-    if re.fullmatch(r"[A-Za-z_][\w-]*", text):
-        q = np.array(robot.config.named(text))
-    else:
-        q = parse_point(text, "configuration")
-    if q.shape != (robot.dof,):
-        raise InputError(f"configuration: expected {robot.dof} values (one per joint "
-                         f"{list(robot.config.joints)}), got {len(q)}")
+    q = parse_configuration(args.q, robot)
     problem = robot.why_not_free(q)
     if problem:
         print(f"not free: {problem}")
@@ -248,8 +310,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = join_point_options(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(protect_negative_positionals(argv))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from .robot_cli import command_compare, command_plan
+
     commands = {"train": command_train, "query": command_query, "sample": command_sample,
-                "check": command_check}
+                "check": command_check, "plan": command_plan, "compare": command_compare}
     try:
         rc = commands[args.command](args)
     except InputError as exc:

@@ -43,6 +43,13 @@ class TrainConfig:
     """Eikonal and Soner losses on; the paper's infinite-data mode turns them off."""
     curriculum_iterations: int = 0
     """Grow the physics region outward from the goal over this many steps (0: off)."""
+    curriculum_metric: str = "graph"
+    """How the growing region measures distance to the goal: 'graph' or 'euclidean'."""
+    adaptive_fraction: float = 0.0
+    """Share of interior points drawn where the Eikonal residual is high (RAR-D; 0: off)."""
+    data_placement: str = "uniform"
+    """Where data points go: 'uniform' in the domain, or 'farthest' (graph-geodesic
+    farthest-point placement from the goal)."""
     width: int = 128
     """Hidden units per ResMLP layer."""
     layers: int = 5
@@ -68,6 +75,15 @@ class TrainConfig:
         if self.curriculum_iterations < 0:
             raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
                              f"{self.curriculum_iterations}")
+        if self.curriculum_metric not in ("graph", "euclidean"):
+            raise InputError(f"config field 'curriculum_metric' must be 'graph' or "
+                             f"'euclidean', got {self.curriculum_metric!r}")
+        if self.data_placement not in ("uniform", "farthest"):
+            raise InputError(f"config field 'data_placement' must be 'uniform' or 'farthest', "
+                             f"got {self.data_placement!r}")
+        if not 0.0 <= self.adaptive_fraction <= 1.0:
+            raise InputError(f"config field 'adaptive_fraction' must be in [0, 1], got "
+                             f"{self.adaptive_fraction}")
         for name in ("weight_eikonal", "weight_soner", "weight_data"):
             if getattr(self, name) < 0:
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")

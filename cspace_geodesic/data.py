@@ -11,6 +11,7 @@ import numpy as np
 from .atomic_io import write_atomic
 from .domain import Domain
 from .errors import InputError
+from .free_space_graph import FreeSpaceGraph
 
 Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Ground truth for one goal: points [N, dim] -> (distance [N], gradient [N, dim])."""
@@ -51,11 +52,20 @@ class Dataset:
 
 
 def sample_dataset(domain: Domain, reference: Reference, n: int,
-                   rng: np.random.Generator) -> Dataset:
-    """n points uniform in the domain, labelled by the reference."""
+                   rng: np.random.Generator, placement: str = "uniform",
+                   goal: np.ndarray | None = None) -> Dataset:
+    """n points labelled by the reference: uniform in the domain, or with ``placement =
+    'farthest'`` spread by graph-geodesic farthest-point placement from ``goal``."""
     if n < 0:
         raise InputError(f"data size must be >= 0, got {n}")
-    points = domain.sample_interior(n, rng)
+    if placement == "farthest" and n > 0:
+        if goal is None:
+            raise ValueError("farthest-point placement needs the goal")
+        points = FreeSpaceGraph(domain, goal, rng).farthest_points(n)
+    elif placement in ("uniform", "farthest"):
+        points = domain.sample_interior(n, rng)
+    else:
+        raise InputError(f"data placement must be 'uniform' or 'farthest', got {placement!r}")
     if n == 0:
         return Dataset(points, np.zeros(0), np.zeros((0, domain.dim)))
     dist, grad = reference(points)

@@ -56,7 +56,8 @@ def train_polygon(domain: PolygonDomain, goal: np.ndarray, data_size: int | None
         source = FreshExactData(domain, reference)
         config = config.replace(use_physics=False)
     else:
-        dataset = sample_dataset(domain, reference, data_size, data_rng(config.seed))
+        dataset = sample_dataset(domain, reference, data_size, data_rng(config.seed),
+                                 config.data_placement, goal)
         dataset = add_noise(dataset, noise, noise_rng(config.seed))
         source = FixedData(dataset)
     field, result = train_field(domain, goal, source, config, progress=progress)

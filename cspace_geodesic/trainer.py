@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from .adaptive_sampling import ResidualResampler
 from .config import TrainConfig
 from .curriculum import GrowingRegion
 from .data_source import DataSource
@@ -85,7 +86,10 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     goal_t = torch.tensor(goal, dtype=torch.float32, device=device)
     tensor = lambda a: torch.as_tensor(a, dtype=torch.float32, device=device)  # noqa: E731
 
-    region = GrowingRegion(domain, goal, config.curriculum_iterations)
+    region = GrowingRegion(domain, goal, config.curriculum_iterations, config.curriculum_metric,
+                           np.random.default_rng(np.random.SeedSequence([config.seed, 4])))
+    resampler = (ResidualResampler(domain, goal_t, config.adaptive_fraction)
+                 if config.adaptive_fraction > 0 else None)
     # the convergence rule starts counting once the region covers the domain
     rule = ConvergenceRule(config.min_iterations + config.curriculum_iterations, config.window,
                            config.tolerance)
@@ -103,7 +107,8 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
                 x = region.sample_interior(config.batch_interior, it, rng)
                 xb, nb = region.sample_boundary(config.batch_boundary, it, rng)
             else:
-                x = domain.sample_interior(config.batch_interior, rng)
+                x = (resampler.sample(model, config.batch_interior, it, rng) if resampler
+                     else domain.sample_interior(config.batch_interior, rng))
                 xb, nb = domain.sample_boundary(config.batch_boundary, rng)
             x = tensor(x)
             _, g = model.distance_and_gradient(x, goal_t.expand_as(x), create_graph=True)

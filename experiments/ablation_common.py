@@ -11,7 +11,7 @@ from typing import Any
 
 import torch
 
-from cspace_geodesic.ablation import Trial, run_sweep, statistics
+from cspace_geodesic.ablation import Trial, load_record, run_sweep, statistics, trial_path
 from cspace_geodesic.atomic_io import write_atomic, write_json
 
 HERE = Path(__file__).parent
@@ -31,6 +31,8 @@ def sweep_parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="results folder (default "
                    "experiments/results, or experiments/results/smoke with --smoke)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--report-only", action="store_true",
+                   help="tabulate the trials already finished; run nothing")
     return p
 
 
@@ -43,6 +45,8 @@ def smoke_trial(trial: Trial) -> Trial:
 def run(args: argparse.Namespace, trials: list[Trial]) -> tuple[list[dict[str, Any]], Path, float]:
     """Run the sweep as the options say; (records, results folder, seconds)."""
     out = args.out or (RESULTS / "smoke" if args.smoke else RESULTS)
+    if args.report_only:
+        trials = [t for t in trials if load_record(trial_path(out, t)) is not None]
     start = time.perf_counter()
     records = run_sweep(trials, out, workers=args.workers, ray_address=args.ray,
                         progress=not args.quiet)

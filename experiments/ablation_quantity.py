@@ -1,8 +1,10 @@
 """Data-quantity ablation: 3 domains × dataset sizes [0, 1, 10, 100, 1000, ∞] × 12 trials.
 
 Run (full, about an hour on 2 cores):   .venv/bin/python experiments/ablation_quantity.py
-Improved variant (non-convex only):     .venv/bin/python experiments/ablation_quantity.py \
-                                            --variant improved --domains non_convex
+Improved variant (non-convex; placement changes nothing without data, so sizes 0 and ∞
+are the faithful ones):                 .venv/bin/python experiments/ablation_quantity.py \
+                                            --variant improved --domains non_convex \
+                                            --sizes 1 10 100 1000
 Writes experiments/results/trials/*.json (one per trial; re-running resumes),
 quantity_<variant>.md / .json and quantity_<variant>.png. Seeds 0..11.
 """
@@ -43,15 +45,18 @@ def size_key(size: int | None) -> str:
 def main() -> None:
     p = sweep_parser(__doc__.splitlines()[0])
     p.add_argument("--domains", nargs="+", choices=DOMAINS, default=DOMAINS)
+    p.add_argument("--sizes", nargs="+", default=[size_key(n) for n in SIZES],
+                   choices=[size_key(n) for n in SIZES], help="dataset sizes to run")
     args = p.parse_args()
-    trials = [Trial(d, n, 0.0, s, args.variant) for d in args.domains for n in SIZES
+    sizes = [n for n in SIZES if size_key(n) in args.sizes]
+    trials = [Trial(d, n, 0.0, s, args.variant) for d in args.domains for n in sizes
               for s in SEEDS]
     if args.smoke:
         trials = [smoke_trial(Trial("non_convex", 10, 0.0, s, args.variant)) for s in (0, 1)]
     records, out, seconds = run(args, trials)
     failed = [r for r in records if r["status"] != "ok"]
     domains = sorted({r["trial"]["domain"] for r in records}, key=DOMAINS.index)
-    sizes = [n for n in SIZES if any(r["trial"]["data_size"] == n for r in records)]
+    sizes = [n for n in SIZES if n in sizes]
     groups = {(d, size_key(n)): [r for r in records if r["trial"]["domain"] == d
                                  and r["trial"]["data_size"] == n] for d in domains
               for n in sizes}
@@ -72,8 +77,9 @@ def main() -> None:
             paper = PAPER["quantity"].get(d, {}).get(size_key(n), {})
             row = [f"**ours** {cell(stats[m])}<br>*paper* {paper_cell(paper.get(m))}"
                    for m in METRICS]
+            done = f"{its['mean']:.0f} ± {its['std']:.0f}" if its["n"] else "—"
             lines.append(f"| {size_key(n)} | " + " | ".join(row) +
-                         f" | {its['mean']:.0f} ± {its['std']:.0f} |")
+                         f" | {done} ({its['n']} trials) |")
         lines.append("")
     lines += [f"Trials: {len(records) - len(failed)} ok, {len(failed)} failed. "
               f"Paper's iterations: {PAPER['quantity']['iterations'][0]} ± "

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import atexit
+import shutil
+import tempfile
 from functools import cache
 from pathlib import Path
 
 import torch
 
+from cspace_geodesic.config import TrainConfig
 from cspace_geodesic.cspace_domain import CSpaceDomain
+from cspace_geodesic.ompl_data import PathDataConfig
+from cspace_geodesic.robot_training import RobotRun, RobotTrainConfig, train_robot
 
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
 ROBOT_NAMES = ("planar2", "panda", "ur5")
@@ -17,3 +23,20 @@ torch.set_num_threads(1)
 @cache
 def robot_domain(name: str) -> CSpaceDomain:
     return CSpaceDomain.from_toml(ROBOTS_DIR / f"{name}.toml")
+
+
+CACHE_DIR = Path(tempfile.mkdtemp(prefix="cspace-geodesic-test-cache-"))
+"""Banks and OMPL paths of the test runs (one folder per test session, removed at exit)."""
+atexit.register(shutil.rmtree, CACHE_DIR, True)
+
+SMALL_RUN = RobotTrainConfig(n_free=3000, n_boundary=1500,
+                             data=PathDataConfig(paths=6, budget=0.5, simplify=0.2))
+"""A planar2 run that trains in seconds."""
+
+
+@cache
+def planar2_run(iterations: int = 600) -> RobotRun:
+    """A short planar2 training (banks and paths cached in ``CACHE_DIR``)."""
+    return train_robot(robot_domain("planar2"), SMALL_RUN,
+                       TrainConfig(seed=0, min_iterations=iterations, max_iterations=iterations),
+                       cache_dir=CACHE_DIR, progress=False)

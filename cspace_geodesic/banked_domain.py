@@ -1,0 +1,56 @@
+"""A Domain view that draws interior and boundary samples from a cached SampleBank.
+
+Training asks for samples every iteration; drawing them from a bank (with replacement) keeps
+FCL out of the training loop. Everything else (membership, segments, bounds, metadata) is the
+wrapped domain's, so a field trained on this view saves and loads as the robot's domain.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .cspace_domain import CSpaceDomain
+from .domain import Domain
+from .sample_bank import SampleBank
+
+
+class BankedDomain(Domain):
+    """``domain`` whose ``sample_interior`` / ``sample_boundary`` resample ``bank``."""
+
+    def __init__(self, domain: CSpaceDomain, bank: SampleBank) -> None:
+        if len(bank.free) == 0 or len(bank.boundary) == 0:
+            raise ValueError("a banked domain needs free and boundary samples in its bank")
+        if bank.free.shape[1] != domain.dim or bank.boundary.shape[1] != domain.dim:
+            raise ValueError(f"bank of dimension {bank.free.shape[1]} for a {domain.dim}-DOF "
+                             f"domain")
+        self.inner = domain
+        self.bank = bank
+        self.name = domain.name
+
+    @property
+    def dim(self) -> int:
+        return self.inner.dim
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return self.inner.bounds
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return self.inner.contains(x)
+
+    def sample_interior(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n free configurations [n, dof] drawn from the bank with replacement."""
+        return self.bank.free[rng.integers(0, len(self.bank.free), size=n)]
+
+    def sample_boundary(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """n boundary points and inward normals [n, dof] drawn from the bank."""
+        idx = rng.integers(0, len(self.bank.boundary), size=n)
+        return self.bank.boundary[idx], self.bank.normals[idx]
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.inner.segment_valid(a, b)
+
+    def to_metadata(self) -> dict[str, Any]:
+        return self.inner.to_metadata()

@@ -1,0 +1,140 @@
+"""One robot end to end: sample banks -> OMPL data -> train -> compare with OMPL (and FMM).
+
+Run (the committed results; seed 0):
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py robots/planar2.toml
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py robots/ur5.toml
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py robots/panda.toml
+The demo (`make demo`) is the quick planar2 variant: --quick.
+
+Writes the field to RUN_DIR (default runs/<robot>-pipeline) and the results to OUT (default
+experiments/results/<robot>/): train.json, metrics.json (planar2: against FMM), compare.json,
+compare.md, summary.md and, for 2 joints, field.png (field, FMM contours, OMPL data paths and the
+neural plans of the comparison).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from cspace_geodesic.atomic_io import write_atomic, write_json
+from cspace_geodesic.comparison import CompareConfig, compare
+from cspace_geodesic.config import TrainConfig
+from cspace_geodesic.cspace_domain import CSpaceDomain
+from cspace_geodesic.ompl_data import PathDataConfig
+from cspace_geodesic.planner import NeuralPlanner
+from cspace_geodesic.robot_metrics import fmm_metrics
+from cspace_geodesic.robot_reference import robot_fmm_reference
+from cspace_geodesic.robot_training import RobotTrainConfig, train_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("robot", type=Path, help="robot config, e.g. robots/planar2.toml")
+    p.add_argument("--paths", type=int, default=10, help="OMPL data paths K (default 10)")
+    p.add_argument("--path-budget", type=float, default=2.0, help="RRT* s per data path")
+    p.add_argument("--free", type=int, default=20_000, help="free bank size")
+    p.add_argument("--boundary", type=int, default=10_000, help="boundary bank size")
+    p.add_argument("--iterations", type=int, default=4000, help="training iterations (fixed)")
+    p.add_argument("--queries", type=int, default=100, help="comparison queries")
+    p.add_argument("--ompl-budget", type=float, default=5.0, help="RRT* budget per query (s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2, help="processes for OMPL data and RRT*")
+    p.add_argument("--quick", action="store_true",
+                   help="demo sizes: 6000/3000 banks, 1500 iterations, 10 queries, 1 s RRT*")
+    p.add_argument("--run-dir", type=Path, default=None, help="field folder")
+    p.add_argument("--out", type=Path, default=None, help="results folder")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.free, args.boundary, args.iterations = 6000, 3000, 1500
+        args.queries, args.ompl_budget, args.path_budget = 10, 1.0, 1.0
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py " + " ".join(
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    domain = CSpaceDomain.from_toml(args.robot)
+    name = domain.name
+    run_dir = args.run_dir or ROOT / "runs" / f"{name}-pipeline{'-quick' if args.quick else ''}"
+    out = args.out or (ROOT / "runs" / "demo-planar2" if args.quick
+                       else ROOT / "experiments" / "results" / name)
+    config = RobotTrainConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
+                              data=PathDataConfig(paths=args.paths, budget=args.path_budget,
+                                                  seed=args.seed))
+    train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
+                        max_iterations=args.iterations)
+    t0 = time.perf_counter()
+    print(f"[{name}] sample banks, OMPL data ({args.paths} paths), train "
+          f"({args.iterations} iterations) ...", flush=True)
+    run = train_robot(domain, config, train, workers=args.workers, progress=True)
+    print(f"[{name}] banks {run.seconds['bank']:.0f} s, data {run.seconds['data']:.0f} s "
+          f"({run.data.n_paths} paths, {run.data.n_points} points), train "
+          f"{run.seconds['train']:.0f} s ({run.result.iterations_per_second:.1f} it/s)",
+          flush=True)
+    metrics = fmm_metrics(run.field) if domain.dim <= 2 else None
+    if metrics:
+        print(f"[{name}] against FMM: max |Δd| {metrics.metrics.e_distance:.4f} "
+              f"({100 * metrics.e_distance_relative:.2f}% of {metrics.max_distance:.3f}), mean "
+              f"{metrics.metrics.mean_abs_distance:.4f} "
+              f"({100 * metrics.mean_distance_relative:.2f}%)", flush=True)
+    run.save(run_dir, config, metrics=metrics.to_json() if metrics else None)
+    print(f"[{name}] compare on {args.queries} queries (RRT* {args.ompl_budget:g} s) ...",
+          flush=True)
+    reference = robot_fmm_reference(domain) if domain.dim <= 2 else None
+    cmp = compare(run.field, CompareConfig(queries=args.queries, seed=args.seed,
+                                           ompl_budget=args.ompl_budget),
+                  reference=reference, workers=args.workers)
+    cmp.save(out, command)
+    write_json(out / "train.json", {
+        "robot": name, "command": command, "seconds_total": time.perf_counter() - t0,
+        "seconds": run.seconds, "train_result": run.result.to_json(), "data": run.data.summary(),
+        "robot_hash": run.robot_hash, "run_dir": str(run_dir),
+        "machine": {"cpu": platform.processor() or platform.machine(),
+                    "torch_threads": torch.get_num_threads()}})
+    if metrics:
+        write_json(out / "metrics.json", {**metrics.to_json(), "command": command})
+    summary = [f"# {name}: learned geodesic planning vs OMPL", "",
+               f"Re-run: `{command}`", "",
+               f"- data: {run.data.n_paths} OMPL RRT* paths ({args.path_budget:g} s each, "
+               f"simplified), {run.data.n_points} points; banks {args.free} free / "
+               f"{args.boundary} boundary",
+               f"- training: {run.result.iterations} iterations in {run.seconds['train']:.0f} s "
+               f"({run.result.iterations_per_second:.1f} it/s, 1 thread, shared 2-core machine); "
+               f"banks {run.seconds['bank']:.0f} s, OMPL data {run.seconds['data']:.0f} s"]
+    if metrics:
+        summary.append(f"- against FMM (256² grid): max |Δd| {metrics.metrics.e_distance:.4f} "
+                       f"= {100 * metrics.e_distance_relative:.2f}% of the largest distance "
+                       f"{metrics.max_distance:.3f}; mean |Δd| "
+                       f"{metrics.metrics.mean_abs_distance:.4f} = "
+                       f"{100 * metrics.mean_distance_relative:.2f}%")
+    failures: dict[str, int] = {}
+    for rec in cmp.records["neural"]:
+        if rec["failure"]:
+            failures[rec["failure"]] = failures.get(rec["failure"], 0) + 1
+    summary += [f"- raw neural failures: {failures or 'none'}", "", cmp.markdown()]
+    text = "\n".join(summary)
+    write_atomic(out / "summary.md", lambda tmp: tmp.write_text(text))
+    if domain.dim == 2:
+        from viz.robot_figure import robot_field_figure
+
+        planner = NeuralPlanner(run.field)
+        plans = [planner.plan(s).path for s in cmp.starts[:20]]
+        robot_field_figure(out / "field.png", run.field, run.data.paths, plans)
+    print(text)
+    print(f"[{name}] results -> {out}; field -> {run_dir} "
+          f"({time.perf_counter() - t0:.0f} s in all)")
+
+
+if __name__ == "__main__":
+    main()
