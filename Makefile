@@ -15,8 +15,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,cluster]'
 	touch $(STAMP)
 
+# The robot pipeline on planar2, end to end (sample -> OMPL data -> train -> plan -> compare):
+# a few minutes on 2 cores; results and figure in runs/demo-planar2/.
 demo: $(STAMP)
-	$(VENV)/bin/cspace-geodesic train non_convex --goal -0.5,0.5 --data 10 --seed 0 --out runs/demo
+	OMP_NUM_THREADS=1 $(PY) experiments/robot_pipeline.py robots/planar2.toml --quick
 
 test: $(STAMP)
 	$(PY) -m pytest -q

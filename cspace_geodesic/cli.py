@@ -60,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="robot: number of OMPL shortest paths for the data (default 10)")
     tr.add_argument("--path-budget", type=float, default=None,
                     help="robot: OMPL RRT* time per path in s (default 2)")
+    tr.add_argument("--path-planner", default="RRTstar",
+                    help="robot: OMPL planner of the data paths (default RRTstar)")
+    tr.add_argument("--first-solution", action="store_true",
+                    help="robot: stop each OMPL data path at its first solution, then simplify")
     tr.add_argument("--free", type=int, default=None,
                     help="robot: free configurations in the bank (default 20000)")
     tr.add_argument("--boundary", type=int, default=None,
@@ -125,9 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The [train] table of --config (or the defaults) with the command-line overrides."""
-    config = load_train_config(args.config) if args.config else TrainConfig()
+def train_config_from_args(args: argparse.Namespace,
+                           default: TrainConfig | None = None) -> TrainConfig:
+    """The [train] table of --config (or ``default``) with the command-line overrides."""
+    config = load_train_config(args.config) if args.config else (default or TrainConfig())
     overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
                                    ("device", args.device)) if v is not None}
     if "max_iterations" in overrides:
@@ -142,8 +147,9 @@ def command_train(args: argparse.Namespace) -> None:
 
     if str(args.domain).lower().endswith(".toml"):
         from .robot_cli import train_robot_command
+        from .robot_training import ROBOT_TRAIN_DEFAULTS
 
-        return train_robot_command(args, train_config_from_args(args))
+        return train_robot_command(args, train_config_from_args(args, ROBOT_TRAIN_DEFAULTS))
     for flag, value in (("--paths", args.paths), ("--path-budget", args.path_budget),
                         ("--free", args.free), ("--boundary", args.boundary)):
         if value is not None:

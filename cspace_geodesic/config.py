@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
 from .errors import InputError
+from .toml_fields import read_toml
 
 T = TypeVar("T")
 
@@ -121,12 +121,7 @@ def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) ->
 def load_train_config(path: str | Path) -> TrainConfig:
     """Read a TrainConfig from a TOML file (a ``[train]`` table, or top-level fields)."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    raw = read_toml(path)
     table = raw.get("train", raw)
     if not isinstance(table, dict):
         raise InputError(f"{path}: [train] must be a table")

@@ -45,6 +45,8 @@ class PathDataConfig:
     """Simplification time per path (s)."""
     spacing: float = 0.05
     """Arc length between labelled points along a path (rad)."""
+    first_solution: bool = False
+    """Stop each path at OMPL's first exact solution (then simplify): quick, less optimal."""
     spread_starts: bool = True
     """Pick the starts by farthest-point selection among 50·K random free configurations (so
     the few paths cover the space); False: K plain random free starts."""
@@ -145,7 +147,8 @@ def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDa
         tasks = []
         for start in starts:
             ompl = OmplConfig(planner=config.planner, budget=config.budget,
-                              simplify=config.simplify, seed=config.seed * 100_003 + attempt)
+                              simplify=config.simplify, first_solution=config.first_solution,
+                              seed=config.seed * 100_003 + attempt)
             tasks.append((attempt, meta, start, goal, ompl))
             attempt += 1
         for outcome in run_parallel(plan_task, tasks, workers, ray_address):

@@ -77,6 +77,9 @@ class OmplConfig:
     """Insert states so consecutive ones are at most the domain resolution apart."""
     range: float = 0.0
     """Planner's maximum extension (rad); 0 keeps OMPL's default."""
+    first_solution: bool = False
+    """Stop at the first exact solution (or at the budget, whichever comes first). Planners that
+    hand their solution over only at the end (RRT*) still run the whole budget."""
     seed: int = 0
     """Seed of OMPL's random numbers for this query."""
 
@@ -192,7 +195,13 @@ class OmplPlanner:
         t0 = time.perf_counter()
         setup, space, keep = self._setup(config)
         setup.setStartAndGoalStates(self._state(space, start), self._state(space, goal))
-        status = setup.solve(config.budget)
+        if config.first_solution:
+            ptc = ob.plannerOrTerminationCondition(
+                ob.timedPlannerTerminationCondition(config.budget),
+                ob.exactSolnPlannerTerminationCondition(setup.getProblemDefinition()))
+            status = setup.solve(ptc)
+        else:
+            status = setup.solve(config.budget)
         exact = bool(setup.haveExactSolutionPath())
         has_path = bool(setup.haveSolutionPath())
         path = np.zeros((0, self.dim))

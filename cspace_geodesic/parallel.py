@@ -51,7 +51,8 @@ def run_parallel(fn: Callable[[T], Any], tasks: Iterable[T], workers: int = 1,
     """Yield ``Outcome(task, fn(task))`` for every task, in completion order.
 
     ``fn`` must be a module-level function (it is sent to other processes).
-    ``workers`` is the pool size (1 runs in this process); ``ray_address`` is ``None`` for the
+    ``workers`` is the pool size (1 runs in this process, with one torch thread like a pool
+    worker, restored afterwards); ``ray_address`` is ``None`` for the
     pool, ``"local"`` to start a local Ray with ``workers`` CPUs, or ``"auto"`` / an address to
     join a running Ray cluster.
     """
@@ -61,16 +62,27 @@ def run_parallel(fn: Callable[[T], Any], tasks: Iterable[T], workers: int = 1,
     if ray_address is not None:
         yield from _run_ray(fn, tasks, workers, ray_address)
     elif workers == 1:
-        for task in tasks:
-            yield _guarded(fn, task)
+        import torch
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)  # as in a pool worker: torch threads starve on a busy machine
+        try:
+            for task in tasks:
+                yield _guarded(fn, task)
+        finally:
+            torch.set_num_threads(threads)
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                  initializer=_single_thread) as pool:
-            pending = {pool.submit(_guarded, fn, t) for t in tasks}
+            futures = {pool.submit(_guarded, fn, t): t for t in tasks}
+            pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    yield fut.result()
+                    try:
+                        yield fut.result()
+                    except Exception:  # the worker process died (BrokenProcessPool)
+                        yield Outcome(futures[fut], error=traceback.format_exc())
 
 
 def _run_ray(fn: Callable[[T], Any], tasks: list[T], workers: int,

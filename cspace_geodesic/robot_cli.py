@@ -40,6 +40,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     goal = _robot_goal(domain, args.goal)
     data = PathDataConfig(paths=10 if args.paths is None else args.paths,
                           budget=2.0 if args.path_budget is None else args.path_budget,
+                          planner=args.path_planner, first_solution=args.first_solution,
                           seed=train.seed)
     config = RobotTrainConfig(n_free=args.free or 20_000, n_boundary=args.boundary or 10_000,
                               bank_seed=train.seed, noise=args.noise, data=data)

@@ -29,6 +29,13 @@ from .ompl_data import PathData, PathDataConfig, ompl_path_data
 from .sample_bank import SampleBank, load_or_create_bank
 from .trainer import TrainResult, train_field
 
+ROBOT_TRAIN_DEFAULTS = TrainConfig(weight_soner=100.0)
+"""Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
+Soner weight of 100. Measured on planar2 (experiments/soner_weight_planar2.py: 2000 iterations,
+10 paths, 100 queries), raw planning success for Soner weight 1 / 10 / 30 / 100: 81% / 82% /
+79% / 100% (mean distance error 0.9% / 1.3% / 1.4% / 2.6%): thin C-space obstacles get few
+boundary points per batch, and with a low weight the descent runs into them."""
+
 
 @dataclass(frozen=True)
 class RobotTrainConfig:

@@ -41,9 +41,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("robot", type=Path, help="robot config, e.g. robots/planar2.toml")
     p.add_argument("--paths", type=int, default=10, help="OMPL data paths K (default 10)")
     p.add_argument("--path-budget", type=float, default=2.0, help="RRT* s per data path")
+    p.add_argument("--path-planner", default="RRTstar",
+                   help="OMPL planner of the data paths (default RRTstar)")
+    p.add_argument("--max-failures", type=int, default=10,
+                   help="data starts OMPL may fail on before giving up")
     p.add_argument("--free", type=int, default=20_000, help="free bank size")
     p.add_argument("--boundary", type=int, default=10_000, help="boundary bank size")
-    p.add_argument("--iterations", type=int, default=4000, help="training iterations (fixed)")
+    p.add_argument("--iterations", type=int, default=2000, help="training iterations (fixed)")
+    p.add_argument("--weight-soner", type=float, default=100.0,
+                   help="Soner loss weight (default 100, as ROBOT_TRAIN_DEFAULTS)")
     p.add_argument("--queries", type=int, default=100, help="comparison queries")
     p.add_argument("--ompl-budget", type=float, default=5.0, help="RRT* budget per query (s)")
     p.add_argument("--seed", type=int, default=0)
@@ -71,9 +77,11 @@ def main(argv: list[str] | None = None) -> None:
                        else ROOT / "experiments" / "results" / name)
     config = RobotTrainConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
                               data=PathDataConfig(paths=args.paths, budget=args.path_budget,
+                                                  max_failures=args.max_failures,
+                                                  planner=args.path_planner,
                                                   seed=args.seed))
     train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
-                        max_iterations=args.iterations)
+                        max_iterations=args.iterations, weight_soner=args.weight_soner)
     t0 = time.perf_counter()
     print(f"[{name}] sample banks, OMPL data ({args.paths} paths), train "
           f"({args.iterations} iterations) ...", flush=True)
@@ -106,10 +114,12 @@ def main(argv: list[str] | None = None) -> None:
         write_json(out / "metrics.json", {**metrics.to_json(), "command": command})
     summary = [f"# {name}: learned geodesic planning vs OMPL", "",
                f"Re-run: `{command}`", "",
-               f"- data: {run.data.n_paths} OMPL RRT* paths ({args.path_budget:g} s each, "
+               f"- data: {run.data.n_paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "
+               f"budget each, "
                f"simplified), {run.data.n_points} points; banks {args.free} free / "
                f"{args.boundary} boundary",
-               f"- training: {run.result.iterations} iterations in {run.seconds['train']:.0f} s "
+               f"- training: {run.result.iterations} iterations (Soner weight "
+               f"{args.weight_soner:g}) in {run.seconds['train']:.0f} s "
                f"({run.result.iterations_per_second:.1f} it/s, 1 thread, shared 2-core machine); "
                f"banks {run.seconds['bank']:.0f} s, OMPL data {run.seconds['data']:.0f} s"]
     if metrics:

@@ -30,7 +30,8 @@ CACHE_DIR = Path(tempfile.mkdtemp(prefix="cspace-geodesic-test-cache-"))
 atexit.register(shutil.rmtree, CACHE_DIR, True)
 
 SMALL_RUN = RobotTrainConfig(n_free=3000, n_boundary=1500,
-                             data=PathDataConfig(paths=6, budget=0.5, simplify=0.2))
+                             data=PathDataConfig(paths=6, planner="RRTConnect", budget=5.0,
+                                                 simplify=0.3, first_solution=True))
 """A planar2 run that trains in seconds."""
 
 

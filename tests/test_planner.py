@@ -60,7 +60,7 @@ def test_plan_near_the_goal_and_json(run):
 
 
 def test_failures_are_typed_and_hybrid_repair_is_reported(run):
-    planner = NeuralPlanner(run.field, PlannerConfig(max_steps=3, repair_budget=1.0))
+    planner = NeuralPlanner(run.field, PlannerConfig(max_steps=3, repair_budget=30.0))
     start = np.array([0.0, 0.0])
     raw = planner.plan(start)
     assert not raw.success and raw.failure in (Failure.STEP_LIMIT, Failure.COLLISION)

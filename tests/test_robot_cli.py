@@ -9,7 +9,9 @@ from robot_fixtures import CACHE_DIR, ROBOTS_DIR
 
 from cspace_geodesic.cli import main
 
-TRAIN = ["--paths", "3", "--path-budget", "0.3", "--free", "2000", "--boundary", "1000",
+TRAIN = ["--paths", "3", "--path-planner", "RRTConnect", "--path-budget", "5",
+         "--first-solution", "--free", "2000",
+         "--boundary", "1000",
          "--max-iterations", "150", "--seed", "0", "--cache-dir", str(CACHE_DIR), "--quiet"]
 
 
@@ -120,7 +122,7 @@ def test_checkpoint_whose_urdf_changed_is_refused(trained, tmp_path, capsys):
 def test_train_goal_unreachable_within_budget(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--out", str(out)]
-    argv[argv.index("0.3")] = "1e-6"
+    argv[argv.index("5")] = "1e-6"
     run_fails(argv, capsys, "no exact path to the goal")
     assert not out.exists()
 
