@@ -16,6 +16,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
 from ablation_common import RESULTS, SEEDS  # noqa: E402
 
 from cspace_geodesic.ablation import Trial, load_record, sample_goal, trial_path, variant_config  # noqa: E402
@@ -57,6 +58,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variant", choices=["faithful", "improved"], default="faithful")
     args = p.parse_args()
+    torch.set_num_threads(1)  # like a sweep trial: the same numbers as the recorded trials
     suffix = "" if args.variant == "faithful" else f"_{args.variant}"
 
     one = finished(1, 0.0, args.variant)
