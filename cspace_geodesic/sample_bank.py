@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from .atomic_io import write_atomic
 from .cspace_domain import CSpaceDomain
+from .domain_hash import domain_hash
 from .errors import InputError
 
 BANK_FORMAT = 1
@@ -57,13 +58,8 @@ def default_cache_dir() -> Path:
 def bank_key(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int) -> str:
     """Hex digest identifying a bank's content."""
     h = hashlib.sha256()
-    meta = domain.to_metadata()
-    meta.pop("config_path", None)  # where the file lives does not change the samples
-    h.update(json.dumps({"format": BANK_FORMAT, "domain": meta, "n_free": n_free,
+    h.update(json.dumps({"format": BANK_FORMAT, "domain": domain_hash(domain), "n_free": n_free,
                          "n_boundary": n_boundary, "seed": seed}, sort_keys=True).encode())
-    for path in sorted(domain.robot.resource_files()):
-        h.update(str(path).encode())
-        h.update(path.read_bytes())
     return h.hexdigest()[:20]
 
 
