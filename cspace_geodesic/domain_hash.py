@@ -29,6 +29,8 @@ def domain_hash(domain: Domain) -> str:
     h = hashlib.sha256()
     meta = domain.to_metadata()
     meta.pop("config_path", None)  # where the file lives does not change the space
+    for obstacle in meta.get("config", {}).get("scene", {}).get("obstacles", []):
+        obstacle.pop("color", None)  # nor does the colour the viewers draw an obstacle in
     h.update(json.dumps(_rounded(meta), sort_keys=True).encode())
     robot = getattr(domain, "robot", None)
     if robot is not None:

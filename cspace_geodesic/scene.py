@@ -10,6 +10,8 @@ separate scene file)::
     rpy = [0.0, 0.0, 0.0]        # or quaternion = [x, y, z, w]; default: no rotation
 
 A mesh has ``file`` (STL/OBJ, relative to the TOML file) and ``scale`` (a number or 3 numbers).
+Any obstacle may have ``color = [r, g, b]`` or ``[r, g, b, a]`` (0..1) for the viewers; colour is
+cosmetic and not part of the free space (``domain_hash`` ignores it).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from .toml_fields import as_number, as_vector, check_keys, get_str, read_toml
 
 SHAPES = ("box", "sphere", "cylinder", "mesh")
 _KEYS = {"name", "type", "size", "radius", "length", "file", "scale", "position", "rpy",
-         "quaternion"}
+         "quaternion", "color"}
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,8 @@ class Obstacle:
     """Orientation as (x, y, z, w)."""
     mesh_file: str | None = None
     """Absolute path of the mesh file, for ``shape == 'mesh'``."""
+    color: tuple[float, float, float, float] | None = None
+    """RGBA in [0, 1] for the viewers, or None (they pick one)."""
 
     def pose(self) -> np.ndarray:
         """World pose as a homogeneous matrix [4, 4]."""
@@ -67,6 +71,8 @@ class Obstacle:
             out["radius"], out["length"] = self.params
         else:
             out["file"], out["scale"] = self.mesh_file, list(self.params)
+        if self.color is not None:
+            out["color"] = list(self.color)
         return out
 
 
@@ -114,6 +120,7 @@ def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
         raise InputError(f"{where}: give either 'rpy' or 'quaternion', not both")
     if "quaternion" in table:
         quat = np.array(as_vector(table["quaternion"], 4, f"{where}: quaternion [x, y, z, w]"))
+        quat = quat / np.max(np.abs(quat)) if np.any(quat) else quat  # no overflow in the norm
         if not np.linalg.norm(quat) > 1e-9:
             raise InputError(f"{where}: quaternion must be non-zero")
         quat = quat / np.linalg.norm(quat)
@@ -123,7 +130,22 @@ def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
     return Obstacle(name=name, shape=shape, params=tuple(params),
                     position=position,  # type: ignore[arg-type]
                     quaternion=tuple(float(v) for v in quat),  # type: ignore[arg-type]
-                    mesh_file=mesh_file)
+                    mesh_file=mesh_file, color=_color(table, where))
+
+
+def _color(table: dict[str, Any], where: str) -> tuple[float, float, float, float] | None:
+    """The optional ``color`` field: [r, g, b] or [r, g, b, a], each in [0, 1]."""
+    if "color" not in table:
+        return None
+    raw = table["color"]
+    n = len(raw) if isinstance(raw, list) else 0
+    if n not in (3, 4):
+        raise InputError(f"{where}: color: expected [r, g, b] or [r, g, b, a] in [0, 1], "
+                         f"got {raw!r}")
+    rgba = as_vector(raw, n, f"{where}: color [r, g, b(, a)]")
+    if not all(0.0 <= c <= 1.0 for c in rgba):
+        raise InputError(f"{where}: color: every value must be in [0, 1], got {list(rgba)}")
+    return (*rgba, 1.0) if n == 3 else tuple(rgba)  # type: ignore[return-value]
 
 
 def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obstacle, ...]:
@@ -134,6 +156,8 @@ def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obst
     if "file" in scene:
         path = Path(get_str(scene, "file", where)).expanduser()
         path = path if path.is_absolute() else base_dir / path
+        if not path.is_file():
+            raise InputError(f"{where}: field 'file': scene file not found: {path}")
         raw = read_toml(path)
         check_keys(raw, {"obstacles"}, str(path))
         obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path))

@@ -1,1 +1,1 @@
-"""Pictures of fields and paths (matplotlib) and, later, meshcat replays."""
+"""Seeing fields and plans: meshcat replays of robot paths and matplotlib figures."""

@@ -71,3 +71,52 @@ def save_field_figure(path: str | Path, field: Field, data: Dataset | None = Non
     fig.tight_layout()
     write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
+
+
+def draw_error_map(ax: plt.Axes, field: Field, reference: Reference, resolution: int = 121,
+                   vmax: float | None = None) -> matplotlib.cm.ScalarMappable:
+    """|d_learned − d_reference| over the domain's bounds (blank outside the domain and where
+    the reference is undefined); returns the image for a colour bar."""
+    domain = field.domain
+    low, high = domain.bounds
+    xs, ys = np.linspace(low[0], high[0], resolution), np.linspace(low[1], high[1], resolution)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    inside = domain.contains(pts)
+    err = np.full(len(pts), np.nan)
+    if inside.any():
+        err[inside] = np.abs(field.distance(pts[inside]) - reference(pts[inside])[0])
+    err = np.ma.masked_invalid(err.reshape(gx.shape))
+    image = ax.pcolormesh(gx, gy, err, cmap="magma", shading="auto", vmin=0,
+                          vmax=vmax if vmax is not None else float(err.max() or 1.0))
+    if isinstance(domain, PolygonDomain):
+        for ring in [domain.polygon.exterior, *domain.polygon.interiors]:
+            xy = np.asarray(ring.coords)
+            ax.plot(xy[:, 0], xy[:, 1], color="black", linewidth=2)
+    ax.scatter([field.goal[0]], [field.goal[1]], s=80, marker="*", color="red",
+               edgecolors="black", zorder=5)
+    ax.set_aspect("equal")
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+    return image
+
+
+def draw_boundary_samples(ax: plt.Axes, points: np.ndarray, normals: np.ndarray,
+                          length: float) -> None:
+    """Boundary samples [N, 2] as dots with their inward normals [N, 2] as short arrows."""
+    if not len(points):
+        return
+    ax.scatter(points[:, 0], points[:, 1], s=6, color="#ff8c00", zorder=4,
+               label=f"boundary samples ({len(points)}) + normals")
+    ax.quiver(points[:, 0], points[:, 1], length * normals[:, 0], length * normals[:, 1],
+              color="#ff8c00", angles="xy", scale_units="xy", scale=1, width=0.0025, zorder=4)
+
+
+def draw_path(ax: plt.Axes, path: np.ndarray, color: str, label: str,
+              linestyle: str = "-") -> None:
+    """A planned path [K, 2] with its start as a circle."""
+    if not len(path):
+        return
+    ax.plot(path[:, 0], path[:, 1], color=color, linewidth=2, linestyle=linestyle, zorder=6,
+            label=label)
+    ax.scatter([path[0, 0]], [path[0, 1]], s=50, color=color, edgecolors="black", zorder=7)
