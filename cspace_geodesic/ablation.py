@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from .atomic_io import write_json
+from .atomic_io import file_lock, write_json
 from .config import TrainConfig
 from .domain_loading import load_domain
 from .parallel import run_parallel
@@ -26,7 +26,7 @@ from .polygon_training import train_polygon
 
 GOAL_REGION = np.array([[-1.0, 0.0], [0.0, 1.0]])
 """Goals are drawn uniformly from this box (lower corner, upper corner) ∩ the domain."""
-VARIANTS = ("faithful", "improved")
+VARIANTS = ("faithful", "improved", "speed")
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,8 @@ class Trial:
     """Noise level η of the data."""
     seed: int
     variant: str = "faithful"
-    """'faithful' (the paper's training) or 'improved' (ours, see ``variant_config``)."""
+    """'faithful' (the paper's training), 'improved' (ours, see ``variant_config``) or
+    'speed' (the NTField speed-model baseline, paper parameters)."""
     max_iterations: int = 10_000
     min_iterations: int = 1000
 
@@ -71,6 +72,8 @@ def variant_config(trial: Trial) -> TrainConfig:
                          min_iterations=trial.min_iterations)
     if trial.variant == "improved":
         config = config.replace(**IMPROVED)
+    if trial.variant == "speed":
+        config = config.replace(method="speed")
     return config
 
 
@@ -98,9 +101,21 @@ def load_record(path: Path) -> dict[str, Any] | None:
     """A finished trial's record, or None when missing, unreadable or failed."""
     try:
         record = json.loads(path.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
         return None
-    return record if record.get("status") == "ok" else None
+    return record if isinstance(record, dict) and record.get("status") == "ok" else None
+
+
+def write_record(path: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """Write a trial's record (atomically, under the trial's lock) and return what the file
+    holds: a failure never replaces a finished record that another sweep wrote meanwhile."""
+    with file_lock(path):
+        if record.get("status") != "ok":
+            finished = load_record(path)
+            if finished is not None:
+                return finished
+        write_json(path, record)
+    return record
 
 
 def run_sweep(trials: Iterable[Trial], out_dir: str | Path, workers: int = 1,
@@ -109,7 +124,8 @@ def run_sweep(trials: Iterable[Trial], out_dir: str | Path, workers: int = 1,
 
     Each outcome is written to ``out_dir/trials/ID.json`` as soon as it arrives (atomically);
     a trial that raised is recorded with ``status: failed`` and its traceback, and is tried
-    again by the next sweep.
+    again by the next sweep. Two sweeps over the same folder at once never corrupt a record
+    (``write_record``); a trial both run is written twice with the same numbers.
     """
     out_dir = Path(out_dir)
     trials = list(dict.fromkeys(trials))
@@ -131,8 +147,7 @@ def run_sweep(trials: Iterable[Trial], out_dir: str | Path, workers: int = 1,
         else:
             failed += 1
             rec = {"id": t.id, "status": "failed", "trial": asdict(t), "error": outcome.error}
-        write_json(trial_path(out_dir, t), rec)
-        records[t.id] = rec
+        records[t.id] = write_record(trial_path(out_dir, t), rec)
         bar.update(1)
         bar.set_postfix(failed=failed)
     bar.close()

@@ -28,6 +28,7 @@ class BankedDomain(Domain):
         self.inner = domain
         self.bank = bank
         self.name = domain.name
+        self._clearance: dict[bytes, float] = {}
 
     @property
     def dim(self) -> int:
@@ -51,6 +52,19 @@ class BankedDomain(Domain):
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.segment_valid(a, b)
+
+    def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
+        """The wrapped domain's clearance, memoised per configuration: training redraws the
+        same bank rows, and an FCL mesh distance costs tens of milliseconds on a 7-DOF arm."""
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        keys = [row.tobytes() for row in x]
+        missing = [i for i, k in enumerate(keys) if k not in self._clearance]
+        if missing:
+            unique = list(dict.fromkeys(keys[i] for i in missing))
+            rows = np.array([np.frombuffer(k, dtype=np.float64) for k in unique])
+            for k, c in zip(unique, self.inner.obstacle_distance(rows), strict=True):
+                self._clearance[k] = float(c)
+        return np.array([self._clearance[k] for k in keys])
 
     def to_metadata(self) -> dict[str, Any]:
         return self.inner.to_metadata()

@@ -80,7 +80,21 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
     tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
     tr.add_argument("--device", default=None, help="torch device (default cpu)")
+    tr.add_argument("--method", choices=["soner", "speed"], default=None,
+                    help="boundary encoding: the Soner condition (default) or the NTField speed "
+                         "model baseline (TrainConfig.speed_* set its S*)")
+    tr.add_argument("--all-pairs", action="store_true",
+                    help="robot: learn d(x, y) for every pair of free configurations (paths "
+                         "between random pairs); plan then takes any free --goal")
     tr.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    tr.add_argument("--checkpoint-every", type=int, default=None,
+                    help="save the training state every K iterations (default: config's, 500; "
+                         "0: never)")
+    tr.add_argument("--checkpoint-dir", type=Path, default=None,
+                    help="folder of the training checkpoint (default OUT/checkpoint)")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue from the checkpoint of an interrupted run of the same "
+                         "command (a fresh start when there is none)")
 
     q = sub.add_parser("query", help="distance and gradient of a trained field at points")
     q.add_argument("directory", type=Path, help="folder written by 'train'")
@@ -101,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="plan with a trained robot field (gradient descent)")
     pl.add_argument("directory", type=Path, help="folder written by 'train ROBOT.toml'")
     pl.add_argument("--start", required=True, help="start q1,...,qn or a configuration name")
-    pl.add_argument("--goal", default=None, help="goal (must be the field's goal)")
+    pl.add_argument("--goal", default=None, help="goal (must be the field's goal, unless it "
+                                                 "was trained with --all-pairs)")
     pl.add_argument("--hybrid", action="store_true",
                     help="repair a failed descent with OMPL RRTConnect (reported)")
     pl.add_argument("--robot", type=Path, default=None,
@@ -126,6 +141,10 @@ def build_parser() -> argparse.ArgumentParser:
     ch = sub.add_parser("check", help="is a configuration free? if not, what collides")
     ch.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
     ch.add_argument("q", help="joint values q1,...,qn, or the name of a configuration")
+
+    from .view_cli import add_view_parser
+
+    add_view_parser(sub)
     return parser
 
 
@@ -134,7 +153,11 @@ def train_config_from_args(args: argparse.Namespace,
     """The [train] table of --config (or ``default``) with the command-line overrides."""
     config = load_train_config(args.config) if args.config else (default or TrainConfig())
     overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
-                                   ("device", args.device)) if v is not None}
+                                   ("device", args.device),
+                                   ("method", getattr(args, "method", None)),
+                                   ("checkpoint_every", getattr(args, "checkpoint_every", None)),
+                                   ("all_pairs", getattr(args, "all_pairs", None) or None))
+                 if v is not None}
     if "max_iterations" in overrides:
         overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])
     return config.replace(**overrides)
@@ -151,10 +174,14 @@ def command_train(args: argparse.Namespace) -> None:
 
         return train_robot_command(args, train_config_from_args(args, ROBOT_TRAIN_DEFAULTS))
     for flag, value in (("--paths", args.paths), ("--path-budget", args.path_budget),
-                        ("--free", args.free), ("--boundary", args.boundary)):
+                        ("--free", args.free), ("--boundary", args.boundary),
+                        ("--all-pairs", args.all_pairs or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")
     config = train_config_from_args(args)
+    if config.all_pairs:
+        raise InputError(f"all-pairs training is for robot configs (ROBOT.toml), not "
+                         f"{args.domain}: set all_pairs = false in {args.config}")
     domain = load_domain(args.domain)
     if not isinstance(domain, PolygonDomain):
         raise InputError(f"{args.domain}: training needs a polygon domain or a robot .toml")
@@ -165,7 +192,9 @@ def command_train(args: argparse.Namespace) -> None:
         raise InputError(f"--goal: expected {domain.dim} numbers, got {len(goal)}")
     data_size = parse_data_size(args.data)
     out = args.out or Path("runs") / domain.name
-    run = train_polygon(domain, goal, data_size, args.noise, config, progress=not args.quiet)
+    checkpoints = args.checkpoint_dir or out / "checkpoint"
+    run = train_polygon(domain, goal, data_size, args.noise, config, progress=not args.quiet,
+                        checkpoint_dir=checkpoints, resume=args.resume)
     # write everything into a fresh folder beside OUT, then move the files in: never half-written
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
@@ -181,30 +210,50 @@ def command_train(args: argparse.Namespace) -> None:
         save_field_figure(staging / "field.png", run.field, run.dataset, run.reference, title)
         for item in staging.iterdir():
             item.replace(out / item.name)
+    remove_checkpoint(checkpoints)
     if not args.quiet:
         m, r = run.metrics, run.result
         print(f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
-              f"{'converged' if r.converged else 'not converged'}) -> {out}")
+              f"{'converged' if r.converged else 'not converged'}"
+              f"{f', resumed from {r.resumed_from}' if r.resumed_from else ''}) -> {out}")
         print(f"e_distance {m.e_distance:.4f}  e_gradient {m.e_gradient:.4f}  "
               f"e_boundary {m.e_boundary:.4f}  mean |Δd| {m.mean_abs_distance:.4f}")
 
 
+def remove_checkpoint(directory: Path) -> None:
+    """Delete a finished run's checkpoint: its outputs are written, nothing to resume."""
+    from .checkpoint import CHECKPOINT_FILE, Checkpointer
+
+    if (directory / CHECKPOINT_FILE).exists():
+        Checkpointer(directory, {}).remove()
+
+
 def load_points(path: Path, dim: int) -> np.ndarray:
-    """Read an .npy of shape [N, dim] with a float dtype, or say what is wrong with it."""
+    """Read an .npy of shape [N, dim] (N >= 1) with a float dtype, or say what is wrong with
+    it. Never unpickles; memory-maps first, so a header that promises more data than the file
+    holds is an error rather than a huge allocation."""
     try:
-        arr = np.load(path, allow_pickle=False)
+        arr = np.load(path, allow_pickle=False, mmap_mode="r")
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
-    except (ValueError, OSError) as exc:
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, expected an .npy file") from None
+    except (ValueError, OSError, EOFError) as exc:
         raise InputError(f"{path}: not a readable .npy array ({exc})") from None
-    if not isinstance(arr, np.ndarray) or arr.dtype.kind != "f":
-        raise InputError(f"{path}: expected a float array, got dtype "
-                         f"{getattr(arr, 'dtype', type(arr))}")
+    if not isinstance(arr, np.ndarray):  # an .npz archive
+        arr.close()
+        raise InputError(f"{path}: expected one .npy array, got an .npz archive")
+    if arr.dtype.kind != "f":
+        raise InputError(f"{path}: expected a float array, got dtype {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != dim:
         raise InputError(f"{path}: expected shape [N, {dim}], got {list(arr.shape)}")
-    if not np.all(np.isfinite(arr)):
+    if len(arr) == 0:
+        raise InputError(f"{path}: expected at least one point, got shape {list(arr.shape)}")
+    out = np.array(arr, dtype=np.float64)
+    del arr  # close the memory map
+    if not np.all(np.isfinite(out)):
         raise InputError(f"{path}: contains NaN or infinite values")
-    return arr.astype(np.float64)
+    return out
 
 
 def command_query(args: argparse.Namespace) -> None:
@@ -317,9 +366,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(protect_negative_positionals(argv))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from .robot_cli import command_compare, command_plan
+    from .view_cli import command_view
 
     commands = {"train": command_train, "query": command_query, "sample": command_sample,
-                "check": command_check, "plan": command_plan, "compare": command_compare}
+                "check": command_check, "plan": command_plan, "compare": command_compare,
+                "view": command_view}
     try:
         rc = commands[args.command](args)
     except InputError as exc:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from .collision_filter import SphereFilter, bounding_box, bounding_sphere
 from .kinematics import Kinematics
 from .scene import Obstacle, fcl_geometry, load_mesh, scene_objects
 from .urdf_model import UrdfModel
@@ -71,7 +72,7 @@ class RobotCollision:
         meshes: dict[tuple[str, tuple[float, ...]], object] = {}
         self._objects: list[fcl.CollisionObject] = []
         self._owner: list[int] = []  # link index of each object
-        origins = []
+        origins, spheres = [], []
         self._label: dict[int, tuple[str, bool]] = {}  # id(geometry) -> (name, is robot link)
         for s in model.shapes:
             mesh = None
@@ -85,6 +86,7 @@ class RobotCollision:
             self._owner.append(self.links.index(s.link))
             self._label[id(geom)] = (s.link, True)
             origins.append(s.origin)
+            spheres.append(bounding_sphere(s.shape, s.params, mesh))
         self._origins = np.stack(origins) if origins else np.zeros((0, 4, 4))
         self.obstacles = obstacles
         built = scene_objects(obstacles)
@@ -118,6 +120,15 @@ class RobotCollision:
                     self.self_pairs.append((i, j))
         self._collision_request = fcl.CollisionRequest()
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
+        boxes = [bounding_box(ob.shape, ob.params, load_mesh(ob.mesh_file, ob.params,
+                                                             f"obstacle {ob.name!r}")
+                              if ob.shape == "mesh" else None) for ob in obstacles]
+        self._filter = SphereFilter(
+            centers=[c for c, _ in spheres], radii=[r for _, r in spheres],
+            moving=[k for k, m in enumerate(self._moving) if m], pairs=self.self_pairs,
+            box_poses=[ob.pose() for ob in obstacles], box_centers=[c for c, _ in boxes],
+            box_halves=[h for _, h in boxes])
+        """Vectorised bounding-sphere broad phase of ``in_collision`` (collision_filter.py)."""
 
     def _static_check(self) -> list[tuple[str, str]]:
         static = [k for k, m in enumerate(self._moving) if not m]
@@ -133,10 +144,15 @@ class RobotCollision:
         return list(dict.fromkeys(hits))
 
     # --- placing the robot ---------------------------------------------------------------
-    def object_poses(self, q: np.ndarray) -> np.ndarray:
-        """World pose of every robot collision object, [N, M, 4, 4]."""
+    def object_poses(self, q: np.ndarray, chunk: int = 1024) -> np.ndarray:
+        """World pose of every robot collision object, [N, M, 4, 4] (FK ``chunk``
+        configurations at a time: large batches would leave the cache)."""
+        q = np.asarray(q)
+        if q.ndim == 2 and len(q) > chunk:
+            return np.concatenate([self.object_poses(q[s:s + chunk], chunk)
+                                   for s in range(0, len(q), chunk)])
         link_t = self.kinematics.link_poses(q, list(self.links))  # [N, L, 4, 4]
-        return np.einsum("nmij,mjk->nmik", link_t[:, self._owner], self._origins)
+        return np.matmul(link_t[:, self._owner], self._origins)
 
     def _place(self, poses: np.ndarray) -> None:
         for obj, pose in zip(self._objects, poses, strict=True):
@@ -145,7 +161,41 @@ class RobotCollision:
 
     # --- queries -------------------------------------------------------------------------
     def in_collision(self, q: np.ndarray) -> np.ndarray:
-        """Whether each configuration collides with the scene or itself. q: [N, dof] -> [N]."""
+        """Whether each configuration collides with the scene or itself. q: [N, dof] -> [N].
+
+        One FK call for the batch; bounding spheres and boxes, tested in numpy for the whole
+        batch, pick the pairs that can touch; FCL decides those (the same answer as testing
+        every pair, ``broadphase_in_collision``)."""
+        poses = self.object_poses(q)
+        cand = self._filter.candidates(poses)
+        out = np.zeros(len(poses), dtype=bool)
+        n_scene, k_scene, o_scene = np.nonzero(cand.scene)
+        n_self, p_self = np.nonzero(cand.self_pairs)
+        pairs = np.asarray(self.self_pairs, dtype=np.int64).reshape(-1, 2)
+        # every test as (configuration, robot object, other: object >= 0 or ~obstacle < 0)
+        config = np.concatenate([n_scene, n_self])
+        order = np.argsort(config, kind="stable")  # per configuration: scene first, then self
+        first = np.concatenate([self._filter.moving[k_scene], pairs[p_self, 0]])[order]
+        other = np.concatenate([~o_scene, pairs[p_self, 1]])[order]
+        objs, scene, req = self._objects, self._scene, self._collision_request
+        placed = [-1] * len(objs)  # configuration whose pose each object holds
+        done = -1  # the configuration last found colliding
+        for n, a, b in zip(config[order].tolist(), first.tolist(), other.tolist(), strict=True):
+            if n == done:
+                continue
+            for m in (a, b) if b >= 0 else (a,):
+                if placed[m] != n:
+                    pose = poses[n, m]
+                    objs[m].setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
+                    placed[m] = n
+            if fcl.collide(objs[a], objs[b] if b >= 0 else scene[~b], req, fcl.CollisionResult()):
+                out[n], done = True, n
+        return out
+
+    def broadphase_in_collision(self, q: np.ndarray) -> np.ndarray:
+        """``in_collision`` with FCL's broad phase per configuration: every object placed,
+        DynamicAABBTree managers for robot against scene, every allowed self pair tested
+        (the implementation before the sphere filter; benchmark and tests)."""
         poses = self.object_poses(q)
         out = np.zeros(len(poses), dtype=bool)
         for n, pose in enumerate(poses):

@@ -5,6 +5,8 @@ OMPL RRTConnect + simplification, and an asymptotically optimal OMPL planner (RR
 a time budget. Lengths are reported relative to the best OMPL length of the same query.
 The optimal planner's queries can run in a process pool (its time is its budget anyway);
 neural and RRTConnect run one after the other in this process, so their times compare.
+The hybrid reuses the raw descent of its query; the raw plans are also made once more with all
+starts in one batch, for the amortised time per query of batched planning (``batched``).
 """
 
 from __future__ import annotations
@@ -79,11 +81,15 @@ class Comparison:
     rows: tuple[MethodSummary, ...]
     labels: dict[str, str]
     """Display name of each method."""
+    batched: dict | None = None
+    """The raw neural plans again, all starts in one batch (batch_planning.py):
+    ``seconds_per_query`` (the batch's wall time / Q) and ``same_plans`` (queries whose
+    success, failure and path match the sequential plan)."""
 
     def to_json(self) -> dict:
         return {"robot": self.robot, "config": asdict(self.config),
                 "starts": self.starts.tolist(), "rows": [asdict(r) for r in self.rows],
-                "labels": self.labels, "records": self.records}
+                "labels": self.labels, "records": self.records, "batched": self.batched}
 
     def markdown(self, command: str | None = None) -> str:
         """The summary table (markdown), with the command that re-runs it."""
@@ -102,6 +108,12 @@ class Comparison:
             lines.append(f"| {name} | {100 * r.success_rate:.0f}% | {r.median_length_ratio:.3f} "
                          f"| {r.p95_length_ratio:.3f} | {r.median_seconds:.3f} | "
                          f"{r.p95_seconds:.3f} |{extra}")
+        if self.batched:
+            b = self.batched
+            lines += ["", f"Raw neural planning of the same {self.config.queries} starts in one "
+                      f"batch: {b['seconds_per_query']:.4f} s per query (amortised); "
+                      f"{b['same_plans']}/{self.config.queries} plans identical to the "
+                      f"sequential ones."]
         if command:
             lines += ["", f"Re-run: `{command}`"]
         return "\n".join(lines) + "\n"
@@ -143,7 +155,7 @@ def compare(field: Field, config: CompareConfig, planner: PlannerConfig | None =
         records["neural"].append({"success": raw.success, "length": raw.length,
                                   "seconds": raw.seconds,
                                   "failure": raw.failure.value if raw.failure else None})
-        hyb = raw if raw.success else neural.plan_hybrid(start)
+        hyb = raw if raw.success else neural.plan_hybrid(start, raw=raw)
         records["neural+repair"].append({
             "success": hyb.success, "length": hyb.length, "seconds": hyb.seconds,
             "repaired": hyb.repaired,
@@ -157,6 +169,11 @@ def compare(field: Field, config: CompareConfig, planner: PlannerConfig | None =
         if progress:
             print(f"query {k + 1}/{len(starts)}: neural {'ok' if raw.success else raw.failure}",
                   flush=True)
+    batch = neural.plan_batch(starts)  # the raw plans again, all starts at once
+    same = sum(rec["success"] == b.success and rec["failure"] == (b.failure and b.failure.value)
+               and abs(rec["length"] - b.length) <= 1e-6
+               for rec, b in zip(records["neural"], batch, strict=True))
+    batched = {"seconds_per_query": batch[0].seconds, "same_plans": int(same)}
     best = np.array([min([records[m][k]["length"] for m in ("RRTConnect", "optimal")
                           if records[m][k]["success"]], default=np.inf)
                      for k in range(len(starts))])
@@ -165,7 +182,7 @@ def compare(field: Field, config: CompareConfig, planner: PlannerConfig | None =
     labels = {"neural": "neural (raw)", "neural+repair": "neural + OMPL repair",
               "RRTConnect": "OMPL RRTConnect + simplify",
               "optimal": f"OMPL {config.optimal_planner} ({config.ompl_budget:g} s) + simplify"}
-    return Comparison(config, domain.name, starts, records, rows, labels)
+    return Comparison(config, domain.name, starts, records, rows, labels, batched)
 
 
 def _summary(method: str, recs: list[dict], best: np.ndarray,

@@ -50,6 +50,15 @@ class TrainConfig:
     data_placement: str = "uniform"
     """Where data points go: 'uniform' in the domain, or 'farthest' (graph-geodesic
     farthest-point placement from the goal)."""
+    method: str = "soner"
+    """How the boundary is encoded: 'soner' (the Soner condition, the paper's field) or
+    'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*, no Soner term)."""
+    speed_s_const: float = 1.0
+    """Speed model: s_const of S* = s_const / d_max · clip(obstacle distance, d_min, d_max)."""
+    speed_d_min: float = 0.1
+    """Speed model: obstacle distance below which the speed stops falling."""
+    speed_d_max: float = 0.2
+    """Speed model: obstacle distance beyond which the speed is s_const."""
     width: int = 128
     """Hidden units per ResMLP layer."""
     layers: int = 5
@@ -58,10 +67,20 @@ class TrainConfig:
     """A loss above this factor times the recent mean counts as divergence."""
     max_rollbacks: int = 10
     """Give up after this many divergence rollbacks."""
+    checkpoint_every: int = 500
+    """Save the training state every this many iterations when a checkpoint folder is given
+    (the CLI's OUT/checkpoint); 0: never."""
     seed: int = 0
     """Seed of every random draw (data, batches, initial weights)."""
     device: str = "cpu"
     """Torch device for training, e.g. 'cpu' or 'cuda'."""
+    training_step: str = "closed_form"
+    """How a step gets ∇d and its weight gradients (fast_gradient.py): 'closed_form' (the
+    input gradient written out, one batch, first-order backward), 'compiled' (the same under
+    torch.compile) or 'autograd' (double backward per loss term, the baseline)."""
+    all_pairs: bool = False
+    """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
+    carrying its own goal (False: goal-conditioned, y = the goal)."""
 
     def __post_init__(self) -> None:
         positive = ("min_iterations", "max_iterations", "window", "batch_interior",
@@ -72,6 +91,9 @@ class TrainConfig:
         for name in ("tolerance", "learning_rate", "divergence_factor"):
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
+        if self.checkpoint_every < 0:
+            raise InputError(f"config field 'checkpoint_every' must be >= 0, got "
+                             f"{self.checkpoint_every}")
         if self.curriculum_iterations < 0:
             raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
                              f"{self.curriculum_iterations}")
@@ -81,12 +103,26 @@ class TrainConfig:
         if self.data_placement not in ("uniform", "farthest"):
             raise InputError(f"config field 'data_placement' must be 'uniform' or 'farthest', "
                              f"got {self.data_placement!r}")
+        if self.training_step not in ("closed_form", "compiled", "autograd"):
+            raise InputError(f"config field 'training_step' must be 'closed_form', 'compiled' "
+                             f"or 'autograd', got {self.training_step!r}")
+        if self.method not in ("soner", "speed"):
+            raise InputError(f"config field 'method' must be 'soner' or 'speed', got "
+                             f"{self.method!r}")
+        if not (self.speed_s_const > 0 and 0 < self.speed_d_min < self.speed_d_max):
+            raise InputError(f"config fields speed_s_const > 0 and 0 < speed_d_min < "
+                             f"speed_d_max expected, got {self.speed_s_const}, "
+                             f"{self.speed_d_min}, {self.speed_d_max}")
         if not 0.0 <= self.adaptive_fraction <= 1.0:
             raise InputError(f"config field 'adaptive_fraction' must be in [0, 1], got "
                              f"{self.adaptive_fraction}")
         for name in ("weight_eikonal", "weight_soner", "weight_data"):
             if getattr(self, name) < 0:
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
+        if self.all_pairs and (self.curriculum_iterations or self.adaptive_fraction):
+            raise InputError("config field 'all_pairs' cannot be combined with "
+                             "'curriculum_iterations' or 'adaptive_fraction' (both grow from "
+                             "one goal)")
         if self.max_iterations < self.min_iterations:
             raise InputError(f"config: max_iterations ({self.max_iterations}) is below "
                              f"min_iterations ({self.min_iterations})")
@@ -98,6 +134,8 @@ class TrainConfig:
 
 def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
     """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
     hints = get_type_hints(cls)
     fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(values) - fields)

@@ -158,6 +158,12 @@ class CSpaceDomain(Domain):
         order = rng.permutation(len(points))
         return points[order], normals[order], on_limits[order]
 
+    def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
+        """Workspace clearance of the whole arm (m): its FCL minimum distance to the scene and
+        between its own checked link pairs, as NTFields use it; 0 in contact. [N, dof] -> [N].
+        Joint limits are not obstacles here (NTFields do not encode them either)."""
+        return self.robot.collision.clearance(as_points(x, self.dim)).distance
+
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
         a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")

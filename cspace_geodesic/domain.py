@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
+
 
 class Domain(ABC):
     """A compact free space in R^dim with a sampleable boundary and inward unit normals."""
@@ -41,6 +43,11 @@ class Domain(ABC):
 
         a, b: [N, dim] -> bool [N].
         """
+
+    def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance of each point to the obstacles, x: [N, dim] -> [N] (the NTField speed
+        model's input). Domains that cannot measure it say so."""
+        raise InputError(f"domain {self.name!r} cannot measure distances to its obstacles")
 
     @abstractmethod
     def to_metadata(self) -> dict[str, Any]:

@@ -15,6 +15,8 @@ from .atomic_io import write_atomic, write_json
 from .config import TrainConfig, dataclass_from_mapping
 from .domain import Domain
 from .errors import InputError, as_points
+from .fast_gradient import OUTER, distance_and_gradient, field_method
+from .field_methods import model_class
 from .model import GeodesicModel
 
 WEIGHTS_FILE = "model.pt"
@@ -36,17 +38,40 @@ class Field:
     def dim(self) -> int:
         return self.domain.dim
 
-    def __call__(self, x: np.ndarray, goal: np.ndarray | None = None,
-                 batch: int = 65_536) -> tuple[np.ndarray, np.ndarray]:
-        """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays)."""
+    @property
+    def all_pairs(self) -> bool:
+        """Trained for every pair d(x, y) (``goal`` is then only the default goal)."""
+        return self.config.all_pairs
+
+    def for_goal(self, goal: np.ndarray) -> Field:
+        """This field as d(·, goal) for ``goal`` [dim]: an all-pairs field answers any goal; a
+        goal-conditioned one only its own (else InputError)."""
+        goal = as_points(goal, self.dim, "goal")[0]
+        if not self.all_pairs and not np.allclose(goal, self.goal, atol=1e-6):
+            raise InputError(f"goal {np.round(goal, 4).tolist()}: this field was trained for "
+                             f"the goal {np.round(self.goal, 4).tolist()} only; train another "
+                             f"field for this goal, or an all-pairs field (--all-pairs)")
+        return Field(model=self.model, domain=self.domain, goal=goal, config=self.config)
+
+    def __call__(self, x: np.ndarray, goal: np.ndarray | None = None, batch: int = 16_384,
+                 float64: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays).
+
+        ∇d is the closed form of fast_gradient.py (no autograd graph). ``float64`` evaluates the
+        float32 weights in float64: slower for large batches, but a point's answer then does not
+        depend on the batch it comes in (float32 matrix products round differently for different
+        batch sizes), which is what lets the batched planner repeat the sequential one."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
         device = next(self.model.parameters()).device
-        y_t = torch.tensor(y, dtype=torch.float32, device=device)
+        closed = field_method(self.model) in OUTER
+        dtype = torch.float64 if float64 and closed else torch.float32
+        y_t = torch.tensor(y, dtype=dtype, device=device)
         dist, grad = np.empty(len(x)), np.empty_like(x)
         for s in range(0, len(x), batch):
-            xs = torch.as_tensor(x[s:s + batch], dtype=torch.float32, device=device)
-            d, g = self.model.distance_and_gradient(xs, y_t.expand_as(xs))
+            xs = torch.as_tensor(x[s:s + batch], dtype=dtype, device=device)
+            with torch.no_grad():
+                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs))
             dist[s:s + batch] = d.detach().cpu().double().numpy()
             grad[s:s + batch] = g.detach().cpu().double().numpy()
         return dist, grad
@@ -70,6 +95,7 @@ class Field:
             "format_version": FORMAT_VERSION,
             "domain": self.domain.to_metadata(),
             "goal": self.goal.tolist(),
+            "all_pairs": self.all_pairs,
             "bounds": self.domain.bounds.tolist(),
             "architecture": {"width": self.model.width, "layers": self.model.layers},
             "config": asdict(self.config),
@@ -95,13 +121,25 @@ class Field:
         try:
             meta = json.loads(meta_path.read_text())
             arch = meta["architecture"]
+            width, layers = arch["width"], arch["layers"]
+            if not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 4096
+                       for v in (width, layers)):
+                raise TypeError(f"architecture width and layers must be integers in [1, 4096], "
+                                f"got {width!r}, {layers!r}")
             config = dataclass_from_mapping(TrainConfig, meta["config"], str(meta_path))
             domain = domain_from_metadata(meta["domain"])
-            goal = np.asarray(meta["goal"], dtype=np.float64)
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            goal = as_points(np.asarray(meta["goal"], dtype=np.float64), domain.dim, "goal")[0]
+            if not domain.contains(goal[None])[0]:
+                raise InputError(f"field 'goal' {goal.tolist()} lies outside the domain")
+        except InputError as exc:
+            if str(meta_path) in str(exc):
+                raise
+            raise InputError(f"{meta_path}: {exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError,
+                OverflowError, RecursionError) as exc:
             raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
                              f"{exc})") from None
-        model = GeodesicModel(domain.bounds, arch["width"], arch["layers"])
+        model = model_class(config.method)(domain.bounds, width, layers)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
             model.load_state_dict(state)

@@ -52,13 +52,20 @@ class GeodesicModel(nn.Module):
                              torch.tensor((bounds[1] - bounds[0]) / 2, dtype=torch.float32))
         self.f = ResMLP(2 * self.dim, width, layers)
 
-    def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        """d(x, y) for x, y: [N, dim] -> [N]."""
+    method = "soner"
+    """The field type (``TrainConfig.method``) this class implements."""
+
+    def symmetric_f(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """½(f([x̂, ŷ]) + f([ŷ, x̂])) on bound-normalised inputs; x, y: [N, dim] -> [N]."""
         xn = (x - self.center) / self.half_extent
         yn = (y - self.center) / self.half_extent
         both = self.f(torch.cat([torch.cat([xn, yn], 1), torch.cat([yn, xn], 1)], 0))
         f_xy, f_yx = both.chunk(2)
-        return torch.linalg.vector_norm(x - y, dim=1) * (1 + 0.5 * (f_xy + f_yx))
+        return 0.5 * (f_xy + f_yx)
+
+    def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """d(x, y) for x, y: [N, dim] -> [N]."""
+        return torch.linalg.vector_norm(x - y, dim=1) * (1 + self.symmetric_f(x, y))
 
     def distance_and_gradient(self, x: torch.Tensor, y: torch.Tensor,
                               create_graph: bool = False) -> tuple[torch.Tensor, torch.Tensor]:

@@ -6,20 +6,26 @@ along each path every ``spacing`` rad of arc length (start included, goal exclud
 labelled with the path length remaining to the goal and the unit tangent pointing away from the
 goal (the negated direction of travel). Planning runs in parallel (``run_parallel``: process
 pool, or Ray) and the result is cached as an npz keyed by the domain hash, goal and parameters:
-OMPL under a time budget is timing-dependent, so the cache is what makes a run repeatable.
+OMPL under a time budget is timing-dependent, so the cache is what makes a run repeatable. A
+lock per cache file makes two runs that need the same data agree on it: the first plans and
+writes, the second waits and loads the same paths (without it, both planned and the last writer
+won, so the first run had trained on paths the cache no longer held). A damaged cache file is
+planned again, never used.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import time
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .atomic_io import write_atomic
+from .atomic_io import file_lock, write_atomic
 from .cspace_domain import CSpaceDomain
 from .data import Dataset
 from .domain_hash import domain_hash
@@ -28,6 +34,7 @@ from .ompl_planner import OmplConfig, OmplPlanner, plan_task
 from .parallel import run_parallel
 from .sample_bank import default_cache_dir
 
+log = logging.getLogger(__name__)
 DATA_FORMAT = 1
 
 
@@ -134,8 +141,22 @@ def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDa
     OmplPlanner(domain).check_endpoint(goal, "goal")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     file = cache / f"{domain.name}-paths-{_cache_key(domain, goal, config)}.npz"
-    if use_cache and file.is_file():
-        return _load(file, config.spacing)
+    if not use_cache:
+        return _generate(domain, goal, config, workers, ray_address, None)
+    data = _load(file, config.spacing, domain.dim)
+    if data is not None:
+        return data
+    with file_lock(file):  # another run may be planning this very data: wait for it
+        data = _load(file, config.spacing, domain.dim)
+        if data is None:
+            data = _generate(domain, goal, config, workers, ray_address, file)
+            _save(file, data, domain.dim)
+        return data
+
+
+def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, workers: int,
+              ray_address: str | None, file: Path | None) -> PathData:
+    """Plan the K paths (in parallel) and label them."""
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 3]))
     meta = domain.to_metadata()
     t0 = time.perf_counter()
@@ -166,11 +187,7 @@ def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDa
     found.sort(key=lambda item: item[0])  # a stable order whatever the completion order
     paths = tuple(p for _, p in found)
     seconds = time.perf_counter() - t0
-    data = _from_paths(paths, config.spacing, domain.dim, failures, seconds, file if use_cache
-                       else None)
-    if use_cache:
-        _save(file, data, domain.dim)
-    return data
+    return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
 
 
 def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
@@ -214,10 +231,21 @@ def _save(file: Path, data: PathData, dim: int) -> None:
     write_atomic(file, _write)
 
 
-def _load(file: Path, spacing: float) -> PathData:
-    with np.load(file, allow_pickle=False) as z:
-        vertices, counts = z["vertices"], z["counts"]
-        failures = int(z["failures"])
+def _load(file: Path, spacing: float, dim: int) -> PathData | None:
+    """The cached paths, or None when missing; a damaged file is reported and ignored."""
+    if not file.is_file():
+        return None
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            vertices, counts = z["vertices"], z["counts"]
+            failures = int(z["failures"])
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+        log.warning("%s: unreadable cache file (%s); planning the paths again", file, exc)
+        return None
+    if (vertices.ndim != 2 or vertices.shape[1] != dim or counts.ndim != 1
+            or counts.dtype.kind not in "iu" or np.any(counts < 2)
+            or int(counts.sum()) != len(vertices) or not np.all(np.isfinite(vertices))):
+        log.warning("%s: cache file has inconsistent paths; planning them again", file)
+        return None
     paths = tuple(np.split(vertices, np.cumsum(counts)[:-1])) if len(counts) else ()
-    dim = vertices.shape[1]
     return _from_paths(paths, spacing, dim, failures, 0.0, file, from_cache=True)

@@ -111,11 +111,12 @@ class NeuralPlanner:
         self._ompl = OmplPlanner(self.domain)
 
     def check_goal(self, goal: np.ndarray | None) -> np.ndarray:
-        """The field's goal; another goal is refused (the field is goal-conditioned)."""
+        """The field's goal; another free goal only for an all-pairs field (a goal-conditioned
+        one refuses it)."""
         if goal is None:
             return self.field.goal
         goal = self._ompl.check_endpoint(goal, "goal")
-        if not np.allclose(goal, self.field.goal, atol=1e-6):
+        if not self.field.all_pairs and not np.allclose(goal, self.field.goal, atol=1e-6):
             raise InputError(f"goal {np.round(goal, 4).tolist()}: this field was trained for the "
                              f"goal {np.round(self.field.goal, 4).tolist()} only; train another "
                              f"field for this goal")
@@ -136,9 +137,21 @@ class NeuralPlanner:
         return PlanResult(success=failure is None, path=path, length=path_length(path),
                           seconds=time.perf_counter() - t0, failure=failure, steps=steps)
 
-    def plan_hybrid(self, start: np.ndarray, goal: np.ndarray | None = None) -> PlanResult:
-        """Raw descent; when it fails, OMPL repairs from the last certified configuration."""
-        raw = self.plan(start, goal)
+    def plan_batch(self, starts: np.ndarray, goal: np.ndarray | None = None,
+                   wave: int = 32) -> list[PlanResult]:
+        """``plan`` for many starts [B, dof] at once (batch_planning.py): the same plans up to
+        float rounding, one field call per descent step for all starts, batched certification;
+        ``seconds`` is the batch's wall time per start."""
+        from .batch_planning import plan_batch
+
+        field = self.field.for_goal(self.check_goal(goal))
+        return plan_batch(field, starts, self.config, wave)
+
+    def plan_hybrid(self, start: np.ndarray, goal: np.ndarray | None = None,
+                    raw: PlanResult | None = None) -> PlanResult:
+        """Raw descent; when it fails, OMPL repairs from the last certified configuration.
+        ``raw``: this start's raw plan when already computed (it is not planned again)."""
+        raw = self.plan(start, goal) if raw is None else raw
         if raw.success:
             return raw
         goal = self.check_goal(goal)
@@ -164,7 +177,7 @@ class NeuralPlanner:
                 if np.linalg.norm(q - goal) > 0:
                     path.append(goal.copy())
                 return np.array(path), None
-            d, g = self.field(q[None])
+            d, g = self.field(q[None], goal, float64=True)  # batch-independent: see plan_batch
             d, g = float(d[0]), g[0]
             norm = np.linalg.norm(g)
             if d < best - 1e-6:

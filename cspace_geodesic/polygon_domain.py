@@ -49,8 +49,14 @@ class PolygonDomain(Domain):
             obj = json.loads(path.read_text())
         except FileNotFoundError:
             raise InputError(f"{path}: file not found") from None
+        except IsADirectoryError:
+            raise InputError(f"{path}: is a directory, expected a GeoJSON file") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: not valid JSON ({exc})") from None
+        except RecursionError:
+            raise InputError(f"{path}: not valid GeoJSON (nested too deeply)") from None
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
         name = path.stem
         if isinstance(obj, dict) and isinstance(obj.get("properties"), dict):
             name = str(obj["properties"].get("name", name))
@@ -117,6 +123,10 @@ class PolygonDomain(Domain):
         x = as_points(x, 2)
         return shapely.distance(self.polygon.boundary, shapely.points(x))
 
+    def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
+        """The distance to the boundary (outer ring and holes), [N, 2] -> [N]."""
+        return self.distance_to_boundary(x)
+
 
 def polygon_from_geojson(obj: Any, source: str) -> Polygon:
     """Validate a GeoJSON object (Polygon, or Feature with a Polygon geometry) into a Polygon."""
@@ -137,8 +147,9 @@ def polygon_from_geojson(obj: Any, source: str) -> Polygon:
         where = f"{source}: coordinates[{i}]"
         try:
             arr = np.asarray(ring, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: expected a list of [x, y] positions") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{where}: expected a list of [x, y] positions of finite "
+                             f"numbers") from None
         if arr.ndim != 2 or arr.shape[1] != 2:
             raise InputError(f"{where}: expected a list of [x, y] positions, got shape "
                              f"{list(arr.shape)}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -41,9 +42,11 @@ def noise_rng(seed: int) -> np.random.Generator:
 
 def train_polygon(domain: PolygonDomain, goal: np.ndarray, data_size: int | None,
                   noise: float, config: TrainConfig, progress: bool = True,
-                  evalset: EvaluationSet | None = None) -> PolygonRun:
+                  evalset: EvaluationSet | None = None, checkpoint_dir: str | Path | None = None,
+                  resume: bool = False) -> PolygonRun:
     """Train on ``domain`` toward ``goal`` with ``data_size`` exact points (None: infinite data,
-    physics off) corrupted by noise level ``noise``; evaluate on the fixed evaluation set."""
+    physics off) corrupted by noise level ``noise``; evaluate on the fixed evaluation set.
+    ``checkpoint_dir`` / ``resume``: as ``train_field``."""
     goal = as_points(goal, 2, "goal")[0]
     if data_size is not None and data_size < 0:
         raise InputError(f"--data must be >= 0 or 'inf', got {data_size}")
@@ -60,6 +63,7 @@ def train_polygon(domain: PolygonDomain, goal: np.ndarray, data_size: int | None
                                  config.data_placement, goal)
         dataset = add_noise(dataset, noise, noise_rng(config.seed))
         source = FixedData(dataset)
-    field, result = train_field(domain, goal, source, config, progress=progress)
+    field, result = train_field(domain, goal, source, config, progress=progress,
+                                checkpoint_dir=checkpoint_dir, resume=resume)
     metrics = evaluate(field, evalset or evaluation_set(domain, reference))
     return PolygonRun(field, result, dataset, metrics, reference)

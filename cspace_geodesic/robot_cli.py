@@ -27,6 +27,7 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 
 def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     """``cspace-geodesic train ROBOT.toml [--paths K] [--seed S] [--out DIR]``."""
+    from .cli import remove_checkpoint
     from .cspace_domain import CSpaceDomain
     from .ompl_data import PathDataConfig
     from .robot_metrics import fmm_metrics
@@ -45,8 +46,9 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     config = RobotTrainConfig(n_free=args.free or 20_000, n_boundary=args.boundary or 10_000,
                               bank_seed=train.seed, noise=args.noise, data=data)
     out = args.out or Path("runs") / domain.name
+    checkpoints = args.checkpoint_dir or out / "checkpoint"
     run = train_robot(domain, config, train, goal, args.workers, args.ray, args.cache_dir,
-                      progress=not args.quiet)
+                      progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume)
     metrics = fmm_metrics(run.field) if domain.dim <= 2 else None
     figure = None
     if domain.dim == 2:
@@ -54,9 +56,12 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
 
         figure = lambda path: robot_field_figure(path, run.field, run.data.paths)  # noqa: E731
     run.save(out, config, metrics=metrics.to_json() if metrics else None, figure=figure)
+    remove_checkpoint(checkpoints)
     if not args.quiet:
         r = run.result
-        print(f"{domain.name}: {run.data.n_paths} OMPL paths, {run.data.n_points} data points; "
+        pairs = " between random pairs (all-pairs field)" if train.all_pairs else ""
+        print(f"{domain.name}: {run.data.n_paths} OMPL paths{pairs}, {run.data.n_points} data "
+              f"points; "
               f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
               f"{'converged' if r.converged else 'not converged'}) in "
               f"{run.seconds['train']:.0f} s -> {out}")

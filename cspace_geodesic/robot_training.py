@@ -26,6 +26,7 @@ from .domain_hash import domain_hash
 from .errors import InputError
 from .field import METADATA_FILE, Field
 from .ompl_data import PathData, PathDataConfig, ompl_path_data
+from .pair_data import ompl_pair_data
 from .sample_bank import SampleBank, load_or_create_bank
 from .trainer import TrainResult, train_field
 
@@ -101,19 +102,24 @@ class RobotRun:
 
 def train_robot(domain: CSpaceDomain, config: RobotTrainConfig, train: TrainConfig,
                 goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
-                cache_dir: str | Path | None = None, progress: bool = True) -> RobotRun:
-    """Banks, OMPL data and training for ``domain``'s goal (default: the robot's)."""
+                cache_dir: str | Path | None = None, progress: bool = True,
+                checkpoint_dir: str | Path | None = None, resume: bool = False) -> RobotRun:
+    """Banks, OMPL data and training for ``domain``'s goal (default: the robot's); with
+    ``train.all_pairs``, d(x, y) from paths between random free pairs (``goal`` is the field's
+    default goal); ``checkpoint_dir`` / ``resume``: as ``train_field``."""
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
     t0 = time.perf_counter()
     bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
                                cache_dir, progress=progress)
     t1 = time.perf_counter()
-    data = ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir)
+    data = (ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
+            if train.all_pairs else
+            ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir))
     t2 = time.perf_counter()
     noisy = add_noise(data.dataset, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
     field, result = train_field(BankedDomain(domain, bank), goal, FixedData(noisy), train,
-                                progress=progress)
+                                progress=progress, checkpoint_dir=checkpoint_dir, resume=resume)
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, bank, domain_hash(domain),

@@ -2,15 +2,19 @@
 
 The cache key hashes the robot config (inline, absolute paths), the bytes of its URDF, SRDF and
 mesh files, the domain's sampling parameters, the counts and the seed; a change to any of them
-is a new file. Files are written atomically, so an interrupted run leaves no partial bank.
+is a new file. Files are written atomically, so an interrupted run leaves no partial bank; a
+lock per file makes two processes that need the same bank build it once (the second waits and
+loads it). A cache file that is unreadable or has the wrong shapes is rebuilt, never used.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,11 +22,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .atomic_io import write_atomic
+from .atomic_io import file_lock, write_atomic
 from .cspace_domain import CSpaceDomain
 from .domain_hash import domain_hash
 from .errors import InputError
 
+log = logging.getLogger(__name__)
 BANK_FORMAT = 1
 CHUNK = 256
 
@@ -71,10 +76,37 @@ def load_or_create_bank(domain: CSpaceDomain, n_free: int, n_boundary: int, seed
             raise InputError(f"number of {name} samples must be an integer >= 0, got {n!r}")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed)}.npz"
-    if path.is_file():
+    bank = _load_cached(path, n_free, n_boundary, domain.dim)
+    if bank is not None:
+        return bank
+    with file_lock(path):  # another process may be building this very bank: wait for it
+        bank = _load_cached(path, n_free, n_boundary, domain.dim)
+        return bank if bank is not None else _build(domain, n_free, n_boundary, seed, path,
+                                                    progress)
+
+
+def _load_cached(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
+    """The cached bank, or None when missing; a damaged file is reported and ignored."""
+    if not path.is_file():
+        return None
+    try:
         with np.load(path, allow_pickle=False) as z:
-            return SampleBank(z["free"], z["boundary"], z["normals"], z["on_limits"], path,
-                              True, 0.0, 0.0)
+            free, boundary = z["free"], z["boundary"]
+            normals, on_limits = z["normals"], z["on_limits"]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        log.warning("%s: unreadable cache file (%s); sampling it again", path, exc)
+        return None
+    shapes = (free.shape, boundary.shape, normals.shape, on_limits.shape, on_limits.dtype)
+    if shapes != ((n_free, dim), (n_boundary, dim), (n_boundary, dim), (n_boundary,),
+                  np.dtype(bool)):
+        log.warning("%s: cache file has the wrong shapes %s; sampling it again", path, shapes)
+        return None
+    return SampleBank(free, boundary, normals, on_limits, path, True, 0.0, 0.0)
+
+
+def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: Path,
+           progress: bool) -> SampleBank:
+    """Sample the bank and write it to ``path`` (atomically)."""
     rng = np.random.default_rng(seed)
     free, t_free = _chunks(n_free, lambda k: domain.sample_interior(k, rng), domain.dim,
                            f"{domain.name} free", progress)

@@ -20,6 +20,10 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise InputError(f"{path}: is a directory, expected a TOML file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid TOML (nested too deeply)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
 
 
 def check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:

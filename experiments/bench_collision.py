@@ -1,10 +1,15 @@
 """Collision checks and boundary samples per second for planar2, Panda and UR5.
 
-Batched (one FK call for the whole batch + FCL broadphase managers) against a naive loop (FK one
-configuration at a time, every link shape against every obstacle with ``fcl.collide``), measured
-side by side in one run; also the normal accuracy (cosine to finite differences of clearance)
-and the share of boundary samples on joint-limit faces. Writes
-experiments/results/bench_collision.json.
+Three implementations of the same answer, side by side in one run (interleaved rounds, median):
+"batched" is ``RobotCollision.in_collision`` — one FK call for the whole batch, the FCL objects
+and their geometry reused (only transforms set), and a vectorised bounding-sphere broad phase
+(collision_filter.py) that sends only the pairs that can touch to FCL; "FCL broadphase" is the
+implementation before issue 7 (every object placed per configuration, DynamicAABBTree managers
+for robot against scene, every allowed self pair tested: ``broadphase_in_collision``); "naive"
+is FK one configuration at a time and every link shape against every obstacle with
+``fcl.collide``. Also segment certification (``segment_valid``, 0.05-rad segments at 0.01 rad),
+the normal accuracy (cosine to finite differences of clearance) and the share of boundary
+samples on joint-limit faces. Writes experiments/results/bench_collision.json.
 
     OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_collision.py [--configs 2000]
 """
@@ -12,32 +17,17 @@ experiments/results/bench_collision.json.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from bench_common import interleaved, machine, median
 
 from cspace_geodesic.atomic_io import write_json
 from cspace_geodesic.cspace_domain import CSpaceDomain
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def machine() -> dict:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
-            "platform": platform.platform(), "python": platform.python_version(),
-            "torch": torch.__version__, "torch_threads": torch.get_num_threads()}
 
 
 def rate(fn, n: int) -> float:
@@ -57,16 +47,28 @@ def normal_cosines(dom: CSpaceDomain, p: np.ndarray, n: np.ndarray, h: float = 1
     return np.array(out)
 
 
-def bench(name: str, n_cfg: int, n_naive: int, n_boundary: int, n_cos: int) -> dict:
+def bench(name: str, n_cfg: int, n_naive: int, n_boundary: int, n_cos: int,
+          rounds: int = 3) -> dict:
     dom = CSpaceDomain.from_toml(ROOT / "robots" / f"{name}.toml")
     col = dom.robot.collision
     rng = np.random.default_rng(0)
     q = rng.uniform(dom.bounds[0], dom.bounds[1], size=(n_cfg, dom.dim))
     col.in_collision(q[:10])  # warm-up
-    batched = rate(lambda: col.in_collision(q), n_cfg)
-    naive = rate(lambda: col.naive_in_collision(q[:n_naive]), n_naive)
+    times = interleaved({"batched": lambda: col.in_collision(q),
+                         "broadphase": lambda: col.broadphase_in_collision(q),
+                         "naive": lambda: col.naive_in_collision(q[:n_naive])}, rounds)
+    batched, broadphase = n_cfg / median(times["batched"]), n_cfg / median(times["broadphase"])
+    naive = n_naive / median(times["naive"])
     agree = bool(np.array_equal(col.in_collision(q[:n_naive]),
                                 col.naive_in_collision(q[:n_naive])))
+    agree_broadphase = bool(np.array_equal(col.in_collision(q), col.broadphase_in_collision(q)))
+    seg_rng = np.random.default_rng(1)  # its own draws: the boundary sample below is unchanged
+    free = dom.sample_interior(n_cfg // 20, seg_rng)
+    step = seg_rng.normal(size=free.shape)
+    ends = free + 0.05 * step / np.linalg.norm(step, axis=1, keepdims=True)
+    t0 = time.perf_counter()
+    dom.segment_valid(free, ends)
+    segments = len(free) / (time.perf_counter() - t0)
     clearance = rate(lambda: col.clearance(q[:n_naive]), n_naive)
     start = time.perf_counter()
     p, nrm = dom.sample_boundary(n_boundary, rng)
@@ -76,8 +78,11 @@ def bench(name: str, n_cfg: int, n_naive: int, n_boundary: int, n_cos: int) -> d
     cos = normal_cosines(dom, p[obs], nrm[obs])
     free_fraction = float(1 - col.in_collision(q).mean())
     row = {"robot": name, "dof": dom.dim, "collision_free_fraction": free_fraction,
-           "checks_per_s_batched": batched, "checks_per_s_naive": naive,
-           "speedup": batched / naive, "naive_agrees": agree, "clearance_per_s": clearance,
+           "checks_per_s_batched": batched, "checks_per_s_broadphase": broadphase,
+           "checks_per_s_naive": naive, "speedup": batched / naive,
+           "speedup_over_broadphase": batched / broadphase, "naive_agrees": agree,
+           "broadphase_agrees": agree_broadphase, "segments_per_s": segments,
+           "clearance_per_s": clearance,
            "boundary_samples_per_s": boundary_rate,
            "boundary_share_joint_limits": float(on_limits.mean()),
            "boundary_share_obstacles": float(1 - on_limits.mean()),
@@ -96,12 +101,15 @@ def main() -> None:
     torch.set_num_threads(1)
     rows = [bench(name, args.configs, max(50, args.configs // 10), args.boundary, 100)
             for name in ("planar2", "panda", "ur5")]
-    print(f"{'robot':8} {'batched/s':>10} {'naive/s':>9} {'ratio':>6} {'clear/s':>8} "
-          f"{'bound/s':>8} {'on limits':>9} {'cos>0.99':>8}")
+    print(f"{'robot':8} {'batched/s':>10} {'FCL bp/s':>9} {'naive/s':>9} {'×bp':>5} "
+          f"{'×naive':>6} {'segm/s':>7} {'clear/s':>8} {'bound/s':>8} {'on limits':>9} "
+          f"{'cos>0.99':>8}")
     for r in rows:
-        print(f"{r['robot']:8} {r['checks_per_s_batched']:10.0f} {r['checks_per_s_naive']:9.0f} "
-              f"{r['speedup']:6.1f} {r['clearance_per_s']:8.0f} {r['boundary_samples_per_s']:8.1f} "
-              f"{100 * r['boundary_share_joint_limits']:8.1f}% "
+        print(f"{r['robot']:8} {r['checks_per_s_batched']:10.0f} "
+              f"{r['checks_per_s_broadphase']:9.0f} {r['checks_per_s_naive']:9.0f} "
+              f"{r['speedup_over_broadphase']:5.1f} {r['speedup']:6.1f} "
+              f"{r['segments_per_s']:7.0f} {r['clearance_per_s']:8.0f} "
+              f"{r['boundary_samples_per_s']:8.1f} {100 * r['boundary_share_joint_limits']:8.1f}% "
               f"{100 * r['normal_cosine_fraction_above_0.99']:7.1f}%")
     write_json(args.out, {"machine": machine(), "command": "OMP_NUM_THREADS=1 .venv/bin/python "
                           "experiments/bench_collision.py", "args": {k: str(v) for k, v in

@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> None:
         from viz.robot_figure import robot_field_figure
 
         planner = NeuralPlanner(run.field)
-        plans = [planner.plan(s).path for s in cmp.starts[:20]]
+        plans = [r.path for r in planner.plan_batch(cmp.starts[:20])]
         robot_field_figure(out / "field.png", run.field, run.data.paths, plans)
     print(text)
     print(f"[{name}] results -> {out}; field -> {run_dir} "
