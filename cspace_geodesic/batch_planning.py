@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from .certification import certify_segments
 from .domain import Domain
 from .errors import InputError, as_points
 from .field import Field
@@ -86,10 +87,11 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: Pl
     return paths, failure
 
 
-def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32
-                           ) -> list[int | None]:
-    """Index of the first segment of each path that ``domain.segment_valid`` rejects (None:
-    all valid), checking ``wave`` segments of every unresolved path per call."""
+def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32,
+                           subdivision: int = 1) -> list[int | None]:
+    """Index of the first segment of each path that the certification rejects (None: all
+    valid; ``certify_segments`` at the Domain's resolution / ``subdivision``), checking
+    ``wave`` segments of every unresolved path per call."""
     if wave < 1:
         raise InputError(f"wave must be >= 1 segment, got {wave}")
     first: list[int | None] = [None] * len(paths)
@@ -99,7 +101,7 @@ def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 
         parts = [(k, paths[k][offset:offset + wave + 1]) for k in todo]
         a = np.concatenate([p[:-1] for _, p in parts])
         b = np.concatenate([p[1:] for _, p in parts])
-        ok = domain.segment_valid(a, b)
+        ok = certify_segments(domain, a, b, subdivision)
         at, nxt = 0, []
         for k, p in parts:
             seg = ok[at:at + len(p) - 1]
@@ -124,7 +126,8 @@ def plan_batch(field: Field, starts: np.ndarray, config: PlannerConfig | None = 
     goal = np.asarray(field.goal, dtype=np.float64)
     paths, failures = descend_batch(field, starts, goal, config)
     steps = [len(p) - 1 for p in paths]
-    for k, bad in enumerate(first_invalid_segments(field.domain, paths, wave)):
+    for k, bad in enumerate(first_invalid_segments(field.domain, paths, wave,
+                                                   config.certify_subdivision)):
         if bad is not None:
             paths[k], failures[k] = paths[k][:bad + 1], Failure.COLLISION
     seconds = (time.perf_counter() - t0) / max(len(starts), 1)

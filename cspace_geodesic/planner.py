@@ -16,6 +16,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from .certification import certify_segments
 from .errors import InputError
 from .field import Field
 from .ompl_planner import OmplConfig, OmplPlanner, path_length
@@ -58,6 +59,9 @@ class PlannerConfig:
     """Simplification time of the repaired part (s)."""
     seed: int = 0
     """Seed of the repair's OMPL random numbers."""
+    certify_subdivision: int = 4
+    """Reported paths are certified at the Domain's resolution divided by this
+    (certification.py); 1 certifies at the Domain's own resolution."""
 
     def __post_init__(self) -> None:
         for name in ("step", "min_step", "step_fraction", "goal_tolerance", "repair_budget"):
@@ -65,7 +69,7 @@ class PlannerConfig:
                 raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
         if self.min_step > self.step:
             raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
-        for name in ("max_steps", "stall_steps"):
+        for name in ("max_steps", "stall_steps", "certify_subdivision"):
             if getattr(self, name) < 1:
                 raise InputError(f"planner field {name!r} must be >= 1, got {getattr(self, name)}")
 
@@ -129,8 +133,7 @@ class NeuralPlanner:
         t0 = time.perf_counter()
         path, failure = self._descend(start, goal)
         steps = len(path) - 1
-        ok = self.domain.segment_valid(path[:-1], path[1:]) if len(path) > 1 else \
-            np.ones(0, bool)
+        ok = certify_segments(self.domain, path[:-1], path[1:], self.config.certify_subdivision)
         bad = np.flatnonzero(~ok)
         if len(bad):
             path, failure = path[:bad[0] + 1], Failure.COLLISION
@@ -160,7 +163,9 @@ class NeuralPlanner:
             planner=c.repair_planner, budget=c.repair_budget, simplify=c.repair_simplify,
             seed=c.seed))
         seconds = raw.seconds + repair.seconds
-        if not repair.exact:
+        # OMPL checked its motions at the Domain's resolution: certify them finer
+        if not repair.exact or not certify_segments(self.domain, repair.path[:-1],
+                                                    repair.path[1:], c.certify_subdivision).all():
             return PlanResult(False, raw.path, raw.length, seconds, Failure.REPAIR_FAILED,
                               raw.steps, True, raw.failure, repair.seconds)
         path = np.concatenate([raw.path, repair.path[1:]])

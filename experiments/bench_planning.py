@@ -5,8 +5,9 @@ free starts (seed 0). Every query is a raw descent plus the certification of all
 (a plan is certified whether it succeeds or is cut at its first collision): sequential is
 ``NeuralPlanner.plan`` start after start, batched is ``NeuralPlanner.plan_batch`` on B starts at
 once. Also "sequential, before issue 7": the same planner with the field's gradient by autograd
-in float32 and the FCL broad phase per configuration (``broadphase_in_collision``), the code
-the committed comparison tables were made with. Sequential and batched plans are compared
+in float32, the FCL broad phase per configuration (``broadphase_in_collision``) and
+certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
+certifies 4x finer, certification.py), the code the committed comparison tables were made with. Sequential and batched plans are compared
 query by query; the time of descent and certification is split; cProfile shows where a query's
 time goes. Writes experiments/results/bench_planning.json and .md.
 
@@ -28,9 +29,10 @@ from bench_common import machine, md_table, median
 
 from cspace_geodesic.atomic_io import write_atomic, write_json
 from cspace_geodesic.batch_planning import descend_batch, first_invalid_segments
+from cspace_geodesic.certification import certify_segments
 from cspace_geodesic.errors import as_points
 from cspace_geodesic.field import Field
-from cspace_geodesic.planner import NeuralPlanner
+from cspace_geodesic.planner import NeuralPlanner, PlannerConfig
 from cspace_geodesic.robot_training import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,16 +76,17 @@ def split(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     t0 = time.perf_counter()
     paths = [planner._descend(s, goal)[0] for s in starts]
     t1 = time.perf_counter()
+    k = cfg.certify_subdivision  # the planner certifies at dom.resolution / k
     for p in paths:
         if len(p) > 1:
-            dom.segment_valid(p[:-1], p[1:])
+            certify_segments(dom, p[:-1], p[1:], k)
     t2 = time.perf_counter()
     bpaths, _ = descend_batch(field, starts, goal, cfg)
     t3 = time.perf_counter()
-    first_invalid_segments(dom, bpaths)
+    first_invalid_segments(dom, bpaths, subdivision=k)
     t4 = time.perf_counter()
     checked = sum(int(np.maximum(1, np.ceil(np.linalg.norm(np.diff(p, axis=0), axis=1)
-                                            / dom.resolution)).sum() + len(p) - 1)
+                                            / (dom.resolution / k))).sum() + len(p) - 1)
                   for p in paths if len(p) > 1)
     return {"queries": len(starts), "sequential_descent_s": t1 - t0,
             "sequential_certification_s": t2 - t1, "batched_descent_s": t3 - t2,
@@ -129,7 +132,10 @@ def main() -> None:
     starts = field.domain.sample_interior(args.queries, np.random.default_rng(0))
     planner = NeuralPlanner(field)
     col = field.domain.robot.collision
-    old = NeuralPlanner(AutogradField(field.model, field.domain, field.goal, field.config))
+    # before issue 7 and the certification fix: autograd field, FCL broad phase, certification
+    # at the Domain's own resolution
+    old = NeuralPlanner(AutogradField(field.model, field.domain, field.goal, field.config),
+                        PlannerConfig(certify_subdivision=1))
 
     def before(s: np.ndarray) -> tuple[float, list]:
         col.in_collision = col.broadphase_in_collision  # the FCL path before the sphere filter

@@ -3,8 +3,10 @@
 Each query is a random free start (seeded) planned to the field's goal by raw gradient descent
 (``NeuralPlanner.plan``); every ``--hybrid-every``-th query that the descent fails is also
 planned with the OMPL repair (``plan_hybrid``), reported apart. Every path reported successful
-is re-checked by an independent ``CSpaceDomain`` built from the same robot config with a 4x
-finer segment resolution (self-collision included: non-adjacent link pairs minus the SRDF's).
+is re-checked by an independent ``CSpaceDomain`` built from the same robot config with a
+segment resolution 4x finer than the one the planner certifies at (the Domain's resolution /
+``PlannerConfig.certify_subdivision``; self-collision included: non-adjacent link pairs minus
+the SRDF's).
 The process's resident memory (RSS) is read after every query, and after a garbage collection
 and glibc's ``malloc_trim`` before the first query, after query 100 and at the end: memory the
 allocator keeps after it was freed shows in the first, a leak in both.
@@ -200,10 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     field = load_robot_field(args.field, args.robot)
     domain = field.domain
-    fine = CSpaceDomain.from_toml(args.robot, resolution=domain.resolution / FINER)
+    planner = NeuralPlanner(field)
+    certified = domain.resolution / planner.config.certify_subdivision  # what plans certify at
+    fine = CSpaceDomain.from_toml(args.robot, resolution=certified / FINER)
     if not fine.robot.collision.self_pairs:
         raise RuntimeError("the re-check domain has no self-collision pairs")
-    planner = NeuralPlanner(field)
     import matplotlib.pyplot  # noqa: F401  (imported before RSS start: the saves use it)
 
     rng = np.random.default_rng(np.random.SeedSequence([args.seed, 5]))
@@ -234,10 +237,10 @@ def main(argv: list[str] | None = None) -> int:
                                                          if r["kind"] == "raw"))
         if (k + 1) % args.save_every == 0:
             save(args.out, summary(args, records, rss, rss_start, time.perf_counter() - t0,
-                                   fine, domain.resolution), figure=False)
+                                   fine, certified), figure=False)
     bar.close()
     seconds = time.perf_counter() - t0
-    result = summary(args, records, rss, rss_start, seconds, fine, domain.resolution,
+    result = summary(args, records, rss, rss_start, seconds, fine, certified,
                      (start_trimmed, warm_trimmed, trimmed_rss_mib()))
     save(args.out, result)
     bad = result["raw"]["recheck_failures"] + result["hybrid"]["recheck_failures"]

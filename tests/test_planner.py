@@ -33,8 +33,9 @@ def test_short_training_cuts_the_error_against_fmm(run, fmm):
 
 def test_successful_plans_are_collision_free_at_4x_finer_resolution(run):
     domain = run.field.domain
-    fine = CSpaceDomain(domain.robot, resolution=domain.resolution / 4)
     planner = NeuralPlanner(run.field)
+    certified = domain.resolution / planner.config.certify_subdivision
+    fine = CSpaceDomain(domain.robot, resolution=certified / 4)
     starts = domain.sample_interior(12, np.random.default_rng(3))
     results = [planner.plan(s) for s in starts]
     wins = [r for r in results if r.success]
