@@ -27,28 +27,41 @@ class Dataset:
     """Shape [N]."""
     gradient: np.ndarray
     """Shape [N, dim], unit vectors pointing away from the goal."""
+    goals: np.ndarray | None = None
+    """Shape [N, dim]: each tuple's own goal (all-pairs data); None: the field's goal."""
 
     def __post_init__(self) -> None:
         n, dim = self.points.shape
         if self.distance.shape != (n,) or self.gradient.shape != (n, dim):
             raise ValueError(f"dataset shapes disagree: points {self.points.shape}, "
                              f"distance {self.distance.shape}, gradient {self.gradient.shape}")
+        if self.goals is not None and self.goals.shape != (n, dim):
+            raise ValueError(f"dataset goals have shape {self.goals.shape}, expected {(n, dim)}")
 
     def __len__(self) -> int:
         return len(self.points)
 
+    def subset(self, idx: np.ndarray) -> Dataset:
+        """The tuples at indices ``idx`` [M] (goals kept)."""
+        return Dataset(self.points[idx], self.distance[idx], self.gradient[idx],
+                       None if self.goals is None else self.goals[idx])
+
     def save(self, path: str | Path) -> None:
-        """Write points, distance and gradient to an .npz file, atomically."""
+        """Write points, distance, gradient (and goals, if any) to an .npz file, atomically."""
+        goals = {} if self.goals is None else {"goals": self.goals}
+
         def _write(tmp: Path) -> None:
             with open(tmp, "wb") as fh:
-                np.savez(fh, points=self.points, distance=self.distance, gradient=self.gradient)
+                np.savez(fh, points=self.points, distance=self.distance, gradient=self.gradient,
+                         **goals)
         write_atomic(path, _write)
 
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
         """Read a dataset written by ``save``."""
         with np.load(path, allow_pickle=False) as z:
-            return cls(z["points"], z["distance"], z["gradient"])
+            goals = z["goals"] if "goals" in z.files else None
+            return cls(z["points"], z["distance"], z["gradient"], goals)
 
 
 def sample_dataset(domain: Domain, reference: Reference, n: int,
@@ -81,4 +94,5 @@ def add_noise(data: Dataset, eta: float, rng: np.random.Generator) -> Dataset:
     xi = rng.exponential(scale=eta, size=len(data))
     g = data.gradient + rng.normal(0.0, eta, size=data.gradient.shape)
     g /= np.linalg.norm(g, axis=1, keepdims=True)
-    return Dataset(data.points.copy(), data.distance * (1 + xi), g)
+    return Dataset(data.points.copy(), data.distance * (1 + xi), g,
+                   None if data.goals is None else data.goals.copy())

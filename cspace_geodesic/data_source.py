@@ -30,7 +30,7 @@ class FixedData(DataSource):
         if n <= size:
             return self.data
         idx = rng.choice(n, size=size, replace=False)
-        return Dataset(self.data.points[idx], self.data.distance[idx], self.data.gradient[idx])
+        return self.data.subset(idx)
 
 
 @dataclass

@@ -7,7 +7,8 @@ free starts (seed 0). Every query is a raw descent plus the certification of all
 once. Also "sequential, before issue 7": the same planner with the field's gradient by autograd
 in float32, the FCL broad phase per configuration (``broadphase_in_collision``) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
-certifies 4x finer, certification.py), the code the committed comparison tables were made with. Sequential and batched plans are compared
+certifies 4x finer, certification.py), the code the committed comparison tables were made
+with. Sequential and batched plans are compared
 query by query; the time of descent and certification is split; cProfile shows where a query's
 time goes. Writes experiments/results/bench_planning.json and .md.
 
