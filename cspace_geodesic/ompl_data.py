@@ -20,6 +20,7 @@ import json
 import logging
 import time
 import zipfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -158,15 +159,38 @@ def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, wo
               ray_address: str | None, file: Path | None) -> PathData:
     """Plan the K paths (in parallel) and label them."""
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 3]))
+
+    def endpoints(need: int) -> np.ndarray:
+        starts = _starts(domain, goal, need, config.spread_starts, rng)
+        return np.stack([starts, np.broadcast_to(goal, starts.shape)], axis=1)
+
+    def no_path(failures: int, found: int) -> str:
+        return (f"{domain.name}: OMPL {config.planner} found no exact path to the goal "
+                f"{np.round(goal, 4).tolist()} within {config.budget} s from {failures} random "
+                f"starts (found {found} of {config.paths}); raise the budget or check that the "
+                f"goal is reachable")
+
+    paths, failures, seconds = plan_exact_paths(domain, config, endpoints, workers, ray_address,
+                                                no_path)
+    return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
+
+
+def plan_exact_paths(domain: CSpaceDomain, config: PathDataConfig,
+                     endpoints: Callable[[int], np.ndarray], workers: int,
+                     ray_address: str | None, no_path: Callable[[int, int], str]
+                     ) -> tuple[tuple[np.ndarray, ...], int, float]:
+    """Plan ``config.paths`` exact OMPL paths in parallel between the endpoints that
+    ``endpoints(need)`` draws ([need, 2, dof]: start, goal), drawing again for the failures;
+    more than ``config.max_failures`` failures raise InputError(``no_path(failures, found)``).
+    Returns the paths in a stable order (whatever the completion order), the failure count and
+    the seconds taken."""
     meta = domain.to_metadata()
     t0 = time.perf_counter()
     found: list[tuple[int, np.ndarray]] = []
     failures, attempt = 0, 0
     while len(found) < config.paths:
-        need = config.paths - len(found)
-        starts = _starts(domain, goal, need, config.spread_starts, rng)
         tasks = []
-        for start in starts:
+        for start, goal in endpoints(config.paths - len(found)):
             ompl = OmplConfig(planner=config.planner, budget=config.budget,
                               simplify=config.simplify, first_solution=config.first_solution,
                               seed=config.seed * 100_003 + attempt)
@@ -180,14 +204,9 @@ def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, wo
             else:
                 failures += 1
         if failures > config.max_failures:
-            raise InputError(f"{domain.name}: OMPL {config.planner} found no exact path to the "
-                             f"goal {np.round(goal, 4).tolist()} within {config.budget} s from "
-                             f"{failures} random starts (found {len(found)} of {config.paths}); "
-                             f"raise the budget or check that the goal is reachable")
-    found.sort(key=lambda item: item[0])  # a stable order whatever the completion order
-    paths = tuple(p for _, p in found)
-    seconds = time.perf_counter() - t0
-    return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
+            raise InputError(no_path(failures, len(found)))
+    found.sort(key=lambda item: item[0])
+    return tuple(p for _, p in found), failures, time.perf_counter() - t0
 
 
 def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,

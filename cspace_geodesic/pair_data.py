@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -22,10 +21,16 @@ from .atomic_io import file_lock
 from .cspace_domain import CSpaceDomain
 from .data import Dataset
 from .domain_hash import domain_hash
-from .errors import InputError
-from .ompl_data import DATA_FORMAT, PathData, PathDataConfig, _from_paths, _load, _save, label_path
-from .ompl_planner import OmplConfig, plan_task
-from .parallel import run_parallel
+from .ompl_data import (
+    DATA_FORMAT,
+    PathData,
+    PathDataConfig,
+    _from_paths,
+    _load,
+    _save,
+    label_path,
+    plan_exact_paths,
+)
 from .sample_bank import default_cache_dir
 
 
@@ -61,35 +66,18 @@ def _generate(domain: CSpaceDomain, config: PathDataConfig, workers: int,
               ray_address: str | None, file: Path | None) -> PathData:
     """Plan the pair paths (in parallel), in a stable order."""
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 5]))
-    meta = domain.to_metadata()
-    t0 = time.perf_counter()
-    found: list[tuple[int, np.ndarray]] = []
-    failures, attempt = 0, 0
-    while len(found) < config.paths:
-        need = config.paths - len(found)
-        ends = domain.sample_interior(2 * need, rng).reshape(need, 2, domain.dim)
-        tasks = []
-        for start, goal in ends:
-            ompl = OmplConfig(planner=config.planner, budget=config.budget,
-                              simplify=config.simplify, first_solution=config.first_solution,
-                              seed=config.seed * 100_003 + attempt)
-            tasks.append((attempt, meta, start, goal, ompl))
-            attempt += 1
-        for outcome in run_parallel(plan_task, tasks, workers, ray_address):
-            if not outcome.ok:
-                raise RuntimeError(f"OMPL data worker failed:\n{outcome.error}")
-            if outcome.value.exact:
-                found.append((outcome.task[0], outcome.value.path))
-            else:
-                failures += 1
-        if failures > config.max_failures:
-            raise InputError(f"{domain.name}: OMPL {config.planner} found no exact path within "
-                             f"{config.budget} s for {failures} random free pairs (found "
-                             f"{len(found)} of {config.paths}); raise the budget")
-    found.sort(key=lambda item: item[0])
-    paths = tuple(p for _, p in found)
-    return _from_paths(paths, config.spacing, domain.dim, failures, time.perf_counter() - t0,
-                       file)
+
+    def endpoints(need: int) -> np.ndarray:
+        return domain.sample_interior(2 * need, rng).reshape(need, 2, domain.dim)
+
+    def no_path(failures: int, found: int) -> str:
+        return (f"{domain.name}: OMPL {config.planner} found no exact path within "
+                f"{config.budget} s for {failures} random free pairs (found {found} of "
+                f"{config.paths}); raise the budget")
+
+    paths, failures, seconds = plan_exact_paths(domain, config, endpoints, workers, ray_address,
+                                                no_path)
+    return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
 
 
 def _with_goals(data: PathData, config: PathDataConfig) -> PathData:

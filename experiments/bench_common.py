@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cspace_geodesic.atomic_io import write_atomic, write_json
+
 
 def machine(device: str = "cpu") -> dict:
     """CPU model, cores, load, platform, Python, torch and its thread count (and the GPU)."""
@@ -65,3 +67,12 @@ def md_table(header: list[str], rows: list[list[object]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def save_results(out: Path, result: dict, text: str) -> None:
+    """Write the result JSON to ``out`` and its markdown beside it (``.md``), atomically, and
+    print the markdown and where it went."""
+    write_json(out, result)
+    write_atomic(out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
+    print(text)
+    print(f"-> {out}")

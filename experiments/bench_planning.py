@@ -26,9 +26,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import machine, md_table, median
+from bench_common import machine, md_table, median, save_results
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
 from cspace_geodesic.batch_planning import descend_batch, first_invalid_segments
 from cspace_geodesic.certification import certify_segments
 from cspace_geodesic.errors import as_points
@@ -182,11 +181,7 @@ def main() -> None:
         "failures_batch_1000": {str(f): sum(r.failure == f for r in plans["batch 1000"])
                                 for f in {r.failure for r in plans["batch 1000"]}},
         "time_split": parts, "profiles": prof}
-    write_json(args.out, result)
-    text = markdown(result)
-    write_atomic(args.out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
-    print(text)
-    print(f"-> {args.out}")
+    save_results(args.out, result, markdown(result))
 
 
 def markdown(r: dict) -> str:

@@ -25,11 +25,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import interleaved, machine, md_table, median, sync
+from bench_common import interleaved, machine, md_table, median, save_results, sync
 from torch.nn import functional as F
 
 import cspace_geodesic as cg
-from cspace_geodesic.atomic_io import write_atomic, write_json
 from cspace_geodesic.fast_gradient import batch_distance_and_gradient
 from cspace_geodesic.losses import data_loss, eikonal_loss, soner_loss
 from cspace_geodesic.model import GeodesicModel
@@ -353,11 +352,7 @@ def main() -> None:
     result = {"machine": machine(args.device), "command": COMMAND,
               "args": {k: str(v) for k, v in vars(args).items()}, "dims": dims,
               "trainer": trainer}
-    write_json(args.out, result)
-    text = markdown(result)
-    write_atomic(args.out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
-    print(text)
-    print(f"-> {args.out}")
+    save_results(args.out, result, markdown(result))
 
 
 if __name__ == "__main__":

@@ -30,9 +30,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import machine, md_table, median
+from bench_common import machine, md_table, median, save_results
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
 from cspace_geodesic.banked_domain import BankedDomain
 from cspace_geodesic.config import TrainConfig
 from cspace_geodesic.cspace_domain import CSpaceDomain
@@ -193,11 +192,7 @@ def main() -> None:
             print(json.dumps(robots[-1]["training"]), flush=True)
     result = {"machine": machine(args.device), "command": COMMAND,
               "args": {k: str(v) for k, v in vars(args).items()}, "robots": robots}
-    write_json(args.out, result)
-    text = markdown(result)
-    write_atomic(args.out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
-    print(text)
-    print(f"-> {args.out}")
+    save_results(args.out, result, markdown(result))
 
 
 if __name__ == "__main__":

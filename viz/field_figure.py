@@ -12,8 +12,20 @@ import numpy as np  # noqa: E402
 
 from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
 from cspace_geodesic.data import Dataset, Reference  # noqa: E402
+from cspace_geodesic.domain import Domain  # noqa: E402
 from cspace_geodesic.field import Field  # noqa: E402
 from cspace_geodesic.polygon_domain import PolygonDomain  # noqa: E402
+
+
+def domain_grid(domain: Domain, resolution: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A resolution × resolution grid over a 2D domain's bounds: the mesh gx, gy [R, R], its
+    points [R², 2] and which of them lie in the domain (bool [R²])."""
+    low, high = domain.bounds
+    xs, ys = np.linspace(low[0], high[0], resolution), np.linspace(low[1], high[1], resolution)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    return gx, gy, pts, domain.contains(pts)
 
 
 def draw_field(ax: plt.Axes, field: Field, data: Dataset | None = None,
@@ -23,10 +35,7 @@ def draw_field(ax: plt.Axes, field: Field, data: Dataset | None = None,
     contours (dashed, when given), gradient arrows, the boundary, data points and the goal."""
     domain = field.domain
     low, high = domain.bounds
-    xs, ys = np.linspace(low[0], high[0], resolution), np.linspace(low[1], high[1], resolution)
-    gx, gy = np.meshgrid(xs, ys)
-    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    inside = domain.contains(pts)
+    gx, gy, pts, inside = domain_grid(domain, resolution)
     dist = np.full(len(pts), np.nan)
     dist[inside] = field.distance(pts[inside])
     dist = dist.reshape(gx.shape)
@@ -79,10 +88,7 @@ def draw_error_map(ax: plt.Axes, field: Field, reference: Reference, resolution:
     the reference is undefined); returns the image for a colour bar."""
     domain = field.domain
     low, high = domain.bounds
-    xs, ys = np.linspace(low[0], high[0], resolution), np.linspace(low[1], high[1], resolution)
-    gx, gy = np.meshgrid(xs, ys)
-    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    inside = domain.contains(pts)
+    gx, gy, pts, inside = domain_grid(domain, resolution)
     err = np.full(len(pts), np.nan)
     if inside.any():
         err[inside] = np.abs(field.distance(pts[inside]) - reference(pts[inside])[0])
