@@ -88,7 +88,7 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: Pl
 
 
 def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32,
-                           subdivision: int = 1) -> list[int | None]:
+                           subdivision: int = 1, prove: bool = False) -> list[int | None]:
     """Index of the first segment of each path that the certification rejects (None: all
     valid; ``certify_segments`` at the Domain's resolution / ``subdivision``), checking
     ``wave`` segments of every unresolved path per call."""
@@ -101,7 +101,7 @@ def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 
         parts = [(k, paths[k][offset:offset + wave + 1]) for k in todo]
         a = np.concatenate([p[:-1] for _, p in parts])
         b = np.concatenate([p[1:] for _, p in parts])
-        ok = certify_segments(domain, a, b, subdivision)
+        ok = certify_segments(domain, a, b, subdivision, prove)
         at, nxt = 0, []
         for k, p in parts:
             seg = ok[at:at + len(p) - 1]
@@ -127,7 +127,8 @@ def plan_batch(field: Field, starts: np.ndarray, config: PlannerConfig | None = 
     paths, failures = descend_batch(field, starts, goal, config)
     steps = [len(p) - 1 for p in paths]
     for k, bad in enumerate(first_invalid_segments(field.domain, paths, wave,
-                                                   config.certify_subdivision)):
+                                                   config.certify_subdivision,
+                                                   config.certify_proof)):
         if bad is not None:
             paths[k], failures[k] = paths[k][:bad + 1], Failure.COLLISION
     seconds = (time.perf_counter() - t0) / max(len(starts), 1)

@@ -16,6 +16,7 @@ import numpy as np
 
 from .collision_filter import SphereFilter, bounding_box, bounding_sphere
 from .kinematics import Kinematics
+from .motion_bound import object_motion_radii
 from .scene import Obstacle, fcl_geometry, load_mesh, scene_objects
 from .urdf_model import UrdfModel
 
@@ -129,6 +130,11 @@ class RobotCollision:
             box_poses=[ob.pose() for ob in obstacles], box_centers=[c for c, _ in boxes],
             box_halves=[h for _, h in boxes])
         """Vectorised bounding-sphere broad phase of ``in_collision`` (collision_filter.py)."""
+        self.motion_radii = object_motion_radii(
+            model, kinematics.active, [self.links[k] for k in self._owner], self._origins,
+            np.array([c for c, _ in spheres]).reshape(-1, 3), np.array([r for _, r in spheres]))
+        """[M, dof]: along a segment a → b, object m moves at most |b − a| @ motion_radii[m]
+        metres (motion_bound.py)."""
 
     def _static_check(self) -> list[tuple[str, str]]:
         static = [k for k, m in enumerate(self._moving) if not m]
@@ -190,6 +196,40 @@ class RobotCollision:
                     placed[m] = n
             if fcl.collide(objs[a], objs[b] if b >= 0 else scene[~b], req, fcl.CollisionResult()):
                 out[n], done = True, n
+        return out
+
+    def checked_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every pair a query checks, as (robot object [P], other [P]: object >= 0 or
+        ~obstacle < 0): the self pairs first, then each moving object against each obstacle
+        (the column order of ``pair_lower_bounds``)."""
+        pairs = np.asarray(self.self_pairs, dtype=np.int64).reshape(-1, 2)
+        moving, n_obs = self._filter.moving, len(self.obstacles)
+        return (np.concatenate([pairs[:, 0], np.repeat(moving, n_obs)]),
+                np.concatenate([pairs[:, 1], np.tile(~np.arange(n_obs), len(moving))]))
+
+    def pair_lower_bounds(self, poses: np.ndarray) -> np.ndarray:
+        """Lower bounds (m, clamped at 0) of the distance of every ``checked_pairs`` pair from
+        bounding spheres and boxes, [N, P], for object poses [N, M, 4, 4]."""
+        self_gap, scene_gap = self._filter.gaps(poses)
+        return np.maximum(np.concatenate([self_gap, scene_gap.reshape(len(poses), -1)], 1), 0.0)
+
+    def pair_distances(self, poses: np.ndarray, config: np.ndarray, first: np.ndarray,
+                       other: np.ndarray) -> np.ndarray:
+        """FCL distance (m; 0 in contact or overlap) of robot object ``first[i]`` to object
+        ``other[i]`` (>= 0) or obstacle ``~other[i]`` (< 0), both placed at configuration
+        ``config[i]`` of the object poses [N, M, 4, 4]; [I]."""
+        out = np.zeros(len(config))
+        objs, scene, req = self._objects, self._scene, fcl.DistanceRequest()
+        placed = [-1] * len(objs)
+        for i in np.argsort(config, kind="stable").tolist():
+            n, a, b = int(config[i]), int(first[i]), int(other[i])
+            for m in (a, b) if b >= 0 else (a,):
+                if placed[m] != n:
+                    pose = poses[n, m]
+                    objs[m].setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
+                    placed[m] = n
+            d = fcl.distance(objs[a], objs[b] if b >= 0 else scene[~b], req, fcl.DistanceResult())
+            out[i] = max(d, 0.0)
         return out
 
     def broadphase_in_collision(self, q: np.ndarray) -> np.ndarray:

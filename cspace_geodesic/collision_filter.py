@@ -88,6 +88,23 @@ class SphereFilter:
         """Sphere centres in the world, [N, M, 3], from object poses [N, M, 4, 4]."""
         return (poses[..., :3, :3] * self.centers[:, None, :]).sum(axis=3) + poses[..., :3, 3]
 
+    def gaps(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lower bounds of the distance (m, negative when the bounds overlap) of every self
+        pair, [N, P], and of every moving object to every obstacle, [N, K, O], from object
+        poses [N, M, 4, 4]: the gap between the bounding spheres, and between a sphere and a
+        box."""
+        c = self.world_centers(poses)
+        n = len(poses)
+        i, j = self.pairs[:, 0], self.pairs[:, 1]
+        self_gap = np.linalg.norm(c[:, i] - c[:, j], axis=2) - self.radii[i] - self.radii[j]
+        n_box, k = len(self._box_offset), len(self.moving)
+        if not (n_box and k):
+            return self_gap, np.zeros((n, k, n_box))
+        local = (c[:, self.moving].reshape(-1, 3) @ self._box_rot).reshape(n, k, n_box, 3) \
+            - self._box_offset
+        excess = np.linalg.norm(np.maximum(np.abs(local) - self._box_halves, 0.0), axis=3)
+        return self_gap, excess - self.radii[self.moving][None, :, None]
+
     def candidates(self, poses: np.ndarray, chunk: int = 1024) -> Candidates:
         """The pairs of each configuration whose bounds overlap; poses [N, M, 4, 4]
         (``chunk`` configurations at a time, so the temporaries stay in cache)."""

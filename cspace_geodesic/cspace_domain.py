@@ -164,6 +164,14 @@ class CSpaceDomain(Domain):
         Joint limits are not obstacles here (NTFields do not encode them either)."""
         return self.robot.collision.clearance(as_points(x, self.dim)).distance
 
+    def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
+        clearance and the arm's motion bound (bounded_certification.py); bool [N]."""
+        from .bounded_certification import prove_segments_free
+
+        a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
+        return prove_segments_free(self.robot.collision, a, b).free
+
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
         a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")

@@ -28,7 +28,8 @@ class Failure(StrEnum):
     LOCAL_MINIMUM = "local_minimum"
     """d stopped decreasing away from the goal."""
     COLLISION = "collision"
-    """A descent segment left the free space (cut at the last certified configuration)."""
+    """A descent segment left the free space or could not be certified free (the path is cut
+    at the last certified configuration)."""
     STEP_LIMIT = "step_limit"
     """``max_steps`` reached before the goal."""
     REPAIR_FAILED = "repair_failed"
@@ -58,10 +59,15 @@ class PlannerConfig:
     repair_simplify: float = 0.2
     """Simplification time of the repaired part (s)."""
     seed: int = 0
-    """Seed of the repair's OMPL random numbers."""
+    """Seed of the repair's OMPL random numbers (attempt k uses seed + k)."""
+    repair_attempts: int = 3
+    """OMPL repairs tried in turn while the found path fails the certification."""
     certify_subdivision: int = 4
     """Reported paths are certified at the Domain's resolution divided by this
     (certification.py); 1 certifies at the Domain's own resolution."""
+    certify_proof: bool = True
+    """Robot paths must also be proven free by clearance and a motion bound
+    (bounded_certification.py), which no contact between check points escapes."""
 
     def __post_init__(self) -> None:
         for name in ("step", "min_step", "step_fraction", "goal_tolerance", "repair_budget"):
@@ -69,7 +75,7 @@ class PlannerConfig:
                 raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
         if self.min_step > self.step:
             raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
-        for name in ("max_steps", "stall_steps", "certify_subdivision"):
+        for name in ("max_steps", "stall_steps", "certify_subdivision", "repair_attempts"):
             if getattr(self, name) < 1:
                 raise InputError(f"planner field {name!r} must be >= 1, got {getattr(self, name)}")
 
@@ -95,7 +101,7 @@ class PlanResult:
     descent_failure: Failure | None = None
     """Hybrid mode: why the descent failed before the repair (None when it succeeded)."""
     repair_seconds: float = 0.0
-    """Time spent in the OMPL repair."""
+    """Time spent in the OMPL repair, its certification and any further attempts."""
 
     def to_json(self) -> dict:
         return {"success": self.success, "path": self.path.tolist(), "length": self.length,
@@ -133,7 +139,8 @@ class NeuralPlanner:
         t0 = time.perf_counter()
         path, failure = self._descend(start, goal)
         steps = len(path) - 1
-        ok = certify_segments(self.domain, path[:-1], path[1:], self.config.certify_subdivision)
+        ok = certify_segments(self.domain, path[:-1], path[1:], self.config.certify_subdivision,
+                              self.config.certify_proof)
         bad = np.flatnonzero(~ok)
         if len(bad):
             path, failure = path[:bad[0] + 1], Failure.COLLISION
@@ -159,18 +166,24 @@ class NeuralPlanner:
             return raw
         goal = self.check_goal(goal)
         c = self.config
-        repair = self._ompl.plan(raw.path[-1], goal, OmplConfig(
-            planner=c.repair_planner, budget=c.repair_budget, simplify=c.repair_simplify,
-            seed=c.seed))
-        seconds = raw.seconds + repair.seconds
-        # OMPL checked its motions at the Domain's resolution: certify them finer
-        if not repair.exact or not certify_segments(self.domain, repair.path[:-1],
-                                                    repair.path[1:], c.certify_subdivision).all():
-            return PlanResult(False, raw.path, raw.length, seconds, Failure.REPAIR_FAILED,
-                              raw.steps, True, raw.failure, repair.seconds)
-        path = np.concatenate([raw.path, repair.path[1:]])
-        return PlanResult(True, path, path_length(path), seconds, None, raw.steps, True,
-                          raw.failure, repair.seconds)
+        t0 = time.perf_counter()
+        for attempt in range(c.repair_attempts):
+            repair = self._ompl.plan(raw.path[-1], goal, OmplConfig(
+                planner=c.repair_planner, budget=c.repair_budget, simplify=c.repair_simplify,
+                seed=c.seed + attempt))
+            if not repair.exact:
+                break
+            # OMPL checked its motions at the Domain's resolution, and its shortcuts can graze
+            # an obstacle between those checks: certify finer (and prove), else plan again
+            if certify_segments(self.domain, repair.path[:-1], repair.path[1:],
+                                c.certify_subdivision, c.certify_proof).all():
+                path = np.concatenate([raw.path, repair.path[1:]])
+                spent = time.perf_counter() - t0
+                return PlanResult(True, path, path_length(path), raw.seconds + spent, None,
+                                  raw.steps, True, raw.failure, spent)
+        spent = time.perf_counter() - t0
+        return PlanResult(False, raw.path, raw.length, raw.seconds + spent,
+                          Failure.REPAIR_FAILED, raw.steps, True, raw.failure, spent)
 
     def _descend(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, Failure | None]:
         c = self.config

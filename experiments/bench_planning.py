@@ -7,8 +7,8 @@ free starts (seed 0). Every query is a raw descent plus the certification of all
 once. Also "sequential, before issue 7": the same planner with the field's gradient by autograd
 in float32, the FCL broad phase per configuration (``broadphase_in_collision``) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
-certifies 4x finer, certification.py), the code the committed comparison tables were made
-with. Sequential and batched plans are compared
+certifies 4x finer and proves every segment free, certification.py), the code the first
+comparison tables were made with. Sequential and batched plans are compared
 query by query; the time of descent and certification is split; cProfile shows where a query's
 time goes. Writes experiments/results/bench_planning.json and .md.
 
@@ -79,11 +79,11 @@ def split(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     k = cfg.certify_subdivision  # the planner certifies at dom.resolution / k
     for p in paths:
         if len(p) > 1:
-            certify_segments(dom, p[:-1], p[1:], k)
+            certify_segments(dom, p[:-1], p[1:], k, cfg.certify_proof)
     t2 = time.perf_counter()
     bpaths, _ = descend_batch(field, starts, goal, cfg)
     t3 = time.perf_counter()
-    first_invalid_segments(dom, bpaths, subdivision=k)
+    first_invalid_segments(dom, bpaths, subdivision=k, prove=cfg.certify_proof)
     t4 = time.perf_counter()
     checked = sum(int(np.maximum(1, np.ceil(np.linalg.norm(np.diff(p, axis=0), axis=1)
                                             / (dom.resolution / k))).sum() + len(p) - 1)
@@ -135,7 +135,7 @@ def main() -> None:
     # before issue 7 and the certification fix: autograd field, FCL broad phase, certification
     # at the Domain's own resolution
     old = NeuralPlanner(AutogradField(field.model, field.domain, field.goal, field.config),
-                        PlannerConfig(certify_subdivision=1))
+                        PlannerConfig(certify_subdivision=1, certify_proof=False))
 
     def before(s: np.ndarray) -> tuple[float, list]:
         col.in_collision = col.broadphase_in_collision  # the FCL path before the sphere filter

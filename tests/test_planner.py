@@ -88,3 +88,5 @@ def test_other_goal_is_refused(run):
 def test_bad_planner_config():
     with pytest.raises(InputError, match="min_step"):
         PlannerConfig(step=0.01, min_step=0.1)
+    with pytest.raises(InputError, match="repair_attempts"):
+        PlannerConfig(repair_attempts=0)

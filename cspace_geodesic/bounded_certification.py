@@ -1,0 +1,107 @@
+"""Proof that joint-space segments are collision-free, from clearance and a motion bound.
+
+For each checked pair (a moving robot object against an obstacle, or a self-collision pair)
+take its distance at the segment's ends, d(a) and d(b), and the most the pair can close in
+along the segment, B = |b − a| · (R_i + R_j) (motion_bound.py; R_j = 0 for an obstacle). If
+d(a) + d(b) > B + 2·margin the pair cannot touch anywhere on the segment (the test of Schwarzer,
+Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are first bounded
+below by the bounding spheres and boxes (numpy, every pair of every configuration at once);
+only the pairs those bounds do not prove get FCL's exact distance; a segment still unproven is
+halved, down to ``min_length``. Unlike checking points ``resolution`` apart, this cannot miss a
+contact between two checks: what it accepts is free, up to FCL's distance accuracy, which
+``margin`` covers. Joint limits are not its business (the box of limits is convex: the
+sampled check of the endpoints covers them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .collision import RobotCollision
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class Proof:
+    """The outcome of ``prove_segments_free``."""
+
+    free: np.ndarray
+    """bool [S]: segment s is proven collision-free."""
+    configurations: int
+    """Configurations evaluated (segment ends and the midpoints of halved segments)."""
+    distances: int
+    """Exact FCL pair distances computed."""
+
+
+def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
+                        margin: float = 1e-4, min_length: float = 1e-6,
+                        max_configurations: int = 200_000) -> Proof:
+    """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).
+    ``margin`` (m) is subtracted from every distance; a segment halved below ``min_length``
+    (rad) or past ``max_configurations`` evaluated configurations in all stays unproven."""
+    if not (margin >= 0 and min_length > 0 and max_configurations > 0):
+        raise InputError(f"proof margin {margin} must be >= 0, min_length {min_length} and "
+                         f"max_configurations {max_configurations} > 0")
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    n_seg = len(a)
+    first, other = collision.checked_pairs()
+    rates = collision.motion_radii[first] + np.where(
+        other[:, None] >= 0, collision.motion_radii[np.maximum(other, 0)], 0.0)  # [P, dof]
+    n_pair = len(first)
+    free = np.ones(n_seg, dtype=bool)
+    if n_seg == 0 or n_pair == 0:
+        return Proof(free, 0, 0)
+    q = np.concatenate([a, b])
+    poses = collision.object_poses(q)
+    bound = collision.pair_lower_bounds(poses)
+    exact = np.zeros_like(bound, dtype=bool)
+    seg = np.repeat(np.arange(n_seg), n_pair)
+    pair = np.tile(np.arange(n_pair), n_seg)
+    ia, ib = seg.copy(), seg + n_seg
+    n_dist = 0
+
+    def proven() -> np.ndarray:
+        da, db = bound[ia, pair], bound[ib, pair]
+        closing = (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
+        return (da > margin) & (db > margin) & (da + db > closing + 2 * margin)
+
+    while len(seg):
+        keep = ~proven()
+        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        # exact distances where the bounding volumes did not decide
+        ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
+                         axis=0)
+        ends = ends[~exact[ends[:, 0], ends[:, 1]]]
+        if len(ends):
+            d = collision.pair_distances(poses, ends[:, 0], first[ends[:, 1]], other[ends[:, 1]])
+            bound[ends[:, 0], ends[:, 1]] = np.maximum(bound[ends[:, 0], ends[:, 1]], d)
+            exact[ends[:, 0], ends[:, 1]] = True
+            n_dist += len(ends)
+            keep = ~proven()
+            seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        # contact at an end, or too short to halve, or out of budget: unproven
+        short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
+        touching = (bound[ia, pair] <= margin) | (bound[ib, pair] <= margin)
+        failed = np.unique(seg[short | touching])
+        if len(q) + len(seg) > max_configurations:
+            failed = np.unique(seg)
+        free[failed] = False
+        keep = free[seg]
+        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        if not len(seg):
+            break
+        # halve the unproven segments (one midpoint per distinct segment)
+        halves, where = np.unique(np.stack([ia, ib], 1), axis=0, return_inverse=True)
+        where = where.reshape(-1)
+        mid = 0.5 * (q[halves[:, 0]] + q[halves[:, 1]])
+        im = len(q) + np.arange(len(halves))
+        mid_poses = collision.object_poses(mid)
+        q = np.concatenate([q, mid])
+        poses = np.concatenate([poses, mid_poses])
+        bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
+        exact = np.concatenate([exact, np.zeros((len(mid), n_pair), dtype=bool)])
+        seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
+        ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
+    return Proof(free, len(q), n_dist)
