@@ -53,6 +53,9 @@ class BankedDomain(Domain):
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.segment_valid(a, b)
 
+    def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.inner.prove_segments_free(a, b)
+
     def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
         """The wrapped domain's clearance, memoised per configuration: training redraws the
         same bank rows, and an FCL mesh distance costs tens of milliseconds on a 7-DOF arm."""
