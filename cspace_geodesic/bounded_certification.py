@@ -8,9 +8,11 @@ Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are fi
 below by the bounding spheres and boxes (numpy, every pair of every configuration at once);
 only the pairs those bounds do not prove get FCL's exact distance; a segment still unproven is
 halved, down to ``min_length``. Unlike checking points ``resolution`` apart, this cannot miss a
-contact between two checks: what it accepts is free, up to FCL's distance accuracy, which
-``margin`` covers. Joint limits are not its business (the box of limits is convex: the
-sampled check of the endpoints covers them).
+contact between two checks: what it accepts is free, up to FCL's distance accuracy, which the
+margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL distances were measured up to
+0.5 mm too large). The motion bound uses the configured joint ranges (motion_bound.py); that
+the segment stays within them is not this proof's business (the box of limits is convex: the
+sampled check of the endpoints covers it).
 """
 
 from __future__ import annotations
@@ -36,21 +38,24 @@ class Proof:
 
 
 def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
-                        margin: float = 1e-4, min_length: float = 1e-6,
-                        max_configurations: int = 200_000) -> Proof:
+                        margin: float = 1e-4, cylinder_margin: float = 1e-3,
+                        min_length: float = 1e-6, max_halvings: int = 4096) -> Proof:
     """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).
-    ``margin`` (m) is subtracted from every distance; a segment halved below ``min_length``
-    (rad) or past ``max_configurations`` evaluated configurations in all stays unproven."""
-    if not (margin >= 0 and min_length > 0 and max_configurations > 0):
-        raise InputError(f"proof margin {margin} must be >= 0, min_length {min_length} and "
-                         f"max_configurations {max_configurations} > 0")
+    ``margin`` (m; ``cylinder_margin`` for pairs with a cylinder) is subtracted from every
+    distance; a segment whose pieces get shorter than ``min_length`` (rad) or that needs more
+    than ``max_halvings`` midpoints stays unproven (the others are not affected)."""
+    if not (margin >= 0 and cylinder_margin >= 0 and min_length > 0 and max_halvings > 0):
+        raise InputError(f"proof margin {margin} and cylinder_margin {cylinder_margin} must be "
+                         f">= 0, min_length {min_length} and max_halvings {max_halvings} > 0")
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     n_seg = len(a)
     first, other = collision.checked_pairs()
     rates = collision.motion_radii[first] + np.where(
         other[:, None] >= 0, collision.motion_radii[np.maximum(other, 0)], 0.0)  # [P, dof]
     n_pair = len(first)
+    pair_margin = np.where(collision.pair_has_cylinder(), max(margin, cylinder_margin), margin)
     free = np.ones(n_seg, dtype=bool)
+    halvings = np.zeros(n_seg, dtype=np.int64)
     if n_seg == 0 or n_pair == 0:
         return Proof(free, 0, 0)
     q = np.concatenate([a, b])
@@ -63,9 +68,9 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     n_dist = 0
 
     def proven() -> np.ndarray:
-        da, db = bound[ia, pair], bound[ib, pair]
+        da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
         closing = (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
-        return (da > margin) & (db > margin) & (da + db > closing + 2 * margin)
+        return (da > m) & (db > m) & (da + db > closing + 2 * m)
 
     while len(seg):
         keep = ~proven()
@@ -83,18 +88,19 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
             seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
         # contact at an end, or too short to halve, or out of budget: unproven
         short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
-        touching = (bound[ia, pair] <= margin) | (bound[ib, pair] <= margin)
-        failed = np.unique(seg[short | touching])
-        if len(q) + len(seg) > max_configurations:
-            failed = np.unique(seg)
-        free[failed] = False
+        m = pair_margin[pair]
+        touching = (bound[ia, pair] <= m) | (bound[ib, pair] <= m)
+        free[np.unique(seg[short | touching])] = False
+        free[halvings > max_halvings] = False
         keep = free[seg]
         seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
         if not len(seg):
             break
         # halve the unproven segments (one midpoint per distinct segment)
-        halves, where = np.unique(np.stack([ia, ib], 1), axis=0, return_inverse=True)
+        halves, one, where = np.unique(np.stack([ia, ib], 1), axis=0, return_index=True,
+                                       return_inverse=True)
         where = where.reshape(-1)
+        np.add.at(halvings, seg[one], 1)
         mid = 0.5 * (q[halves[:, 0]] + q[halves[:, 1]])
         im = len(q) + np.arange(len(halves))
         mid_poses = collision.object_poses(mid)

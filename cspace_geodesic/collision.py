@@ -63,7 +63,9 @@ class RobotCollision:
     """Collision geometry of a robot's links (from its URDF) and of a scene, in FCL."""
 
     def __init__(self, model: UrdfModel, kinematics: Kinematics, obstacles: tuple[Obstacle, ...],
-                 disabled: set[frozenset[str]]) -> None:
+                 disabled: set[frozenset[str]], travel: dict[str, float]) -> None:
+        """``travel``: the largest |value| of each prismatic joint in forward kinematics (for
+        the motion bound, motion_bound.py)."""
         self.kinematics = kinematics
         moving = _moving_links(model, set(kinematics.active))
         self.static_links = tuple(k for k in model.collision_links if k not in moving)
@@ -74,6 +76,7 @@ class RobotCollision:
         self._objects: list[fcl.CollisionObject] = []
         self._owner: list[int] = []  # link index of each object
         origins, spheres = [], []
+        self._shape_kind: list[str] = []  # box | sphere | cylinder | mesh, per object
         self._label: dict[int, tuple[str, bool]] = {}  # id(geometry) -> (name, is robot link)
         for s in model.shapes:
             mesh = None
@@ -88,6 +91,7 @@ class RobotCollision:
             self._label[id(geom)] = (s.link, True)
             origins.append(s.origin)
             spheres.append(bounding_sphere(s.shape, s.params, mesh))
+            self._shape_kind.append(s.shape)
         self._origins = np.stack(origins) if origins else np.zeros((0, 4, 4))
         self.obstacles = obstacles
         built = scene_objects(obstacles)
@@ -131,7 +135,7 @@ class RobotCollision:
             box_halves=[h for _, h in boxes])
         """Vectorised bounding-sphere broad phase of ``in_collision`` (collision_filter.py)."""
         self.motion_radii = object_motion_radii(
-            model, kinematics.active, [self.links[k] for k in self._owner], self._origins,
+            model, kinematics.active, travel, [self.links[k] for k in self._owner], self._origins,
             np.array([c for c, _ in spheres]).reshape(-1, 3), np.array([r for _, r in spheres]))
         """[M, dof]: along a segment a → b, object m moves at most |b − a| @ motion_radii[m]
         metres (motion_bound.py)."""
@@ -206,6 +210,15 @@ class RobotCollision:
         moving, n_obs = self._filter.moving, len(self.obstacles)
         return (np.concatenate([pairs[:, 0], np.repeat(moving, n_obs)]),
                 np.concatenate([pairs[:, 1], np.tile(~np.arange(n_obs), len(moving))]))
+
+    def pair_has_cylinder(self) -> np.ndarray:
+        """bool [P] (``checked_pairs`` order): a cylinder is in the pair. FCL's distances of
+        cylinders to cylinders and boxes come out up to 0.5 mm too large (GJK on the curved
+        surface), so the proof of a segment gives them a wider margin."""
+        first, other = self.checked_pairs()
+        kinds = np.array(self._shape_kind + [ob.shape for ob in self.obstacles], dtype=object)
+        second = np.where(other >= 0, other, len(self._shape_kind) + ~other)
+        return (kinds[first] == "cylinder") | (kinds[second] == "cylinder")
 
     def pair_lower_bounds(self, poses: np.ndarray) -> np.ndarray:
         """Lower bounds (m, clamped at 0) of the distance of every ``checked_pairs`` pair from

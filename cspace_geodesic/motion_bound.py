@@ -17,13 +17,15 @@ from .errors import InputError
 from .urdf_model import UrdfModel
 
 
-def object_motion_radii(model: UrdfModel, active: tuple[str, ...], links: list[str],
-                        origins: np.ndarray, centers: np.ndarray, radii: np.ndarray
-                        ) -> np.ndarray:
+def object_motion_radii(model: UrdfModel, active: tuple[str, ...], travel: dict[str, float],
+                        links: list[str], origins: np.ndarray, centers: np.ndarray,
+                        radii: np.ndarray) -> np.ndarray:
     """``R`` [M, dof] for M collision objects, each on ``links[m]`` with pose ``origins[m]``
     [4, 4] in its link frame and a bounding sphere (``centers[m]`` [3] in the object frame,
-    ``radii[m]``). Joints that are not active are fixed (a mimic of an active joint moves
-    with it); planar and floating joints cannot be bounded and are refused."""
+    ``radii[m]``). ``travel``: the largest |value| forward kinematics gives each prismatic
+    joint (from the configured limits of an active joint, the held value of a fixed one; not
+    the URDF's limits, which a config may widen). Joints that are not active are fixed (a
+    mimic of an active joint moves with it); planar and floating joints are refused."""
     parent_joint = {j.child: j for j in model.urdf.robot.joints}
     index = {name: k for k, name in enumerate(active)}
     out = np.zeros((len(links), len(active)))
@@ -43,9 +45,10 @@ def object_motion_radii(model: UrdfModel, active: tuple[str, ...], links: list[s
                 if mimic is not None and mimic.joint in index:
                     out[m, index[mimic.joint]] += abs(float(mimic.multiplier or 1.0)) * rate
             if joint.type == "prismatic":
-                lim = joint.limit
-                reach += max(abs(float(lim.lower or 0.0)), abs(float(lim.upper or 0.0))) \
-                    if lim is not None else np.inf
+                if joint.name not in travel:
+                    raise InputError(f"{model.path}: no value range for prismatic joint "
+                                     f"{joint.name!r}")
+                reach += abs(float(travel[joint.name]))
             origin = joint.origin if joint.origin is not None else np.eye(4)
             reach += float(np.linalg.norm(np.asarray(origin)[:3, 3]))
             link = joint.parent

@@ -50,7 +50,10 @@ class Robot:
         self.kinematics = Kinematics(config.urdf, config.joints, fixed)
         links = {link.name for link in self.model.urdf.robot.links}
         disabled = srdf_disabled_pairs(config.srdf, links) if config.srdf else set()
-        self.collision = RobotCollision(self.model, self.kinematics, config.obstacles, disabled)
+        travel = {j: float(np.abs(self.limits[:, k]).max()) for k, j in enumerate(config.joints)}
+        travel.update({j: abs(float(v)) for j, v in fixed.items()})
+        self.collision = RobotCollision(self.model, self.kinematics, config.obstacles, disabled,
+                                        travel)
         if self.collision.static_collisions:
             raise InputError(f"{config.source}: the scene collides with links that no active "
                              f"joint moves, in every configuration: "

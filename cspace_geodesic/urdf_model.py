@@ -88,6 +88,14 @@ def load_urdf_model(path: Path) -> UrdfModel:
         raise InputError(f"{path}: URDF file not found") from None
     except Exception as exc:  # lxml and yourdfpy raise several types for malformed files
         raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: {exc})") from None
+    try:  # yourdfpy ignores a <link><origin> (not URDF), pytorch-kinematics applies it
+        odd = [el.get("name") for el in ET.parse(path).getroot().iter("link")
+               if el.find("origin") is not None]
+    except ET.ParseError as exc:
+        raise InputError(f"{path}: not a valid URDF ({exc})") from None
+    if odd:
+        raise InputError(f"{path}: link {odd[0]!r} has an <origin> of its own, which URDF does "
+                         f"not define; put the offset on its joint or its geometry")
     shapes = []
     for link in urdf.robot.links:
         for k, col in enumerate(link.collisions):

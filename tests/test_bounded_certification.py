@@ -101,3 +101,69 @@ def test_bad_proof_parameters() -> None:
     col = robot_domain("planar2").robot.collision
     with pytest.raises(InputError, match="margin"):
         prove_segments_free(col, np.zeros((1, 2)), np.ones((1, 2)), margin=-1.0)
+
+
+SLIDE_URDF = """<?xml version="1.0"?>
+<robot name="slide">
+  <link name="base_link"/>
+  <joint name="joint1" type="revolute">
+    <parent link="base_link"/><child link="link1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+  <link name="link1"/>
+  <joint name="joint2" type="prismatic">
+    <parent link="link1"/><child link="link2"/>
+    <origin xyz="0.1 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="0.1" effort="1" velocity="1"/>
+  </joint>
+  <link name="link2">
+    <collision><origin xyz="0 0 0"/><geometry><box size="0.1 0.001 0.01"/></geometry></collision>
+  </link>
+</robot>
+"""
+
+
+def test_the_bound_uses_the_joint_values_forward_kinematics_uses(tmp_path) -> None:
+    """A prismatic joint held at 3.0 (beyond its URDF limit of 0.1) puts the link 3.1 m out:
+    the bound must follow the held value, and a thin plate the link sweeps past between two
+    check points must not be proven free (found in review: the URDF limit was used)."""
+    (tmp_path / "slide.urdf").write_text(SLIDE_URDF)
+    (tmp_path / "slide.toml").write_text("""
+name = "slide"
+urdf = "slide.urdf"
+joints = ["joint1"]
+goal = "home"
+[fixed]
+joint2 = 3.0
+[configurations]
+home = [1.5]
+[[scene.obstacles]]
+name = "plate"
+type = "box"
+size = [0.02, 0.001, 0.02]
+position = [3.1, 0.0, 0.0]
+""")
+    domain = CSpaceDomain.from_toml(tmp_path / "slide.toml")
+    reach = domain.robot.collision.motion_radii.max()
+    assert reach >= 3.1
+    a, b = np.array([[-0.0012]]), np.array([[0.0012]])
+    assert domain.contains(np.concatenate([a, b])).all()
+    assert not domain.contains(np.zeros((1, 1)))[0]
+    assert not certify_segments(domain, a, b, subdivision=4, prove=True)[0]
+    assert not prove_segments_free(domain.robot.collision, a, b).free[0]
+
+
+def test_cylinder_pairs_get_the_wider_margin() -> None:
+    assert robot_domain("planar2").robot.collision.pair_has_cylinder().any()  # its posts
+    assert not robot_domain("panda").robot.collision.pair_has_cylinder().any()  # meshes, boxes
+
+
+def test_a_link_origin_is_refused(tmp_path) -> None:
+    (tmp_path / "odd.urdf").write_text(SLIDE_URDF.replace(
+        '<link name="link1"/>', '<link name="link1"><origin xyz="1 0 0"/></link>'))
+    (tmp_path / "odd.toml").write_text('name = "odd"\nurdf = "odd.urdf"\njoints = ["joint1"]\n'
+                                       'goal = "home"\n[fixed]\njoint2 = 0.05\n'
+                                       '[configurations]\nhome = [1.5]\n')
+    with pytest.raises(InputError, match="link 'link1' has an <origin>"):
+        CSpaceDomain.from_toml(tmp_path / "odd.toml")
