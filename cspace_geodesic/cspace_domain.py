@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .bounded_certification import prove_segments_free
 from .domain import Domain, rejection_sample
 from .errors import InputError, as_points
 from .robot import Robot
@@ -167,8 +168,6 @@ class CSpaceDomain(Domain):
     def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
         clearance and the arm's motion bound (bounded_certification.py); bool [N]."""
-        from .bounded_certification import prove_segments_free
-
         a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
         return prove_segments_free(self.robot.collision, a, b).free
 
