@@ -11,7 +11,9 @@ import asyncio
 import base64
 import itertools
 import json
+import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -74,12 +76,28 @@ def capture(url: str, width: int = 1000, height: int = 700, timeout: float = 60.
             ws_url = _page_socket(port, timeout)
             return asyncio.run(_drive(ws_url, url, width, height, timeout, settle, seek))
         finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            _stop_group(proc)
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """End Chromium and every process it started (its own session: renderer, GPU and zygote
+    helpers), so that none still writes into the profile folder while it is removed."""
+    for sig, wait in ((signal.SIGTERM, 10.0), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(wait)
+        except subprocess.TimeoutExpired:
+            continue
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:  # helpers outlive the main process for a moment
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
 
 
 def _devtools_port(profile: Path, proc: subprocess.Popen, timeout: float) -> int:
