@@ -1,5 +1,10 @@
 """cspace-geodesic: learn geodesic distances in free spaces with a Soner-PINN, and plan with them.
 
+The stages, in the order data flows (each imports only the ones before it)::
+
+    core → robot → domains → reference, samples → data → field → training
+         → planning → evaluation → viz → cli
+
 A 2D example::
 
     import numpy as np
@@ -10,50 +15,69 @@ A 2D example::
                            config=cg.TrainConfig(seed=0))
     print(run.metrics)
     d, grad = run.field(np.array([[0.5, 0.5]]))
+
+Names are imported on first use: ``import cspace_geodesic`` loads neither torch nor OMPL, FCL
+or pytorch-kinematics.
 """
 
-from .banked_domain import BankedDomain as BankedDomain
-from .comparison import CompareConfig as CompareConfig
-from .comparison import compare as compare
-from .config import TrainConfig as TrainConfig
-from .config import load_train_config as load_train_config
-from .cspace_domain import CSpaceDomain as CSpaceDomain
-from .data import Dataset as Dataset
-from .data import add_noise as add_noise
-from .data import sample_dataset as sample_dataset
-from .data_source import FixedData as FixedData
-from .data_source import FreshExactData as FreshExactData
-from .domain import Domain as Domain
-from .domain_loading import load_domain as load_domain
-from .errors import InputError as InputError
-from .exact_reference import ExactPolygonReference as ExactPolygonReference
-from .field import Field as Field
-from .fmm_reference import fmm_distance as fmm_distance
-from .metrics import Metrics as Metrics
-from .metrics import evaluate as evaluate
-from .metrics import evaluation_set as evaluation_set
-from .model import GeodesicModel as GeodesicModel
-from .ompl_data import PathDataConfig as PathDataConfig
-from .ompl_data import ompl_path_data as ompl_path_data
-from .ompl_planner import OmplConfig as OmplConfig
-from .ompl_planner import OmplPlanner as OmplPlanner
-from .ompl_planner import OmplResult as OmplResult
-from .planner import NeuralPlanner as NeuralPlanner
-from .planner import PlannerConfig as PlannerConfig
-from .planner import PlanResult as PlanResult
-from .polygon_domain import PolygonDomain as PolygonDomain
-from .polygon_training import PolygonRun as PolygonRun
-from .polygon_training import train_polygon as train_polygon
-from .robot import Robot as Robot
-from .robot_config import RobotConfig as RobotConfig
-from .robot_config import load_robot_config as load_robot_config
-from .robot_reference import robot_fmm_reference as robot_fmm_reference
-from .robot_training import RobotTrainConfig as RobotTrainConfig
-from .robot_training import load_robot_field as load_robot_field
-from .robot_training import train_robot as train_robot
-from .sample_bank import SampleBank as SampleBank
-from .sample_bank import load_or_create_bank as load_or_create_bank
-from .trainer import TrainResult as TrainResult
-from .trainer import train_field as train_field
+from cspace_geodesic.core.lazy import lazy_exports
 
 __version__ = "0.1.0"
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    # core
+    "InputError": "core.errors",
+    # robot
+    "Robot": "robot.arm",
+    "RobotDescription": "robot.description",
+    "load_robot_description": "robot.description",
+    # domains
+    "Domain": "domains.base",
+    "PolygonDomain": "domains.polygon",
+    "CSpaceDomain": "domains.cspace",
+    "load_domain": "domains.loading",
+    "certify_segments": "domains.certification",
+    # samples
+    "SampleBank": "samples.bank",
+    "load_or_create_bank": "samples.bank",
+    "BankedDomain": "samples.banked_domain",
+    # reference
+    "ExactPolygonReference": "reference.exact_polygon",
+    "fmm_distance": "reference.fmm",
+    "robot_fmm_reference": "reference.robot_fmm",
+    "OmplConfig": "reference.ompl",
+    "OmplPlanner": "reference.ompl",
+    "OmplResult": "reference.ompl",
+    # data
+    "Dataset": "data.dataset",
+    "add_noise": "data.dataset",
+    "sample_dataset": "data.dataset",
+    "FixedData": "data.sources",
+    "FreshExactData": "data.sources",
+    "PathDataConfig": "data.goal_paths",
+    "ompl_path_data": "data.goal_paths",
+    # field
+    "GeodesicModel": "field.model",
+    "TrainConfig": "field.config",
+    "load_train_config": "field.config",
+    "Field": "field.field",
+    "Metrics": "field.metrics",
+    "evaluate": "field.metrics",
+    "evaluation_set": "field.metrics",
+    # training
+    "TrainResult": "training.trainer",
+    "train_field": "training.trainer",
+    "PolygonRun": "training.polygon",
+    "train_polygon": "training.polygon",
+    "RobotDataConfig": "training.robot",
+    "ROBOT_TRAIN_CONFIG": "training.robot",
+    "load_robot_field": "training.robot",
+    "train_robot": "training.robot",
+    # planning
+    "DescentConfig": "planning.planner",
+    "NeuralPlanner": "planning.planner",
+    "PlanResult": "planning.planner",
+    # evaluation
+    "CompareConfig": "evaluation.comparison",
+    "compare": "evaluation.comparison",
+})

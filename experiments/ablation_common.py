@@ -11,8 +11,14 @@ from typing import Any
 
 import torch
 
-from cspace_geodesic.ablation import Trial, load_record, run_sweep, statistics, trial_path
-from cspace_geodesic.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.evaluation.ablation import (
+    Trial,
+    load_record,
+    run_sweep,
+    statistics,
+    trial_path,
+)
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "results"

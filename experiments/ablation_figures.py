@@ -18,12 +18,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from ablation_common import RESULTS, SEEDS  # noqa: E402
+from cspace_geodesic.viz.field_figure import draw_field  # noqa: E402
 
-from cspace_geodesic.ablation import Trial, load_record, sample_goal, trial_path, variant_config  # noqa: E402
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
-from cspace_geodesic.domain_loading import load_domain  # noqa: E402
-from cspace_geodesic.polygon_training import train_polygon  # noqa: E402
-from viz.field_figure import draw_field  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.domains.loading import load_domain  # noqa: E402
+from cspace_geodesic.evaluation.ablation import (  # noqa: E402
+    Trial,
+    load_record,
+    sample_goal,
+    trial_path,
+    variant_config,
+)
+from cspace_geodesic.training.polygon import train_polygon  # noqa: E402
 
 
 def finished(size: int, noise: float, variant: str) -> list[tuple[float, Trial]]:

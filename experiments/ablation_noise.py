@@ -27,8 +27,8 @@ from ablation_common import (  # noqa: E402
     write_text,
 )
 
-from cspace_geodesic.ablation import Trial  # noqa: E402
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.evaluation.ablation import Trial  # noqa: E402
 
 SIZES = [1, 10]
 NOISES = [0.0, 0.05, 0.10, 0.25]

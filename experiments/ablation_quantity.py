@@ -30,8 +30,8 @@ from ablation_common import (  # noqa: E402
     write_text,
 )
 
-from cspace_geodesic.ablation import Trial, statistics  # noqa: E402
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.evaluation.ablation import Trial, statistics  # noqa: E402
 
 DOMAINS = ["convex", "non_convex", "non_simply_connected"]
 SIZES: list[int | None] = [0, 1, 10, 100, 1000, None]

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
-from cspace_geodesic.cli import main
-from cspace_geodesic.robot_metrics import fmm_metrics
-from cspace_geodesic.robot_training import load_robot_field
+from cspace_geodesic.cli.main import main
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results" / "planar2"

@@ -3,7 +3,7 @@
 Three implementations of the same answer, side by side in one run (interleaved rounds, median):
 "batched" is ``RobotCollision.in_collision`` — one FK call for the whole batch, the FCL objects
 and their geometry reused (only transforms set), and a vectorised bounding-sphere broad phase
-(collision_filter.py) that sends only the pairs that can touch to FCL; "FCL broadphase" is the
+(robot/broad_phase.py) that sends only the pairs that can touch to FCL; "FCL broadphase" is the
 implementation before issue 7 (every object placed per configuration, DynamicAABBTree managers
 for robot against scene, every allowed self pair tested: ``broadphase_in_collision``); "naive"
 is FK one configuration at a time and every link shape against every obstacle with
@@ -24,8 +24,8 @@ import numpy as np
 import torch
 from bench_common import interleaved, machine, median
 
-from cspace_geodesic.atomic_io import write_json
-from cspace_geodesic.cspace_domain import CSpaceDomain
+from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.domains.cspace import CSpaceDomain
 
 ROOT = Path(__file__).resolve().parents[1]
 

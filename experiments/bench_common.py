@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
 
 
 def machine(device: str = "cpu") -> dict:

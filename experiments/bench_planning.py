@@ -7,7 +7,7 @@ free starts (seed 0). Every query is a raw descent plus the certification of all
 once. Also "sequential, before issue 7": the same planner with the field's gradient by autograd
 in float32, the FCL broad phase per configuration (``broadphase_in_collision``) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
-certifies 4x finer and proves every segment free, certification.py), the code the first
+certifies 4x finer and proves every segment free, domains/certification.py), the code the first
 comparison tables were made with. Sequential and batched plans are compared
 query by query; the time of descent and certification is split; cProfile shows where a query's
 time goes. Writes experiments/results/bench_planning.json and .md.
@@ -28,12 +28,12 @@ import numpy as np
 import torch
 from bench_common import machine, md_table, median, save_results
 
-from cspace_geodesic.batch_planning import descend_batch, first_invalid_segments
-from cspace_geodesic.certification import certify_segments
-from cspace_geodesic.errors import as_points
-from cspace_geodesic.field import Field
-from cspace_geodesic.planner import NeuralPlanner, PlannerConfig
-from cspace_geodesic.robot_training import load_robot_field
+from cspace_geodesic.core.errors import as_points
+from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.field.field import Field
+from cspace_geodesic.planning.batch import descend_batch, first_invalid_segments
+from cspace_geodesic.planning.planner import DescentConfig, NeuralPlanner
+from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
@@ -135,7 +135,7 @@ def main() -> None:
     # before issue 7 and the certification fix: autograd field, FCL broad phase, certification
     # at the Domain's own resolution
     old = NeuralPlanner(AutogradField(field.model, field.domain, field.goal, field.config),
-                        PlannerConfig(certify_subdivision=1, certify_proof=False))
+                        DescentConfig(certify_subdivision=1, certify_proof=False))
 
     def before(s: np.ndarray) -> tuple[float, list]:
         col.in_collision = col.broadphase_in_collision  # the FCL path before the sphere filter

@@ -3,7 +3,7 @@
 One full step — Eikonal + Soner (weight 100) + data on 256 / 256 / 256 points, ResMLP 5×128,
 backward and Adam — in 2D and in 7D, for every implementation side by side (interleaved rounds,
 median): the baseline as the trainer had it (``model.distance_and_gradient(create_graph=True)``
-once per loss term, kept here verbatim), the project's closed form (fast_gradient.py) eager and
+once per loss term, kept here verbatim), the project's closed form (field/closed_form.py) eager and
 under ``torch.compile``, and two alternatives tried: forward-mode (the input Jacobian carried
 through the layers alongside the activations) and ``torch.func`` (vmap of grad). Also: the time
 of the step's matrix products alone (a floor for any exact float32 implementation), each
@@ -29,9 +29,9 @@ from bench_common import interleaved, machine, md_table, median, save_results, s
 from torch.nn import functional as F
 
 import cspace_geodesic as cg
-from cspace_geodesic.fast_gradient import batch_distance_and_gradient
-from cspace_geodesic.losses import data_loss, eikonal_loss, soner_loss
-from cspace_geodesic.model import GeodesicModel
+from cspace_geodesic.field.closed_form import batch_distance_and_gradient
+from cspace_geodesic.field.losses import data_loss, eikonal_loss, soner_loss
+from cspace_geodesic.field.model import GeodesicModel
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
@@ -60,7 +60,7 @@ def terms_from(fields: dict, normals, d_gt, g_gt) -> dict[str, torch.Tensor]:
             "data": data_loss(*fields["data"], d_gt, g_gt)}
 
 
-# --- the baseline, as train_field computed its terms before fast_gradient.py -------------------
+# --- the baseline, as train_field computed its terms before field/closed_form.py ---
 def baseline_terms(model: GeodesicModel, batch: Batch) -> dict[str, torch.Tensor]:
     parts, normals, d_gt, g_gt, goal = batch
     x, xb, xd = parts["eikonal"], parts["soner"], parts["data"]

@@ -32,16 +32,16 @@ import numpy as np
 import torch
 from bench_common import machine, md_table, median, save_results
 
-from cspace_geodesic.banked_domain import BankedDomain
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.data import Dataset
-from cspace_geodesic.data_source import FixedData
-from cspace_geodesic.ompl_data import PathDataConfig, ompl_path_data
-from cspace_geodesic.planner import NeuralPlanner
-from cspace_geodesic.robot_training import load_robot_field
-from cspace_geodesic.sample_bank import load_or_create_bank
-from cspace_geodesic.trainer import train_field
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
+from cspace_geodesic.data.sources import FixedData
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.samples.bank import load_or_create_bank
+from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.training.robot import load_robot_field
+from cspace_geodesic.training.trainer import train_field
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"

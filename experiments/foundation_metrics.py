@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 import cspace_geodesic as cg
-from cspace_geodesic.atomic_io import write_json
+from cspace_geodesic.core.atomic_io import write_json
 
 CASES = [("convex", 0), ("non_convex", 0), ("non_convex", 10)]
 

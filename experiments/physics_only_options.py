@@ -12,11 +12,11 @@ from pathlib import Path
 
 import torch
 
-from cspace_geodesic.ablation import sample_goal
-from cspace_geodesic.atomic_io import write_json
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.domain_loading import load_domain
-from cspace_geodesic.polygon_training import train_polygon
+from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.domains.loading import load_domain
+from cspace_geodesic.evaluation.ablation import sample_goal
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.training.polygon import train_polygon
 
 OPTIONS = {
     "faithful": {},

@@ -23,15 +23,15 @@ from pathlib import Path
 
 import torch
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
-from cspace_geodesic.comparison import CompareConfig, compare
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.ompl_data import PathDataConfig
-from cspace_geodesic.planner import NeuralPlanner
-from cspace_geodesic.robot_metrics import fmm_metrics
-from cspace_geodesic.robot_reference import robot_fmm_reference
-from cspace_geodesic.robot_training import RobotTrainConfig, train_robot
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.comparison import CompareConfig, compare
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
+from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--boundary", type=int, default=10_000, help="boundary bank size")
     p.add_argument("--iterations", type=int, default=2000, help="training iterations (fixed)")
     p.add_argument("--weight-soner", type=float, default=100.0,
-                   help="Soner loss weight (default 100, as ROBOT_TRAIN_DEFAULTS)")
+                   help="Soner loss weight (default 100, as ROBOT_TRAIN_CONFIG)")
     p.add_argument("--queries", type=int, default=100, help="comparison queries")
     p.add_argument("--ompl-budget", type=float, default=5.0, help="RRT* budget per query (s)")
     p.add_argument("--seed", type=int, default=0)
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> None:
     run_dir = args.run_dir or ROOT / "runs" / f"{name}-pipeline{'-quick' if args.quick else ''}"
     out = args.out or (ROOT / "runs" / "demo-planar2" if args.quick
                        else ROOT / "experiments" / "results" / name)
-    config = RobotTrainConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
+    config = RobotDataConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
                               data=PathDataConfig(paths=args.paths, budget=args.path_budget,
                                                   max_failures=args.max_failures,
                                                   planner=args.path_planner,
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     text = "\n".join(summary)
     write_atomic(out / "summary.md", lambda tmp: tmp.write_text(text))
     if domain.dim == 2:
-        from viz.robot_figure import robot_field_figure
+        from cspace_geodesic.viz.robot_figure import robot_field_figure
 
         planner = NeuralPlanner(run.field)
         plans = [r.path for r in planner.plan_batch(cmp.starts[:20])]

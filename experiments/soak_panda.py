@@ -5,7 +5,7 @@ Each query is a random free start (seeded) planned to the field's goal by raw gr
 planned with the OMPL repair (``plan_hybrid``), reported apart. Every path reported successful
 is re-checked by an independent ``CSpaceDomain`` built from the same robot config with a
 segment resolution 4x finer than the one the planner certifies at (the Domain's resolution /
-``PlannerConfig.certify_subdivision``; self-collision included: non-adjacent link pairs minus
+``DescentConfig.certify_subdivision``; self-collision included: non-adjacent link pairs minus
 the SRDF's).
 The process's resident memory (RSS) is read after every query, and after a garbage collection
 and glibc's ``malloc_trim`` before the first query, after query 100 and at the end: memory the
@@ -36,10 +36,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.planner import NeuralPlanner, PlanResult
-from cspace_geodesic.robot_training import load_robot_field
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.planning.planner import NeuralPlanner, PlanResult
+from cspace_geodesic.training.robot import load_robot_field
 
 matplotlib.use("Agg")
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cspace_geodesic.atomic_io import write_json
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.ompl_data import PathDataConfig
-from cspace_geodesic.planner import NeuralPlanner
-from cspace_geodesic.robot_metrics import fmm_metrics
-from cspace_geodesic.robot_training import RobotTrainConfig, train_robot
+from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,7 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     domain = CSpaceDomain.from_toml(ROOT / "robots" / "planar2.toml")
-    config = RobotTrainConfig(data=PathDataConfig(paths=10, budget=2.0))
+    config = RobotDataConfig(data=PathDataConfig(paths=10, budget=2.0))
     # the starts of comparison.compare with seed 0
     starts = domain.sample_interior(100, np.random.default_rng(np.random.SeedSequence([0, 4])))
     rows = []

@@ -29,17 +29,17 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from cspace_geodesic.atomic_io import write_atomic, write_json
-from cspace_geodesic.banked_domain import BankedDomain
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.data_source import FixedData
-from cspace_geodesic.field import Field
-from cspace_geodesic.ompl_data import PathDataConfig, ompl_path_data
-from cspace_geodesic.planner import NeuralPlanner
-from cspace_geodesic.robot_metrics import fmm_metrics
-from cspace_geodesic.sample_bank import load_or_create_bank
-from cspace_geodesic.trainer import train_field
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
+from cspace_geodesic.data.sources import FixedData
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.field import Field
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.samples.bank import load_or_create_bank
+from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.training.trainer import train_field
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,12 +22,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from ablation_common import RESULTS, SEEDS, cell, machine, metric_stats, write_summary, write_text  # noqa: E402
+from cspace_geodesic.viz.field_figure import draw_field  # noqa: E402
 
-from cspace_geodesic.ablation import Trial, run_sweep, sample_goal, variant_config  # noqa: E402
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
-from cspace_geodesic.domain_loading import load_domain  # noqa: E402
-from cspace_geodesic.polygon_training import train_polygon  # noqa: E402
-from viz.field_figure import draw_field  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.domains.loading import load_domain  # noqa: E402
+from cspace_geodesic.evaluation.ablation import Trial, run_sweep, sample_goal, variant_config  # noqa: E402
+from cspace_geodesic.training.polygon import train_polygon  # noqa: E402
 
 DOMAINS = ("convex", "non_convex", "non_simply_connected")
 METHODS = {"faithful": "Soner condition", "speed": "speed model (NTField)"}

@@ -18,10 +18,10 @@ import io
 import sys
 from pathlib import Path
 
+from cspace_geodesic.viz.browser import capture
 from PIL import Image
 
-from cspace_geodesic.cli import main as cli
-from viz.browser import capture
+from cspace_geodesic.cli.main import main as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import torch
 
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.cspace_domain import CSpaceDomain
-from cspace_geodesic.ompl_data import PathDataConfig
-from cspace_geodesic.robot_training import RobotRun, RobotTrainConfig, train_robot
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.training.robot import RobotDataConfig, RobotRun, train_robot
 
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
 ROBOT_NAMES = ("planar2", "panda", "ur5")
@@ -29,7 +29,7 @@ CACHE_DIR = Path(tempfile.mkdtemp(prefix="cspace-geodesic-test-cache-"))
 """Banks and OMPL paths of the test runs (one folder per test session, removed at exit)."""
 atexit.register(shutil.rmtree, CACHE_DIR, True)
 
-SMALL_RUN = RobotTrainConfig(n_free=3000, n_boundary=1500,
+SMALL_RUN = RobotDataConfig(n_free=3000, n_boundary=1500,
                              data=PathDataConfig(paths=6, planner="RRTConnect", budget=5.0,
                                                  simplify=0.3, first_solution=True))
 """A planar2 run that trains in seconds."""

@@ -12,14 +12,14 @@ import numpy as np
 import torch
 from robot_fixtures import CACHE_DIR, robot_domain
 
-from cspace_geodesic.config import TrainConfig
-from cspace_geodesic.domain_hash import domain_hash
-from cspace_geodesic.domain_loading import load_domain
-from cspace_geodesic.field import Field
-from cspace_geodesic.model import GeodesicModel
-from cspace_geodesic.ompl_data import PathDataConfig
-from cspace_geodesic.polygon_training import train_polygon
-from cspace_geodesic.robot_training import RobotTrainConfig, train_robot
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.hashing import domain_hash
+from cspace_geodesic.domains.loading import load_domain
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.field import Field
+from cspace_geodesic.field.model import GeodesicModel
+from cspace_geodesic.training.polygon import train_polygon
+from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 
 FIELDS_DIR = Path(tempfile.mkdtemp(prefix="cspace-geodesic-viz-fields-"))
 atexit.register(shutil.rmtree, FIELDS_DIR, True)
@@ -30,7 +30,7 @@ TINY = TrainConfig(seed=0, min_iterations=40, max_iterations=40)
 @cache
 def planar2_dir() -> Path:
     """A planar2 field trained for 40 iterations on 2 OMPL paths (model, data, paths)."""
-    config = RobotTrainConfig(n_free=1000, n_boundary=500, data=PathDataConfig(
+    config = RobotDataConfig(n_free=1000, n_boundary=500, data=PathDataConfig(
         paths=2, planner="RRTConnect", budget=5.0, simplify=0.2, first_solution=True))
     run = train_robot(robot_domain("planar2"), config, TINY, cache_dir=CACHE_DIR,
                       progress=False)

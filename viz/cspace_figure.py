@@ -20,13 +20,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
-from cspace_geodesic.cspace_domain import CSpaceDomain  # noqa: E402
-from cspace_geodesic.data import Dataset, Reference  # noqa: E402
-from cspace_geodesic.errors import InputError  # noqa: E402
-from cspace_geodesic.field import Field  # noqa: E402
-from cspace_geodesic.polygon_domain import PolygonDomain  # noqa: E402
-from cspace_geodesic.robot import Robot  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.core.errors import InputError  # noqa: E402
+from cspace_geodesic.data.dataset import Dataset, Reference  # noqa: E402
+from cspace_geodesic.domains.cspace import CSpaceDomain  # noqa: E402
+from cspace_geodesic.domains.polygon import PolygonDomain  # noqa: E402
+from cspace_geodesic.field.field import Field  # noqa: E402
+from cspace_geodesic.robot.arm import Robot  # noqa: E402
 
 from .field_figure import draw_boundary_samples, draw_error_map, draw_field, draw_path  # noqa: E402
 from .workspace_figure import draw_workspace  # noqa: E402
@@ -50,12 +50,12 @@ def reference_for(field: Field, cells: int = 128) -> Reference:
     """Ground truth for ``field``'s goal: exact for polygons, FMM for a <= 2-joint robot."""
     domain = field.domain
     if isinstance(domain, PolygonDomain):
-        from cspace_geodesic.exact_reference import ExactPolygonReference
+        from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
 
         return ExactPolygonReference(domain, field.goal)
     if isinstance(domain, CSpaceDomain) and domain.dim == 2:
-        from cspace_geodesic.robot_metrics import fmm_with_gradient
-        from cspace_geodesic.robot_reference import robot_fmm_reference
+        from cspace_geodesic.evaluation.robot_metrics import fmm_with_gradient
+        from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
 
         return fmm_with_gradient(robot_fmm_reference(domain, field.goal, cells))
     raise InputError(f"{domain.name}: 2D figures need a polygon domain or a robot with 2 joints, "

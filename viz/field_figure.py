@@ -10,11 +10,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
-from cspace_geodesic.data import Dataset, Reference  # noqa: E402
-from cspace_geodesic.domain import Domain  # noqa: E402
-from cspace_geodesic.field import Field  # noqa: E402
-from cspace_geodesic.polygon_domain import PolygonDomain  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.data.dataset import Dataset, Reference  # noqa: E402
+from cspace_geodesic.domains.base import Domain  # noqa: E402
+from cspace_geodesic.domains.polygon import PolygonDomain  # noqa: E402
+from cspace_geodesic.field.field import Field  # noqa: E402
 
 
 def domain_grid(domain: Domain, resolution: int

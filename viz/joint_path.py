@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cspace_geodesic.errors import InputError
-from cspace_geodesic.robot import Robot
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.arm import Robot
 
 
 def check_path(path: np.ndarray, robot: Robot, what: str = "path") -> np.ndarray:

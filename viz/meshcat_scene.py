@@ -20,8 +20,8 @@ import meshcat.geometry as g
 import numpy as np
 from meshcat.animation import Animation
 
-from cspace_geodesic.robot import Robot
-from cspace_geodesic.scene import Obstacle
+from cspace_geodesic.robot.arm import Robot
+from cspace_geodesic.robot.scene import Obstacle
 
 from .meshcat_geometry import OBSTACLE_PALETTE, RGBA, meshcat_object, phong
 from .robot_geometry import LinkShape, collision_shapes, visual_shapes

@@ -19,9 +19,9 @@ import meshcat
 import numpy as np
 from meshcat.animation import Animation
 
-from cspace_geodesic.atomic_io import write_atomic
-from cspace_geodesic.errors import InputError
-from cspace_geodesic.robot import Robot
+from cspace_geodesic.core.atomic_io import write_atomic
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.arm import Robot
 
 from .joint_path import arc_length, at_arc_length, check_path
 from .meshcat_geometry import RGBA

@@ -12,10 +12,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cspace_geodesic.atomic_io import write_atomic  # noqa: E402
-from cspace_geodesic.field import Field  # noqa: E402
-from cspace_geodesic.robot_metrics import fmm_with_gradient  # noqa: E402
-from cspace_geodesic.robot_reference import robot_fmm_reference  # noqa: E402
+from cspace_geodesic.core.atomic_io import write_atomic  # noqa: E402
+from cspace_geodesic.evaluation.robot_metrics import fmm_with_gradient  # noqa: E402
+from cspace_geodesic.field.field import Field  # noqa: E402
+from cspace_geodesic.reference.robot_fmm import robot_fmm_reference  # noqa: E402
 
 from .field_figure import draw_field  # noqa: E402
 

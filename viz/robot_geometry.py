@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cspace_geodesic.errors import InputError
-from cspace_geodesic.resources import resolve_mesh_uri
-from cspace_geodesic.urdf_model import UrdfModel
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.resources import resolve_mesh_uri
+from cspace_geodesic.robot.urdf_model import UrdfModel
 
 log = logging.getLogger(__name__)
 

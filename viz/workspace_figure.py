@@ -14,8 +14,8 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
-from cspace_geodesic.robot import Robot  # noqa: E402
-from cspace_geodesic.scene import load_mesh  # noqa: E402
+from cspace_geodesic.robot.arm import Robot  # noqa: E402
+from cspace_geodesic.robot.scene import load_mesh  # noqa: E402
 
 from .joint_path import arc_length, at_arc_length, densify  # noqa: E402
 from .meshcat_geometry import OBSTACLE_PALETTE  # noqa: E402

@@ -1,13 +1,13 @@
-"""The paper's canonical 2D domains, shipped as GeoJSON."""
+"""Stage 2, free spaces: the ``Domain`` interface (membership, bounds, interior and boundary
+sampling with inward normals, segment validity), polygons with holes (shapely, GeoJSON), robot
+C-spaces (FCL), loading a domain from a name, file or checkpoint metadata, its content hash, the
+one certification of reported paths, and the paper's built-in GeoJSON domains. Imports ``core``
+and ``robot``."""
 
-from importlib.resources import files
-from pathlib import Path
+from cspace_geodesic.core.lazy import lazy_exports
 
-CANONICAL_DOMAINS = ("convex", "non_convex", "non_simply_connected")
-
-
-def canonical_domain_path(name: str) -> Path:
-    """Path of a built-in domain's GeoJSON file (one of ``CANONICAL_DOMAINS``)."""
-    if name not in CANONICAL_DOMAINS:
-        raise ValueError(f"unknown built-in domain {name!r}; expected one of {CANONICAL_DOMAINS}")
-    return Path(str(files(__name__) / f"{name}.geojson"))
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "Domain": "base", "PolygonDomain": "polygon", "CSpaceDomain": "cspace",
+    "load_domain": "loading", "domain_from_metadata": "loading", "domain_hash": "hashing",
+    "certify_segments": "certification", "CANONICAL_DOMAINS": "builtin",
+})

@@ -1,0 +1,9 @@
+"""Stage 10, the ``cspace-geodesic`` command: one module per command group and the argument
+helpers they share. May import everything, including ``cspace_geodesic.viz`` (stage 9)."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The console script's entry point (``cspace-geodesic``)."""
+    from cspace_geodesic.cli.main import main as run
+
+    return run(argv)

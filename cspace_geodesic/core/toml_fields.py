@@ -1,0 +1,67 @@
+"""Typed reads of TOML values that name the file and field on any mismatch."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from cspace_geodesic.core.errors import InputError
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, or an InputError naming it."""
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, expected a TOML file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid TOML (nested too deeply)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
+
+
+def check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
+    """Refuse unknown keys (typos) in a table."""
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise InputError(f"{where}: unknown field(s) {unknown}; expected some of {sorted(allowed)}")
+
+
+def get_str(table: dict[str, Any], key: str, where: str, default: str | None = None) -> str:
+    """A string field (required when ``default`` is None)."""
+    value = table.get(key, default)
+    if value is None:
+        raise InputError(f"{where}: missing field {key!r}")
+    if not isinstance(value, str) or not value:
+        raise InputError(f"{where}: field {key!r} must be a non-empty string, got {value!r}")
+    return value
+
+
+def as_number(value: Any, where: str) -> float:
+    """A finite float from an int or float TOML value."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InputError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def as_vector(value: Any, n: int | None, where: str) -> tuple[float, ...]:
+    """A list of ``n`` finite numbers (any length when n is None)."""
+    if not isinstance(value, list) or (n is not None and len(value) != n):
+        want = f"a list of {n} numbers" if n is not None else "a list of numbers"
+        got = f"{len(value)} values" if isinstance(value, list) else repr(value)
+        raise InputError(f"{where}: expected {want}, got {got}")
+    return tuple(as_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def get_table(table: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+    """An optional sub-table (empty when absent)."""
+    value = table.get(key, {})
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: field {key!r} must be a table, got {value!r}")
+    return value

@@ -1,0 +1,270 @@
+"""Sparse data tuples from OMPL shortest paths: d = arc length left, ∇d = tangent away from goal.
+
+K random free starts (by default spread out by farthest-point selection) are planned to the goal
+with an asymptotically optimal planner under a time budget, then simplified. Points are placed
+along each path every ``spacing`` rad of arc length (start included, goal excluded); each is
+labelled with the path length remaining to the goal and the unit tangent pointing away from the
+goal (the negated direction of travel). Planning runs in parallel (``run_parallel``: process
+pool, or Ray) and the result is cached as an npz keyed by the domain hash, goal and parameters:
+OMPL under a time budget is timing-dependent, so the cache is what makes a run repeatable. A
+lock per cache file makes two runs that need the same data agree on it: the first plans and
+writes, the second waits and loads the same paths (without it, both planned and the last writer
+won, so the first run had trained on paths the cache no longer held). A damaged cache file is
+planned again, never used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cspace_geodesic.core.atomic_io import file_lock, write_atomic
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.domains.hashing import domain_hash
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, plan_task
+from cspace_geodesic.samples.bank import default_cache_dir
+
+log = logging.getLogger(__name__)
+DATA_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class PathDataConfig:
+    """How the OMPL data tuples are generated."""
+
+    paths: int = 10
+    """Number of shortest paths K (each from a random free start to the goal)."""
+    planner: str = "RRTstar"
+    """Asymptotically optimal OMPL planner."""
+    budget: float = 2.0
+    """Planning time per path (s)."""
+    simplify: float = 0.5
+    """Simplification time per path (s)."""
+    spacing: float = 0.05
+    """Arc length between labelled points along a path (rad)."""
+    first_solution: bool = False
+    """Stop each path at OMPL's first exact solution (then simplify): quick, less optimal."""
+    spread_starts: bool = True
+    """Pick the starts by farthest-point selection among 50·K random free configurations (so
+    the few paths cover the space); False: K plain random free starts."""
+    max_failures: int = 10
+    """Starts OMPL may fail on (no exact path in budget) before giving up."""
+    seed: int = 0
+    """Seed of the starts and of OMPL."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.paths, bool) or not isinstance(self.paths, int) or self.paths < 0:
+            raise InputError(f"number of OMPL paths must be an integer >= 0, got {self.paths!r}")
+        if not self.spacing > 0:
+            raise InputError(f"path point spacing must be > 0, got {self.spacing}")
+        if self.max_failures < 0:
+            raise InputError(f"max_failures must be >= 0, got {self.max_failures}")
+        OmplConfig(planner=self.planner, budget=self.budget, simplify=self.simplify)  # validate
+
+
+@dataclass(frozen=True)
+class PathData:
+    """The OMPL paths and the data tuples along them."""
+
+    dataset: Dataset
+    """Labelled points: [N, dof], [N], [N, dof]."""
+    paths: tuple[np.ndarray, ...]
+    """Each path's waypoints [K_i, dof], start first, goal last."""
+    lengths: np.ndarray
+    """Length of each path [P]."""
+    failures: int
+    """Starts for which OMPL found no exact path within the budget."""
+    seconds: float
+    """Generation time (0 when loaded from the cache)."""
+    path: Path | None
+    """The cache file, if any."""
+    from_cache: bool
+
+    @property
+    def n_paths(self) -> int:
+        return len(self.paths)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.dataset)
+
+    def summary(self) -> dict:
+        """Counts and timings for reports (JSON)."""
+        return {"paths": self.n_paths, "points": self.n_points, "failures": self.failures,
+                "mean_length": float(self.lengths.mean()) if len(self.lengths) else None,
+                "seconds": self.seconds, "from_cache": self.from_cache,
+                "cache": str(self.path) if self.path else None}
+
+
+def label_path(path: np.ndarray, spacing: float) -> Dataset:
+    """Points every ``spacing`` along ``path`` [K, dof] (start to goal, goal excluded), with the
+    remaining arc length [N] and the unit tangent pointing away from the goal [N, dof]."""
+    path = np.asarray(path, dtype=np.float64)
+    seg = np.diff(path, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    keep = seg_len > 1e-12
+    seg, seg_len, heads = seg[keep], seg_len[keep], path[:-1][keep]
+    dim = path.shape[1]
+    if len(seg) == 0:
+        return Dataset(np.zeros((0, dim)), np.zeros(0), np.zeros((0, dim)))
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    total = cum[-1]
+    s = np.arange(0.0, total - 1e-9, spacing)
+    idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    direction = seg[idx] / seg_len[idx, None]
+    points = heads[idx] + (s - cum[idx])[:, None] * direction
+    return Dataset(points, total - s, -direction)
+
+
+def _cache_key(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig) -> str:
+    h = hashlib.sha256(json.dumps({"format": DATA_FORMAT, "domain": domain_hash(domain),
+                                   "goal": goal.tolist(), "config": asdict(config)},
+                                  sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDataConfig,
+                   workers: int = 1, ray_address: str | None = None,
+                   cache_dir: str | Path | None = None, use_cache: bool = True) -> PathData:
+    """K OMPL shortest paths to ``goal`` (default: the robot's) and their data tuples."""
+    goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
+    OmplPlanner(domain).check_endpoint(goal, "goal")
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    file = cache / f"{domain.name}-paths-{_cache_key(domain, goal, config)}.npz"
+    if not use_cache:
+        return _generate(domain, goal, config, workers, ray_address, None)
+    data = _load(file, config.spacing, domain.dim)
+    if data is not None:
+        return data
+    with file_lock(file):  # another run may be planning this very data: wait for it
+        data = _load(file, config.spacing, domain.dim)
+        if data is None:
+            data = _generate(domain, goal, config, workers, ray_address, file)
+            _save(file, data, domain.dim)
+        return data
+
+
+def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, workers: int,
+              ray_address: str | None, file: Path | None) -> PathData:
+    """Plan the K paths (in parallel) and label them."""
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 3]))
+
+    def endpoints(need: int) -> np.ndarray:
+        starts = _starts(domain, goal, need, config.spread_starts, rng)
+        return np.stack([starts, np.broadcast_to(goal, starts.shape)], axis=1)
+
+    def no_path(failures: int, found: int) -> str:
+        return (f"{domain.name}: OMPL {config.planner} found no exact path to the goal "
+                f"{np.round(goal, 4).tolist()} within {config.budget} s from {failures} random "
+                f"starts (found {found} of {config.paths}); raise the budget or check that the "
+                f"goal is reachable")
+
+    paths, failures, seconds = plan_exact_paths(domain, config, endpoints, workers, ray_address,
+                                                no_path)
+    return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
+
+
+def plan_exact_paths(domain: CSpaceDomain, config: PathDataConfig,
+                     endpoints: Callable[[int], np.ndarray], workers: int,
+                     ray_address: str | None, no_path: Callable[[int, int], str]
+                     ) -> tuple[tuple[np.ndarray, ...], int, float]:
+    """Plan ``config.paths`` exact OMPL paths in parallel between the endpoints that
+    ``endpoints(need)`` draws ([need, 2, dof]: start, goal), drawing again for the failures;
+    more than ``config.max_failures`` failures raise InputError(``no_path(failures, found)``).
+    Returns the paths in a stable order (whatever the completion order), the failure count and
+    the seconds taken."""
+    meta = domain.to_metadata()
+    t0 = time.perf_counter()
+    found: list[tuple[int, np.ndarray]] = []
+    failures, attempt = 0, 0
+    while len(found) < config.paths:
+        tasks = []
+        for start, goal in endpoints(config.paths - len(found)):
+            ompl = OmplConfig(planner=config.planner, budget=config.budget,
+                              simplify=config.simplify, first_solution=config.first_solution,
+                              seed=config.seed * 100_003 + attempt)
+            tasks.append((attempt, meta, start, goal, ompl))
+            attempt += 1
+        for outcome in run_parallel(plan_task, tasks, workers, ray_address):
+            if not outcome.ok:
+                raise RuntimeError(f"OMPL data worker failed:\n{outcome.error}")
+            if outcome.value.exact:
+                found.append((outcome.task[0], outcome.value.path))
+            else:
+                failures += 1
+        if failures > config.max_failures:
+            raise InputError(no_path(failures, len(found)))
+    found.sort(key=lambda item: item[0])
+    return tuple(p for _, p in found), failures, time.perf_counter() - t0
+
+
+def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
+            rng: np.random.Generator) -> np.ndarray:
+    """n random free starts [n, dof]; with ``spread``, greedily the farthest (Euclidean) from
+    the goal and from each other among 50·n random candidates."""
+    if not spread:
+        return domain.sample_interior(n, rng)
+    cand = domain.sample_interior(50 * n, rng)
+    nearest = np.linalg.norm(cand - goal, axis=1)
+    chosen = []
+    for _ in range(n):
+        k = int(np.argmax(nearest))
+        chosen.append(k)
+        nearest = np.minimum(nearest, np.linalg.norm(cand - cand[k], axis=1))
+    return cand[chosen]
+
+
+def _from_paths(paths: tuple[np.ndarray, ...], spacing: float, dim: int, failures: int,
+                seconds: float, file: Path | None, from_cache: bool = False) -> PathData:
+    labelled = [label_path(p, spacing) for p in paths]
+    if labelled:
+        ds = Dataset(np.concatenate([d.points for d in labelled]),
+                     np.concatenate([d.distance for d in labelled]),
+                     np.concatenate([d.gradient for d in labelled]))
+    else:
+        ds = Dataset(np.zeros((0, dim)), np.zeros(0), np.zeros((0, dim)))
+    lengths = np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in paths])
+    return PathData(ds, paths, lengths, failures, seconds, file, from_cache)
+
+
+def _save(file: Path, data: PathData, dim: int) -> None:
+    counts = np.array([len(p) for p in data.paths], dtype=np.int64)
+    vertices = np.concatenate(data.paths) if data.paths else np.zeros((0, dim))
+
+    def _write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, vertices=vertices, counts=counts, failures=data.failures,
+                     seconds=data.seconds)
+
+    write_atomic(file, _write)
+
+
+def _load(file: Path, spacing: float, dim: int) -> PathData | None:
+    """The cached paths, or None when missing; a damaged file is reported and ignored."""
+    if not file.is_file():
+        return None
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            vertices, counts = z["vertices"], z["counts"]
+            failures = int(z["failures"])
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+        log.warning("%s: unreadable cache file (%s); planning the paths again", file, exc)
+        return None
+    if (vertices.ndim != 2 or vertices.shape[1] != dim or counts.ndim != 1
+            or counts.dtype.kind not in "iu" or np.any(counts < 2)
+            or int(counts.sum()) != len(vertices) or not np.all(np.isfinite(vertices))):
+        log.warning("%s: cache file has inconsistent paths; planning them again", file)
+        return None
+    paths = tuple(np.split(vertices, np.cumsum(counts)[:-1])) if len(counts) else ()
+    return _from_paths(paths, spacing, dim, failures, 0.0, file, from_cache=True)

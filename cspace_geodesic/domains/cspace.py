@@ -1,0 +1,185 @@
+"""A robot's free configuration space as a Domain: joint limits minus FCL collisions.
+
+Boundary points come from rays: from a free configuration, step in a random direction
+(``march_step``) to the first colliding configuration or the joint-limit face. A free face point
+is a boundary point with the axis normal; otherwise bisect between the last free and the first
+colliding step to ``tolerance`` and keep the free end, whose inward normal is the normalised
+clearance gradient (robot/collision.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.domains.base import Domain, rejection_sample
+from cspace_geodesic.robot.arm import Robot
+from cspace_geodesic.robot.description import load_robot_description, robot_description_from_mapping
+from cspace_geodesic.robot.segment_proof import prove_segments_free
+
+
+class CSpaceDomain(Domain):
+    """Free joint space of a robot in its scene, as a box of joint limits minus obstacles."""
+
+    def __init__(self, robot: Robot, tolerance: float = 1e-4, resolution: float = 0.01,
+                 march_step: float = 0.05, config_path: str | None = None) -> None:
+        if not (tolerance > 0 and resolution > 0 and march_step > 0):
+            raise InputError(f"boundary tolerance ({tolerance}), segment resolution "
+                             f"({resolution}) and march step ({march_step}) must be > 0")
+        self.robot = robot
+        self.name = robot.name
+        self.tolerance = tolerance
+        """Bisection stops when the free/colliding interval is this short (rad)."""
+        self.resolution = resolution
+        """Segment checks are at most this far apart in joint space (rad, Euclidean)."""
+        self.march_step = march_step
+        """Rays from free points look for the first collision at this step (rad)."""
+        self.config_path = config_path
+        self.last_boundary_on_limits = np.zeros(0, dtype=bool)
+        """For the last ``sample_boundary`` call: which points lie on a joint-limit face."""
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **kwargs: Any) -> CSpaceDomain:
+        """Build from a robot TOML config."""
+        return cls(Robot(load_robot_description(path)), config_path=str(Path(path).resolve()),
+                   **kwargs)
+
+    @classmethod
+    def from_metadata(cls, meta: dict[str, Any]) -> CSpaceDomain:
+        """Rebuild from ``to_metadata()`` output (the config is stored inline)."""
+        try:
+            config = robot_description_from_mapping(meta["config"], Path("/"),
+                                               f"checkpoint metadata of {meta['name']!r}")
+            return cls(Robot(config), tolerance=float(meta["tolerance"]),
+                       resolution=float(meta["resolution"]),
+                       march_step=float(meta["march_step"]), config_path=meta.get("config_path"))
+        except (KeyError, TypeError) as exc:
+            raise InputError(f"checkpoint metadata: robot domain is incomplete ({exc})") from None
+
+    def to_metadata(self) -> dict[str, Any]:
+        return {"kind": "robot", "name": self.name, "config_path": self.config_path,
+                "config": self.robot.config.to_mapping(), "tolerance": self.tolerance,
+                "resolution": self.resolution, "march_step": self.march_step}
+
+    # --- Domain interface ---------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        return self.robot.dof
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return self.robot.limits.copy()
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        x = as_points(x, self.dim)
+        inside = self.robot.within_limits(x)
+        if inside.any():
+            inside[inside] = ~self.robot.collision.in_collision(x[inside])
+        return inside
+
+    def sample_interior(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        return rejection_sample(self, n, rng)
+
+    def sample_boundary(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """n boundary points (free side, within ``tolerance`` of a collision, or on a joint-limit
+        face) and inward unit normals, [n, dim] each. Not uniform on the boundary: the share on
+        joint-limit faces is ``last_boundary_on_limits.mean()``."""
+        if n < 0:
+            raise ValueError(f"number of samples must be >= 0, got {n}")
+        points, normals, on_limits = [], [], []
+        count = 0
+        for _ in range(1000):
+            if count >= n:
+                break
+            p, nrm, lim = self._boundary_batch(max(8, int(1.2 * (n - count)) + 1), rng)
+            points.append(p)
+            normals.append(nrm)
+            on_limits.append(lim)
+            count += len(p)
+        else:
+            raise RuntimeError(f"boundary sampling in {self.name!r} found {count} of {n} points")
+        self.last_boundary_on_limits = np.concatenate(on_limits)[:n] if on_limits else \
+            np.zeros(0, dtype=bool)
+        if not points:
+            return np.zeros((0, self.dim)), np.zeros((0, self.dim))
+        return np.concatenate(points)[:n], np.concatenate(normals)[:n]
+
+    def _boundary_batch(self, m: int, rng: np.random.Generator
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        low, high = self.bounds
+        start = self.sample_interior(m, rng)
+        u = rng.normal(size=(m, self.dim))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_axis = np.where(u > 0, (high - start) / u, np.where(u < 0, (low - start) / u, np.inf))
+        axis = np.argmin(t_axis, axis=1)
+        rows = np.arange(m)
+        t_face = t_axis[rows, axis]
+        face = start + t_face[:, None] * u
+        face[rows, axis] = np.where(u[rows, axis] > 0, high[axis], low[axis])  # exactly on it
+        # march along each ray until the first collision or the face
+        lo, hi = np.zeros(m), t_face.copy()
+        hit = np.zeros(m, dtype=bool)
+        alive = np.ones(m, dtype=bool)
+        k = 1
+        while alive.any():
+            idx = np.flatnonzero(alive)
+            t = np.minimum(k * self.march_step, t_face[idx])
+            q = start[idx] + t[:, None] * u[idx]
+            at_face = t >= t_face[idx]
+            q[at_face] = face[idx[at_face]]
+            coll = self.robot.collision.in_collision(q)
+            hit[idx[coll]] = True
+            hi[idx[coll]] = t[coll]
+            lo[idx[coll]] = np.maximum(0.0, t[coll] - self.march_step)
+            alive[idx[coll | at_face]] = False
+            k += 1
+        # joint-limit faces: the face point is free, the normal points back into the box
+        lim_n = np.zeros((m, self.dim))
+        lim_n[rows, axis] = -np.sign(u[rows, axis])
+        # obstacles: bisect [free, colliding] along the ray
+        active = hit.copy()
+        while active.any() and np.max(hi[active] - lo[active]) > self.tolerance:
+            idx = np.flatnonzero(active & (hi - lo > self.tolerance))
+            mid = 0.5 * (lo[idx] + hi[idx])
+            coll = self.robot.collision.in_collision(start[idx] + mid[:, None] * u[idx])
+            hi[idx[coll]] = mid[coll]
+            lo[idx[~coll]] = mid[~coll]
+        surf = start[hit] + lo[hit, None] * u[hit]
+        _, grad = self.robot.collision.clearance_gradient(surf) if len(surf) else (None, surf)
+        norm = np.linalg.norm(grad, axis=1)
+        good = np.isfinite(norm) & (norm > 1e-12)
+        obs_n = grad[good] / norm[good, None]
+        points = np.concatenate([face[~hit], surf[good]])
+        normals = np.concatenate([lim_n[~hit], obs_n])
+        on_limits = np.concatenate([np.ones((~hit).sum(), bool), np.zeros(good.sum(), bool)])
+        order = rng.permutation(len(points))
+        return points[order], normals[order], on_limits[order]
+
+    def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
+        """Workspace clearance of the whole arm (m): its FCL minimum distance to the scene and
+        between its own checked link pairs, as NTFields use it; 0 in contact. [N, dof] -> [N].
+        Joint limits are not obstacles here (NTFields do not encode them either)."""
+        return self.robot.collision.clearance(as_points(x, self.dim)).distance
+
+    def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
+        clearance and the arm's motion bound (robot/segment_proof.py); bool [N]."""
+        a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
+        return prove_segments_free(self.robot.collision, a, b).free
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
+        a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
+        if a.shape != b.shape:
+            raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
+        steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / self.resolution)).astype(int)
+        seg = np.repeat(np.arange(len(a)), steps + 1)
+        frac = np.concatenate([np.linspace(0.0, 1.0, s + 1) for s in steps]) if len(a) else \
+            np.zeros(0)
+        pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
+        ok = self.contains(pts)
+        return np.bincount(seg[~ok], minlength=len(a)) == 0

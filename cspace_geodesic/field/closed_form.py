@@ -1,0 +1,279 @@
+"""Closed-form ∇ₓd of the ResMLP fields: a training step with a first-order backward only.
+
+For f = SoftPlus(ResMLP_GELU) the input gradient ∂f/∂z is an explicit expression — the
+vector-Jacobian product written out layer by layer, GELU' analytic. ``_ValueAndInputGradient``
+computes f(z) and ∂f/∂z in one pass and differentiates both with respect to the weights by a
+hand-written adjoint (GELU'' analytic), so no autograd graph is built inside the network and
+training needs one ordinary ``loss.backward()``. Both symmetric passes, f([x̂, ŷ]) and
+f([ŷ, x̂]), and the points of every loss term run as one batch.
+
+``step`` selects the implementation (``TrainConfig.training_step``):
+
+- ``"closed_form"`` (default): the above, eager;
+- ``"compiled"``: the same expression under ``torch.compile`` (fuses the elementwise work;
+  the first call compiles, 5–45 s on this project's 2-core machine, once per process, so it
+  pays only for long runs);
+- ``"autograd"``: the baseline — autograd's double backward, one call per loss term.
+
+All three give the same losses and weight gradients up to float rounding (tests/
+test_fast_gradient.py); the work is the same six matrix products per hidden layer in each
+(forward, input VJP, and the VJP's adjoint), so what the closed form saves is the elementwise
+and graph overhead around them (experiments/bench_train.py measures it). Without grad mode
+(``Field`` queries) the same closed form runs with nothing kept for an adjoint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import torch
+from torch.nn import functional as F
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.field.model import GeodesicModel, ResMLP
+
+STEPS = ("closed_form", "compiled", "autograd")
+"""Implementations of the training step's d and ∇ₓd."""
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+_gelu_backward = torch.ops.aten.gelu_backward
+
+
+def check_step(step: str) -> str:
+    """``step`` if it names an implementation, else an InputError listing them."""
+    if step not in STEPS:
+        raise InputError(f"training step {step!r}: expected one of {list(STEPS)}")
+    return step
+
+
+def mlp_parameters(mlp: ResMLP) -> list[torch.Tensor]:
+    """[W₀, b₀, W₁, b₁, …, w_head, b_head]: the order ``_ValueAndInputGradient`` expects."""
+    params = [mlp.input.weight, mlp.input.bias]
+    for layer in mlp.hidden:
+        params += [layer.weight, layer.bias]
+    return params + [mlp.head.weight, mlp.head.bias]
+
+
+def _forward(z: torch.Tensor, params: tuple[torch.Tensor, ...], keep: bool
+             ) -> tuple[torch.Tensor, torch.Tensor, tuple | None]:
+    """f(z) [M], ∂f/∂z [M, in_dim] and, when ``keep``, what the adjoint needs."""
+    weights, biases, w, c = params[0:-2:2], params[1:-2:2], params[-2], params[-1]
+    n = len(weights)
+    a = torch.addmm(biases[0], z, weights[0].t())
+    ones = torch.ones_like(a) if keep else None
+    pre, hidden = [a], []  # a_k, h_k
+    slope = [_gelu_backward(ones, a)] if keep else []  # GELU'(a_k), for the adjoint
+    h = F.gelu(a)
+    for k in range(1, n):
+        if keep:
+            hidden.append(h)
+        a = torch.addmm(biases[k], h, weights[k].t())
+        pre.append(a)
+        if keep:
+            slope.append(_gelu_backward(ones, a))
+        h = F.gelu(a).add_(h)  # residual block h ← h + GELU(W h + b)
+    hidden.append(h)
+    o = torch.addmm(c, h, w.t()).squeeze(1)
+    value = F.softplus(o)
+    p = torch.sigmoid(o)
+    e = p[:, None] * w  # ∂f/∂h after the last block
+    outer: list[torch.Tensor | None] = [None] * n  # e_{k+1}: ∂f/∂(output of block k)
+    vjp: list[torch.Tensor | None] = [None] * n  # u_k = e_{k+1} ⊙ GELU'(a_k)
+    for k in range(n - 1, -1, -1):
+        u = e * slope[k] if keep else _gelu_backward(e, pre[k])
+        if keep:
+            outer[k], vjp[k] = e, u
+        if k:
+            e = torch.addmm(e, u, weights[k])
+    grad_z = u @ weights[0]
+    saved = (z, p, *pre, *slope, *hidden, *outer, *vjp) if keep else None
+    return value, grad_z, saved
+
+
+def _gelu_second(a: torch.Tensor) -> torch.Tensor:
+    """GELU''(a) = φ(a)(2 − a²), a new tensor."""
+    a2 = a * a
+    return torch.mul(a2, -0.5).exp_().mul_(a2.neg_().add_(2.0)).mul_(_INV_SQRT_2PI)
+
+
+class _ValueAndInputGradient(torch.autograd.Function):
+    """(f(z), ∂f/∂z) of a SoftPlus ResMLP, differentiable with respect to its weights."""
+
+    @staticmethod
+    def forward(ctx, z: torch.Tensor, *params: torch.Tensor):  # noqa: ANN205
+        value, grad_z, saved = _forward(z, params, keep=True)
+        ctx.save_for_backward(*params, *saved)
+        ctx.n = len(params[0:-2:2])
+        return value, grad_z
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, g_value: torch.Tensor | None, g_grad: torch.Tensor | None):  # noqa: ANN205
+        n = ctx.n
+        saved = ctx.saved_tensors
+        params, rest = saved[:2 * n + 2], saved[2 * n + 2:]
+        weights, w = params[0:-2:2], params[-2]
+        z, p = rest[0], rest[1]
+        pre, slope, hidden, outer, vjp = (rest[2 + i * n:2 + (i + 1) * n] for i in range(5))
+        if g_value is None:
+            g_value = torch.zeros_like(p)
+        if g_grad is None:
+            g_grad = torch.zeros_like(z)
+        d_w: list[torch.Tensor] = [torch.empty(0)] * n
+        d_b: list[torch.Tensor] = [torch.empty(0)] * n
+        # adjoint of the input VJP, from the input layer up: ∂f/∂z = u₀ W₀
+        g_u = g_grad @ weights[0].t()
+        d_w[0] = vjp[0].t() @ g_grad
+        g_e = g_u * slope[0]
+        g_pre = [_gelu_second(pre[0]).mul_(g_u).mul_(outer[0])]  # via GELU'(a_k)
+        for k in range(1, n):
+            g_u = g_e @ weights[k].t()
+            d_w[k] = vjp[k].t() @ g_e
+            g_pre.append(_gelu_second(pre[k]).mul_(g_u).mul_(outer[k]))
+            g_e.addcmul_(g_u, slope[k])
+        # e = σ(o) w and f = softplus(o)
+        g_p = g_e @ w[0]
+        d_head = p[None] @ g_e
+        g_o = g_value * p + g_p * p * (1.0 - p)
+        d_head.addmm_(g_o[None], hidden[-1])
+        d_c = g_o.sum().reshape(1)
+        # adjoint of the forward pass, from the head down
+        g_h = g_o[:, None] * w
+        for k in range(n - 1, 0, -1):
+            g_a = g_pre[k].addcmul_(g_h, slope[k])
+            d_w[k].addmm_(g_a.t(), hidden[k - 1])
+            d_b[k] = g_a.sum(0)
+            g_h.addmm_(g_a, weights[k])
+        g_a = g_pre[0].addcmul_(g_h, slope[0])
+        d_w[0].addmm_(g_a.t(), z)
+        d_b[0] = g_a.sum(0)
+        grads: list[torch.Tensor | None] = [None]
+        for k in range(n):
+            grads += [d_w[k], d_b[k]]
+        return (*grads, d_head, d_c)
+
+
+def mlp_value_and_gradient(mlp: ResMLP, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """f(z) [M] and ∂f/∂z [M, in_dim] for z [M, in_dim]; differentiable w.r.t. the weights
+    when grad mode is on (not w.r.t. z). Without grad, the weights are used in z's dtype
+    (float32 weights evaluated in float64 for float64 z)."""
+    params = mlp_parameters(mlp)
+    if torch.is_grad_enabled() and any(q.requires_grad for q in params):
+        return _ValueAndInputGradient.apply(z.detach(), *params)
+    value, grad_z, _ = _forward(z.detach(), tuple(q.detach().to(z.dtype) for q in params),
+                                keep=False)
+    return value, grad_z
+
+
+def symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor
+                             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """τ = ½(f([x̂, ŷ]) + f([ŷ, x̂])) [N] and ∇ₓτ [N, dim] (x̂ = bound-normalised x), one
+    batch of 2N rows for both passes."""
+    dim, n = model.dim, len(x)
+    xn = (x - model.center) / model.half_extent
+    yn = (y - model.center) / model.half_extent
+    z = torch.cat([torch.cat([xn, yn], 1), torch.cat([yn, xn], 1)], 0)
+    value, grad_z = mlp_value_and_gradient(model.f, z)
+    f_xy, f_yx = value.chunk(2)
+    grad = 0.5 * (grad_z[:n, :dim] + grad_z[n:, dim:]) / model.half_extent
+    return 0.5 * (f_xy + f_yx), grad
+
+
+def _unit(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """‖x − y‖ [N] and (x − y)/‖x − y‖ [N, dim] (0 where x = y, as autograd's subgradient)."""
+    diff = x - y
+    r = torch.linalg.vector_norm(diff, dim=1)
+    return r, diff / torch.where(r > 0, r, torch.ones_like(r))[:, None]
+
+
+def _soner_outer(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """d = ‖x − y‖(1 + τ), ∇ₓd = (1 + τ)(x − y)/‖x − y‖ + ‖x − y‖∇ₓτ."""
+    r, unit = _unit(x, y)
+    factor = 1.0 + tau
+    return r * factor, unit * factor[:, None] + r[:, None] * grad_tau
+
+
+def _speed_outer(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """T = log(τ)²‖x − y‖, ∇ₓT = log(τ)²(x − y)/‖x − y‖ + 2 log(τ)/τ ‖x − y‖∇ₓτ."""
+    r, unit = _unit(x, y)
+    log_tau = torch.log(tau)
+    return log_tau ** 2 * r, unit * (log_tau ** 2)[:, None] + \
+        (2.0 * log_tau / tau * r)[:, None] * grad_tau
+
+
+OUTER: dict[str, Callable[..., tuple[torch.Tensor, torch.Tensor]]] = {
+    "soner": _soner_outer, "speed": _speed_outer}
+"""Field method (``model.method``) -> its factorisation d(τ, ∇τ); others use autograd."""
+
+
+def field_method(model: GeodesicModel) -> str | None:
+    """The model's field method (a plain ``GeodesicModel`` is the Soner field)."""
+    return getattr(model, "method", "soner" if type(model) is GeodesicModel else None)
+
+
+def _closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    tau, grad_tau = symmetric_f_and_gradient(model, x, y)
+    return OUTER[field_method(model)](x, y, tau, grad_tau)
+
+
+_compiled: Callable[..., tuple[torch.Tensor, torch.Tensor]] | None = None
+
+
+def _compiled_closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor
+                          ) -> tuple[torch.Tensor, torch.Tensor]:
+    global _compiled
+    if _compiled is None:
+        _compiled = torch.compile(_closed_form, dynamic=False)
+    return _compiled(model, x, y)
+
+
+def distance_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor,
+                          step: str = "closed_form") -> tuple[torch.Tensor, torch.Tensor]:
+    """d(x, y) [N] and ∇ₓd [N, dim] for x, y [N, dim], differentiable w.r.t. the weights when
+    grad mode is on; the same numbers as ``model.distance_and_gradient`` up to float rounding."""
+    check_step(step)
+    closed = step != "autograd" and field_method(model) in OUTER and not x.requires_grad
+    if not closed:
+        return model.distance_and_gradient(x, y, create_graph=torch.is_grad_enabled())
+    if step == "compiled" and torch.is_grad_enabled():
+        return _compiled_closed_form(model, x, y)
+    return _closed_form(model, x, y)
+
+
+def batch_distance_and_gradient(model: GeodesicModel,
+                                goal: torch.Tensor | Mapping[str, torch.Tensor],
+                                parts: Mapping[str, torch.Tensor], step: str = "closed_form"
+                                ) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    """d(·, y) and its gradient ∇ₓ for several named point sets [N_i, dim] (a training step's
+    interior, boundary and data points): one pass over all of them, or with ``"autograd"``
+    one double-backward call per set (the baseline). ``goal`` is one y [dim] for every point,
+    or per set name a y [dim] or one y per point [N_i, dim] (all-pairs training). Returns
+    name -> (d [N_i], ∇d [N_i, dim])."""
+    check_step(step)
+    names = [k for k, v in parts.items() if len(v)]
+    if not names:
+        return {}
+    goals = {k: _part_goal(goal, k, parts[k]) for k in names}
+    if step == "autograd":
+        return {k: model.distance_and_gradient(parts[k], goals[k], create_graph=True)
+                for k in names}
+    points = torch.cat([parts[k] for k in names])
+    d, g = distance_and_gradient(model, points, torch.cat([goals[k] for k in names]), step)
+    sizes = [len(parts[k]) for k in names]
+    return dict(zip(names, zip(d.split(sizes), g.split(sizes), strict=True), strict=True))
+
+
+def _part_goal(goal: torch.Tensor | Mapping[str, torch.Tensor], name: str,
+               points: torch.Tensor) -> torch.Tensor:
+    """The y [N_i, dim] of part ``name``: a [dim] goal expanded, or its own [N_i, dim]."""
+    y = goal[name] if isinstance(goal, Mapping) else goal
+    if y.dim() == 1:
+        y = y.expand_as(points)
+    if y.shape != points.shape:
+        raise ValueError(f"goal of {name!r}: expected [{points.shape[1]}] or "
+                         f"{list(points.shape)}, got {list(y.shape)}")
+    return y

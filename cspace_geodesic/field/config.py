@@ -1,0 +1,166 @@
+"""Training configuration: a frozen dataclass, loaded from TOML, overridden field by field."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar, get_type_hints
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.toml_fields import read_toml
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How one field is trained (the paper's defaults)."""
+
+    min_iterations: int = 1000
+    """Never stop before this many iterations."""
+    max_iterations: int = 10_000
+    """Stop here even if the loss has not converged."""
+    window: int = 100
+    """Convergence window: compare the mean loss of the last two windows."""
+    tolerance: float = 1e-4
+    """Converged when the two window means differ by less than this."""
+    learning_rate: float = 1e-3
+    """Adam learning rate."""
+    batch_interior: int = 256
+    """Interior points per iteration (Eikonal loss)."""
+    batch_boundary: int = 256
+    """Boundary points per iteration (Soner loss)."""
+    batch_data: int = 256
+    """Data tuples per iteration; the whole dataset when it is smaller."""
+    weight_eikonal: float = 1.0
+    """Weight of the Eikonal loss."""
+    weight_soner: float = 1.0
+    """Weight of the Soner boundary loss."""
+    weight_data: float = 1.0
+    """Weight of the data loss."""
+    use_physics: bool = True
+    """Eikonal and Soner losses on; the paper's infinite-data mode turns them off."""
+    curriculum_iterations: int = 0
+    """Grow the physics region outward from the goal over this many steps (0: off)."""
+    curriculum_metric: str = "graph"
+    """How the growing region measures distance to the goal: 'graph' or 'euclidean'."""
+    adaptive_fraction: float = 0.0
+    """Share of interior points drawn where the Eikonal residual is high (RAR-D; 0: off)."""
+    data_placement: str = "uniform"
+    """Where data points go: 'uniform' in the domain, or 'farthest' (graph-geodesic
+    farthest-point placement from the goal)."""
+    method: str = "soner"
+    """How the boundary is encoded: 'soner' (the Soner condition, the paper's field) or
+    'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*, no Soner term)."""
+    speed_s_const: float = 1.0
+    """Speed model: s_const of S* = s_const / d_max · clip(obstacle distance, d_min, d_max)."""
+    speed_d_min: float = 0.1
+    """Speed model: obstacle distance below which the speed stops falling."""
+    speed_d_max: float = 0.2
+    """Speed model: obstacle distance beyond which the speed is s_const."""
+    width: int = 128
+    """Hidden units per ResMLP layer."""
+    layers: int = 5
+    """Hidden ResMLP layers."""
+    divergence_factor: float = 100.0
+    """A loss above this factor times the recent mean counts as divergence."""
+    max_rollbacks: int = 10
+    """Give up after this many divergence rollbacks."""
+    checkpoint_every: int = 500
+    """Save the training state every this many iterations when a checkpoint folder is given
+    (the CLI's OUT/checkpoint); 0: never."""
+    seed: int = 0
+    """Seed of every random draw (data, batches, initial weights)."""
+    device: str = "cpu"
+    """Torch device for training, e.g. 'cpu' or 'cuda'."""
+    training_step: str = "closed_form"
+    """How a step gets ∇d and its weight gradients (field/closed_form.py): 'closed_form' (the
+    input gradient written out, one batch, first-order backward), 'compiled' (the same under
+    torch.compile) or 'autograd' (double backward per loss term, the baseline)."""
+    all_pairs: bool = False
+    """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
+    carrying its own goal (False: goal-conditioned, y = the goal)."""
+
+    def __post_init__(self) -> None:
+        positive = ("min_iterations", "max_iterations", "window", "batch_interior",
+                    "batch_boundary", "batch_data", "width", "layers")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise InputError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
+        for name in ("tolerance", "learning_rate", "divergence_factor"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
+        if self.checkpoint_every < 0:
+            raise InputError(f"config field 'checkpoint_every' must be >= 0, got "
+                             f"{self.checkpoint_every}")
+        if self.curriculum_iterations < 0:
+            raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
+                             f"{self.curriculum_iterations}")
+        if self.curriculum_metric not in ("graph", "euclidean"):
+            raise InputError(f"config field 'curriculum_metric' must be 'graph' or "
+                             f"'euclidean', got {self.curriculum_metric!r}")
+        if self.data_placement not in ("uniform", "farthest"):
+            raise InputError(f"config field 'data_placement' must be 'uniform' or 'farthest', "
+                             f"got {self.data_placement!r}")
+        if self.training_step not in ("closed_form", "compiled", "autograd"):
+            raise InputError(f"config field 'training_step' must be 'closed_form', 'compiled' "
+                             f"or 'autograd', got {self.training_step!r}")
+        if self.method not in ("soner", "speed"):
+            raise InputError(f"config field 'method' must be 'soner' or 'speed', got "
+                             f"{self.method!r}")
+        if not (self.speed_s_const > 0 and 0 < self.speed_d_min < self.speed_d_max):
+            raise InputError(f"config fields speed_s_const > 0 and 0 < speed_d_min < "
+                             f"speed_d_max expected, got {self.speed_s_const}, "
+                             f"{self.speed_d_min}, {self.speed_d_max}")
+        if not 0.0 <= self.adaptive_fraction <= 1.0:
+            raise InputError(f"config field 'adaptive_fraction' must be in [0, 1], got "
+                             f"{self.adaptive_fraction}")
+        for name in ("weight_eikonal", "weight_soner", "weight_data"):
+            if getattr(self, name) < 0:
+                raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
+        if self.all_pairs and (self.curriculum_iterations or self.adaptive_fraction):
+            raise InputError("config field 'all_pairs' cannot be combined with "
+                             "'curriculum_iterations' or 'adaptive_fraction' (both grow from "
+                             "one goal)")
+        if self.max_iterations < self.min_iterations:
+            raise InputError(f"config: max_iterations ({self.max_iterations}) is below "
+                             f"min_iterations ({self.min_iterations})")
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with the given fields changed (validated like the original)."""
+        return dataclasses.replace(self, **changes)
+
+
+def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
+    """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
+    hints = get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
+    for name, value in values.items():
+        expected = hints[name]
+        ok = (isinstance(value, bool) if expected is bool else
+              isinstance(value, int) and not isinstance(value, bool) if expected is int else
+              isinstance(value, int | float) and not isinstance(value, bool)
+              if expected is float else isinstance(value, expected))
+        if not ok:
+            raise InputError(f"{source}: field {name!r} must be {expected.__name__}, "
+                             f"got {value!r}")
+    try:
+        return cls(**values)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Read a TrainConfig from a TOML file (a ``[train]`` table, or top-level fields)."""
+    path = Path(path)
+    raw = read_toml(path)
+    table = raw.get("train", raw)
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: [train] must be a table")
+    return dataclass_from_mapping(TrainConfig, table, str(path))

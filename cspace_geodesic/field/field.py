@@ -1,0 +1,159 @@
+"""A trained field: the model plus its domain and goal; answers d and ∇d, saves and loads."""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.field.closed_form import OUTER, distance_and_gradient, field_method
+from cspace_geodesic.field.config import TrainConfig, dataclass_from_mapping
+from cspace_geodesic.field.methods import model_class
+from cspace_geodesic.field.model import GeodesicModel
+
+WEIGHTS_FILE = "model.pt"
+METADATA_FILE = "model.json"
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Field:
+    """Learned geodesic distance to ``goal`` in ``domain``."""
+
+    model: GeodesicModel
+    domain: Domain
+    goal: np.ndarray
+    """Shape [dim]."""
+    config: TrainConfig
+
+    @property
+    def dim(self) -> int:
+        return self.domain.dim
+
+    @property
+    def all_pairs(self) -> bool:
+        """Trained for every pair d(x, y) (``goal`` is then only the default goal)."""
+        return self.config.all_pairs
+
+    def for_goal(self, goal: np.ndarray) -> Field:
+        """This field as d(·, goal) for ``goal`` [dim]: an all-pairs field answers any goal; a
+        goal-conditioned one only its own (else InputError)."""
+        goal = as_points(goal, self.dim, "goal")[0]
+        if not self.all_pairs and not np.allclose(goal, self.goal, atol=1e-6):
+            raise InputError(f"goal {np.round(goal, 4).tolist()}: this field was trained for "
+                             f"the goal {np.round(self.goal, 4).tolist()} only; train another "
+                             f"field for this goal, or an all-pairs field (--all-pairs)")
+        return Field(model=self.model, domain=self.domain, goal=goal, config=self.config)
+
+    def __call__(self, x: np.ndarray, goal: np.ndarray | None = None, batch: int = 16_384,
+                 float64: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays).
+
+        ∇d is the closed form of field/closed_form.py (no autograd graph). ``float64`` evaluates the
+        float32 weights in float64: slower for large batches, but a point's answer then does not
+        depend on the batch it comes in (float32 matrix products round differently for different
+        batch sizes), which is what lets the batched planner repeat the sequential one."""
+        x = as_points(x, self.dim)
+        y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
+        device = next(self.model.parameters()).device
+        closed = field_method(self.model) in OUTER
+        dtype = torch.float64 if float64 and closed else torch.float32
+        y_t = torch.tensor(y, dtype=dtype, device=device)
+        dist, grad = np.empty(len(x)), np.empty_like(x)
+        for s in range(0, len(x), batch):
+            xs = torch.as_tensor(x[s:s + batch], dtype=dtype, device=device)
+            with torch.no_grad():
+                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs))
+            dist[s:s + batch] = d.detach().cpu().double().numpy()
+            grad[s:s + batch] = g.detach().cpu().double().numpy()
+        return dist, grad
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance to the goal at x [N, dim] -> [N]."""
+        return self(x)[0]
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """Gradient of the distance at x [N, dim] -> [N, dim]."""
+        return self(x)[1]
+
+    # --- persistence ---------------------------------------------------------------------
+    def save(self, directory: str | Path, extra: dict[str, Any] | None = None) -> None:
+        """Write ``model.pt`` (weights only) and ``model.json`` (metadata), each atomically."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        state = {k: v.detach().cpu() for k, v in self.model.state_dict().items()}
+        write_atomic(directory / WEIGHTS_FILE, lambda tmp: torch.save(state, tmp))
+        meta = {
+            "format_version": FORMAT_VERSION,
+            "domain": self.domain.to_metadata(),
+            "goal": self.goal.tolist(),
+            "all_pairs": self.all_pairs,
+            "bounds": self.domain.bounds.tolist(),
+            "architecture": {"width": self.model.width, "layers": self.model.layers},
+            "config": asdict(self.config),
+            "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                         "numpy": np.__version__, "cspace_geodesic": _package_version()},
+            **(extra or {}),
+        }
+        write_json(directory / METADATA_FILE, meta)
+
+    @classmethod
+    def load(cls, directory: str | Path, device: str = "cpu") -> Field:
+        """Load a field written by ``save`` (weights with ``weights_only=True``)."""
+        from cspace_geodesic.domains.loading import domain_from_metadata
+
+        directory = Path(directory)
+        if not directory.is_dir():
+            raise InputError(f"{directory}: not a directory with a trained field")
+        weights, meta_path = directory / WEIGHTS_FILE, directory / METADATA_FILE
+        for needed in (weights, meta_path):
+            if not needed.exists():
+                raise InputError(f"{directory}: no {needed.name}; train a field there first "
+                                 f"(cspace-geodesic train ... --out {directory})")
+        try:
+            meta = json.loads(meta_path.read_text())
+            arch = meta["architecture"]
+            width, layers = arch["width"], arch["layers"]
+            if not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 4096
+                       for v in (width, layers)):
+                raise TypeError(f"architecture width and layers must be integers in [1, 4096], "
+                                f"got {width!r}, {layers!r}")
+            config = dataclass_from_mapping(TrainConfig, meta["config"], str(meta_path))
+            domain = domain_from_metadata(meta["domain"])
+            goal = as_points(np.asarray(meta["goal"], dtype=np.float64), domain.dim, "goal")[0]
+            if not domain.contains(goal[None])[0]:
+                raise InputError(f"field 'goal' {goal.tolist()} lies outside the domain")
+        except InputError as exc:
+            if str(meta_path) in str(exc):
+                raise
+            raise InputError(f"{meta_path}: {exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError,
+                OverflowError, RecursionError) as exc:
+            raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
+                             f"{exc})") from None
+        model = model_class(config.method)(domain.bounds, width, layers)
+        try:
+            state = torch.load(weights, map_location="cpu", weights_only=True)
+            model.load_state_dict(state)
+        except Exception as exc:  # torch raises many types for truncated or foreign files
+            raise InputError(f"{weights}: corrupted or incompatible checkpoint "
+                             f"({type(exc).__name__}: {str(exc)[:200]})") from None
+        model.to(device).eval()
+        return cls(model=model, domain=domain, goal=goal, config=config.replace(device=device))
+
+
+def _package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("cspace-geodesic")
+    except PackageNotFoundError:
+        return "unknown"

@@ -1,0 +1,153 @@
+"""Robot configuration files (TOML): URDF, active joints, limits, SRDF, scene, goal, poses.
+
+::
+
+    name = "panda"
+    urdf = "example-robot-data:panda_description/urdf/panda.urdf"   # or a path beside this file
+    srdf = "example-robot-data:panda_description/srdf/panda.srdf"   # optional
+    joints = ["panda_joint1", ..., "panda_joint7"]                  # active joints, in order
+    goal = "in_slot"                                       # a named configuration, or values
+
+    [fixed]            # other movable joints, held at these values (default 0, clipped to limits)
+    panda_finger_joint1 = 0.02
+
+    [limits]           # optional overrides of the URDF limits, [lower, upper]
+    panda_joint1 = [-2.0, 2.0]
+
+    [configurations]
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+
+    [scene]            # file = "scene.toml" and/or inline [[scene.obstacles]] (see robot/scene.py)
+
+Whether the limits hold the goal and whether it is collision-free is checked when the robot is
+built (``Robot``), since that needs the URDF and FCL.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.toml_fields import (
+    as_number,
+    as_vector,
+    check_keys,
+    get_str,
+    get_table,
+    read_toml,
+)
+from cspace_geodesic.robot.resources import resolve_resource
+from cspace_geodesic.robot.scene import Obstacle, parse_scene
+
+_KEYS = {"name", "urdf", "srdf", "joints", "goal", "fixed", "limits", "configurations", "scene"}
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Everything that defines a robot's configuration space."""
+
+    name: str
+    """Robot name, used in reports and cache keys."""
+    urdf: Path
+    """Resolved URDF file."""
+    srdf: Path | None
+    """Resolved SRDF file whose disabled collision pairs are skipped, or None."""
+    joints: tuple[str, ...]
+    """Active joints, in the order of a configuration vector."""
+    fixed: tuple[tuple[str, float], ...]
+    """Other joints held at a value, as (name, value) pairs."""
+    limits: tuple[tuple[str, float, float], ...]
+    """Limit overrides as (joint, lower, upper)."""
+    goal: tuple[float, ...]
+    """Default goal configuration, one value per active joint."""
+    configurations: tuple[tuple[str, tuple[float, ...]], ...]
+    """Named configurations as (name, values)."""
+    obstacles: tuple[Obstacle, ...]
+    """The scene."""
+    source: str
+    """Where the config came from (a path), for messages."""
+
+    @property
+    def dof(self) -> int:
+        """Number of active joints."""
+        return len(self.joints)
+
+    def named(self, name: str) -> tuple[float, ...]:
+        """A named configuration, or an InputError listing the names."""
+        table = dict(self.configurations)
+        if name not in table:
+            raise InputError(f"{self.source}: no configuration named {name!r}; known: "
+                             f"{sorted(table)}")
+        return table[name]
+
+    def to_mapping(self) -> dict[str, Any]:
+        """A TOML-shaped mapping that ``robot_description_from_mapping`` reads back (absolute paths,
+        inline scene), used in checkpoint metadata and cache keys."""
+        out: dict[str, Any] = {
+            "name": self.name, "urdf": str(self.urdf), "joints": list(self.joints),
+            "goal": list(self.goal), "fixed": dict(self.fixed),
+            "limits": {j: [lo, hi] for j, lo, hi in self.limits},
+            "configurations": {k: list(v) for k, v in self.configurations},
+            "scene": {"obstacles": [o.to_mapping() for o in self.obstacles]},
+        }
+        if self.srdf is not None:
+            out["srdf"] = str(self.srdf)
+        return out
+
+
+def load_robot_description(path: str | Path) -> RobotDescription:
+    """Read and validate a robot TOML; paths inside are relative to its folder."""
+    path = Path(path)
+    if path.suffix.lower() != ".toml":
+        raise InputError(f"{path}: expected a robot config ending in .toml")
+    return robot_description_from_mapping(read_toml(path), path.resolve().parent, str(path))
+
+
+def robot_description_from_mapping(raw: dict[str, Any], base_dir: Path,
+                                   source: str) -> RobotDescription:
+    """Validate a parsed robot TOML (see the module docstring)."""
+    check_keys(raw, _KEYS, source)
+    name = get_str(raw, "name", source)
+    urdf = resolve_resource(get_str(raw, "urdf", source), base_dir, f"{source}: urdf")
+    srdf = (resolve_resource(get_str(raw, "srdf", source), base_dir, f"{source}: srdf")
+            if "srdf" in raw else None)
+    joints = raw.get("joints")
+    if not isinstance(joints, list) or not joints or not all(
+            isinstance(j, str) and j for j in joints):
+        raise InputError(f"{source}: field 'joints' must be a non-empty list of joint names, "
+                         f"got {joints!r}")
+    if len(set(joints)) != len(joints):
+        raise InputError(f"{source}: field 'joints' repeats a joint: {joints}")
+    dof = len(joints)
+    fixed = tuple((str(k), as_number(v, f"{source}: fixed.{k}"))
+                  for k, v in get_table(raw, "fixed", source).items())
+    both = sorted(set(joints) & {k for k, _ in fixed})
+    if both:
+        raise InputError(f"{source}: joint(s) {both} are both active and fixed")
+    limits = []
+    for joint, value in get_table(raw, "limits", source).items():
+        lo, hi = as_vector(value, 2, f"{source}: limits.{joint} [lower, upper]")
+        if not lo < hi:
+            raise InputError(f"{source}: limits.{joint}: lower {lo} must be below upper {hi}")
+        limits.append((str(joint), lo, hi))
+    configurations = tuple(
+        (str(k), as_vector(v, dof, f"{source}: configurations.{k} (one value per joint in "
+                                   f"'joints')"))
+        for k, v in get_table(raw, "configurations", source).items())
+    cfg_map = dict(configurations)
+    goal_raw = raw.get("goal")
+    if isinstance(goal_raw, str):
+        if goal_raw not in cfg_map:
+            raise InputError(f"{source}: goal {goal_raw!r} is not a named configuration; known: "
+                             f"{sorted(cfg_map)}")
+        goal = cfg_map[goal_raw]
+    elif goal_raw is None:
+        raise InputError(f"{source}: missing field 'goal' (a configuration name or values)")
+    else:
+        goal = as_vector(goal_raw, dof, f"{source}: goal (one value per joint in 'joints')")
+    obstacles = parse_scene(get_table(raw, "scene", source), base_dir, f"{source}: scene")
+    return RobotDescription(name=name, urdf=urdf, srdf=srdf, joints=tuple(joints), fixed=fixed,
+                       limits=tuple(limits), goal=goal, configurations=configurations,
+                       obstacles=obstacles, source=source)

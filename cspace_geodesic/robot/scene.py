@@ -1,0 +1,221 @@
+"""Planning scenes: obstacles as primitives or meshes with poses, read from TOML, built in FCL.
+
+One obstacle table (inline as ``[[scene.obstacles]]`` in a robot config, or ``[[obstacles]]`` in a
+separate scene file)::
+
+    name = "table"
+    type = "box"                 # box | sphere | cylinder | mesh
+    size = [1.2, 1.6, 0.05]      # box: full extents; sphere: radius; cylinder: radius, length
+    position = [0.3, 0.0, -0.03]
+    rpy = [0.0, 0.0, 0.0]        # or quaternion = [x, y, z, w]; default: no rotation
+
+A mesh has ``file`` (STL/OBJ, relative to the TOML file) and ``scale`` (a number or 3 numbers).
+Any obstacle may have ``color = [r, g, b]`` or ``[r, g, b, a]`` (0..1) for the viewers; colour is
+cosmetic and not part of the free space (``domain_hash`` ignores it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import fcl
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.toml_fields import as_number, as_vector, check_keys, get_str, read_toml
+
+SHAPES = ("box", "sphere", "cylinder", "mesh")
+_KEYS = {"name", "type", "size", "radius", "length", "file", "scale", "position", "rpy",
+         "quaternion", "color"}
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One rigid obstacle of the scene."""
+
+    name: str
+    """Unique name, used in collision reports."""
+    shape: str
+    """One of ``SHAPES``."""
+    params: tuple[float, ...]
+    """box: (x, y, z) full sizes; sphere: (radius,); cylinder: (radius, length); mesh: scale xyz."""
+    position: tuple[float, float, float]
+    """Position of the shape's centre (mesh: its origin) in the world frame, metres."""
+    quaternion: tuple[float, float, float, float]
+    """Orientation as (x, y, z, w)."""
+    mesh_file: str | None = None
+    """Absolute path of the mesh file, for ``shape == 'mesh'``."""
+    color: tuple[float, float, float, float] | None = None
+    """RGBA in [0, 1] for the viewers, or None (they pick one)."""
+
+    def pose(self) -> np.ndarray:
+        """World pose as a homogeneous matrix [4, 4]."""
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.from_quat(self.quaternion).as_matrix()
+        pose[:3, 3] = self.position
+        return pose
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The TOML table this obstacle reads back from (absolute mesh path)."""
+        out: dict[str, Any] = {"name": self.name, "type": self.shape,
+                               "position": list(self.position),
+                               "quaternion": list(self.quaternion)}
+        if self.shape == "box":
+            out["size"] = list(self.params)
+        elif self.shape == "sphere":
+            out["radius"] = self.params[0]
+        elif self.shape == "cylinder":
+            out["radius"], out["length"] = self.params
+        else:
+            out["file"], out["scale"] = self.mesh_file, list(self.params)
+        if self.color is not None:
+            out["color"] = list(self.color)
+        return out
+
+
+def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
+    """Validate one obstacle table; mesh paths are relative to ``base_dir``."""
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: expected a table, got {table!r}")
+    check_keys(table, _KEYS, where)
+    name = get_str(table, "name", where)
+    where = f"{where} ({name!r})"
+    shape = get_str(table, "type", where)
+    if shape not in SHAPES:
+        raise InputError(f"{where}: field 'type' is {shape!r}; expected one of {list(SHAPES)}")
+    needed = {"box": {"size"}, "sphere": {"radius"}, "cylinder": {"radius", "length"},
+              "mesh": {"file"}}[shape]
+    optional = {"mesh": {"scale"}}.get(shape, set())
+    missing = sorted(needed - set(table))
+    extra = sorted(set(table) & ({"size", "radius", "length", "file", "scale"} - needed - optional))
+    if missing:
+        raise InputError(f"{where}: a {shape} needs field(s) {missing}")
+    if extra:
+        raise InputError(f"{where}: field(s) {extra} do not apply to a {shape}")
+    mesh_file = None
+    if shape == "box":
+        params = as_vector(table["size"], 3, f"{where}: size")
+    elif shape == "sphere":
+        params = (as_number(table["radius"], f"{where}: radius"),)
+    elif shape == "cylinder":
+        params = (as_number(table["radius"], f"{where}: radius"),
+                  as_number(table["length"], f"{where}: length"))
+    else:
+        scale = table.get("scale", 1.0)
+        params = (as_vector(scale, 3, f"{where}: scale") if isinstance(scale, list)
+                  else (as_number(scale, f"{where}: scale"),) * 3)
+        file = Path(get_str(table, "file", where)).expanduser()
+        path = file if file.is_absolute() else base_dir / file
+        if not path.is_file():
+            raise InputError(f"{where}: mesh file not found: {path}")
+        mesh_file = str(path.resolve())
+    if any(p <= 0 for p in params):
+        label = "scale" if shape == "mesh" else "size"
+        raise InputError(f"{where}: every {label} value must be > 0, got {list(params)}")
+    position = as_vector(table.get("position", [0.0, 0.0, 0.0]), 3, f"{where}: position")
+    if "rpy" in table and "quaternion" in table:
+        raise InputError(f"{where}: give either 'rpy' or 'quaternion', not both")
+    if "quaternion" in table:
+        quat = np.array(as_vector(table["quaternion"], 4, f"{where}: quaternion [x, y, z, w]"))
+        quat = quat / np.max(np.abs(quat)) if np.any(quat) else quat  # no overflow in the norm
+        if not np.linalg.norm(quat) > 1e-9:
+            raise InputError(f"{where}: quaternion must be non-zero")
+        quat = quat / np.linalg.norm(quat)
+    else:
+        rpy = as_vector(table.get("rpy", [0.0, 0.0, 0.0]), 3, f"{where}: rpy")
+        quat = Rotation.from_euler("xyz", rpy).as_quat()  # URDF convention: fixed-axis x, y, z
+    return Obstacle(name=name, shape=shape, params=tuple(params),
+                    position=position,  # type: ignore[arg-type]
+                    quaternion=tuple(float(v) for v in quat),  # type: ignore[arg-type]
+                    mesh_file=mesh_file, color=_color(table, where))
+
+
+def _color(table: dict[str, Any], where: str) -> tuple[float, float, float, float] | None:
+    """The optional ``color`` field: [r, g, b] or [r, g, b, a], each in [0, 1]."""
+    if "color" not in table:
+        return None
+    raw = table["color"]
+    n = len(raw) if isinstance(raw, list) else 0
+    if n not in (3, 4):
+        raise InputError(f"{where}: color: expected [r, g, b] or [r, g, b, a] in [0, 1], "
+                         f"got {raw!r}")
+    rgba = as_vector(raw, n, f"{where}: color [r, g, b(, a)]")
+    if not all(0.0 <= c <= 1.0 for c in rgba):
+        raise InputError(f"{where}: color: every value must be in [0, 1], got {list(rgba)}")
+    return (*rgba, 1.0) if n == 3 else tuple(rgba)  # type: ignore[return-value]
+
+
+def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obstacle, ...]:
+    """The ``[scene]`` table: ``file`` (a scene TOML with ``[[obstacles]]``) and/or inline
+    ``obstacles``; the file's obstacles come first."""
+    check_keys(scene, {"file", "obstacles"}, where)
+    obstacles: list[Obstacle] = []
+    if "file" in scene:
+        path = Path(get_str(scene, "file", where)).expanduser()
+        path = path if path.is_absolute() else base_dir / path
+        if not path.is_file():
+            raise InputError(f"{where}: field 'file': scene file not found: {path}")
+        raw = read_toml(path)
+        check_keys(raw, {"obstacles"}, str(path))
+        obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path))
+    obstacles += _obstacle_list(scene.get("obstacles", []), base_dir, where)
+    names = [o.name for o in obstacles]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise InputError(f"{where}: obstacle names must be unique; repeated: {dupes}")
+    return tuple(obstacles)
+
+
+def _obstacle_list(items: Any, base_dir: Path, where: str) -> list[Obstacle]:
+    if not isinstance(items, list):
+        raise InputError(f"{where}: 'obstacles' must be an array of tables")
+    return [parse_obstacle(t, base_dir, f"{where}: obstacles[{i}]") for i, t in enumerate(items)]
+
+
+def fcl_geometry(shape: str, params: tuple[float, ...], mesh: Any = None) -> fcl.CollisionGeometry:
+    """An FCL geometry: primitives directly, meshes (trimesh, already scaled) as a BVHModel."""
+    if shape == "box":
+        return fcl.Box(*params)
+    if shape == "sphere":
+        return fcl.Sphere(params[0])
+    if shape == "cylinder":
+        return fcl.Cylinder(params[0], params[1])
+    model = fcl.BVHModel()
+    verts = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    model.beginModel(len(verts), len(faces))
+    model.addSubModel(verts, faces)
+    model.endModel()
+    return model
+
+
+def load_mesh(path: str | Path, scale: tuple[float, ...], where: str) -> Any:
+    """A triangle mesh (trimesh) from an STL/OBJ/DAE file, scaled per axis."""
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(path), force="mesh")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise InputError(f"{where}: cannot read mesh {path} ({type(exc).__name__}: {exc})") \
+            from None
+    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+        raise InputError(f"{where}: mesh {path} has no triangles")
+    mesh = mesh.copy()
+    mesh.apply_scale(np.asarray(scale, dtype=np.float64))
+    return mesh
+
+
+def scene_objects(obstacles: tuple[Obstacle, ...]
+                  ) -> list[tuple[fcl.CollisionGeometry, fcl.CollisionObject]]:
+    """One FCL (geometry, collision object) per obstacle, posed in the world frame."""
+    objects = []
+    for ob in obstacles:
+        mesh = load_mesh(ob.mesh_file, ob.params, f"obstacle {ob.name!r}") \
+            if ob.shape == "mesh" else None
+        geom = fcl_geometry(ob.shape, ob.params, mesh)
+        pose = ob.pose()
+        objects.append((geom, fcl.CollisionObject(geom, fcl.Transform(pose[:3, :3], pose[:3, 3]))))
+    return objects

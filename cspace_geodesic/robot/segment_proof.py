@@ -1,0 +1,113 @@
+"""Proof that joint-space segments are collision-free, from clearance and a motion bound.
+
+For each checked pair (a moving robot object against an obstacle, or a self-collision pair)
+take its distance at the segment's ends, d(a) and d(b), and the most the pair can close in
+along the segment, B = |b − a| · (R_i + R_j) (robot/motion_bound.py; R_j = 0 for an obstacle). If
+d(a) + d(b) > B + 2·margin the pair cannot touch anywhere on the segment (the test of Schwarzer,
+Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are first bounded
+below by the bounding spheres and boxes (numpy, every pair of every configuration at once);
+only the pairs those bounds do not prove get FCL's exact distance; a segment still unproven is
+halved, down to ``min_length``. Unlike checking points ``resolution`` apart, this cannot miss a
+contact between two checks: what it accepts is free, up to FCL's distance accuracy, which the
+margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL distances were measured up to
+0.5 mm too large). The motion bound uses the configured joint ranges (robot/motion_bound.py); that
+the segment stays within them is not this proof's business (the box of limits is convex: the
+sampled check of the endpoints covers it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.collision import RobotCollision
+
+
+@dataclass(frozen=True)
+class Proof:
+    """The outcome of ``prove_segments_free``."""
+
+    free: np.ndarray
+    """bool [S]: segment s is proven collision-free."""
+    configurations: int
+    """Configurations evaluated (segment ends and the midpoints of halved segments)."""
+    distances: int
+    """Exact FCL pair distances computed."""
+
+
+def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
+                        margin: float = 1e-4, cylinder_margin: float = 1e-3,
+                        min_length: float = 1e-6, max_halvings: int = 4096) -> Proof:
+    """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).
+    ``margin`` (m; ``cylinder_margin`` for pairs with a cylinder) is subtracted from every
+    distance; a segment whose pieces get shorter than ``min_length`` (rad) or that needs more
+    than ``max_halvings`` midpoints stays unproven (the others are not affected)."""
+    if not (margin >= 0 and cylinder_margin >= 0 and min_length > 0 and max_halvings > 0):
+        raise InputError(f"proof margin {margin} and cylinder_margin {cylinder_margin} must be "
+                         f">= 0, min_length {min_length} and max_halvings {max_halvings} > 0")
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    n_seg = len(a)
+    first, other = collision.checked_pairs()
+    rates = collision.motion_radii[first] + np.where(
+        other[:, None] >= 0, collision.motion_radii[np.maximum(other, 0)], 0.0)  # [P, dof]
+    n_pair = len(first)
+    pair_margin = np.where(collision.pair_has_cylinder(), max(margin, cylinder_margin), margin)
+    free = np.ones(n_seg, dtype=bool)
+    halvings = np.zeros(n_seg, dtype=np.int64)
+    if n_seg == 0 or n_pair == 0:
+        return Proof(free, 0, 0)
+    q = np.concatenate([a, b])
+    poses = collision.object_poses(q)
+    bound = collision.pair_lower_bounds(poses)
+    exact = np.zeros_like(bound, dtype=bool)
+    seg = np.repeat(np.arange(n_seg), n_pair)
+    pair = np.tile(np.arange(n_pair), n_seg)
+    ia, ib = seg.copy(), seg + n_seg
+    n_dist = 0
+
+    def proven() -> np.ndarray:
+        da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
+        closing = (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
+        return (da > m) & (db > m) & (da + db > closing + 2 * m)
+
+    while len(seg):
+        keep = ~proven()
+        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        # exact distances where the bounding volumes did not decide
+        ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
+                         axis=0)
+        ends = ends[~exact[ends[:, 0], ends[:, 1]]]
+        if len(ends):
+            d = collision.pair_distances(poses, ends[:, 0], first[ends[:, 1]], other[ends[:, 1]])
+            bound[ends[:, 0], ends[:, 1]] = np.maximum(bound[ends[:, 0], ends[:, 1]], d)
+            exact[ends[:, 0], ends[:, 1]] = True
+            n_dist += len(ends)
+            keep = ~proven()
+            seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        # contact at an end, or too short to halve, or out of budget: unproven
+        short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
+        m = pair_margin[pair]
+        touching = (bound[ia, pair] <= m) | (bound[ib, pair] <= m)
+        free[np.unique(seg[short | touching])] = False
+        free[halvings > max_halvings] = False
+        keep = free[seg]
+        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        if not len(seg):
+            break
+        # halve the unproven segments (one midpoint per distinct segment)
+        halves, one, where = np.unique(np.stack([ia, ib], 1), axis=0, return_index=True,
+                                       return_inverse=True)
+        where = where.reshape(-1)
+        np.add.at(halvings, seg[one], 1)
+        mid = 0.5 * (q[halves[:, 0]] + q[halves[:, 1]])
+        im = len(q) + np.arange(len(halves))
+        mid_poses = collision.object_poses(mid)
+        q = np.concatenate([q, mid])
+        poses = np.concatenate([poses, mid_poses])
+        bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
+        exact = np.concatenate([exact, np.zeros((len(mid), n_pair), dtype=bool)])
+        seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
+        ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
+    return Proof(free, len(q), n_dist)

@@ -1,0 +1,147 @@
+"""Banks of free configurations and boundary points with normals, cached on disk (npz).
+
+The cache key hashes the robot config (inline, absolute paths), the bytes of its URDF, SRDF and
+mesh files, the domain's sampling parameters, the counts and the seed; a change to any of them
+is a new file. Files are written atomically, so an interrupted run leaves no partial bank; a
+lock per file makes two processes that need the same bank build it once (the second waits and
+loads it). A cache file that is unreadable or has the wrong shapes is rebuilt, never used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cspace_geodesic.core.atomic_io import file_lock, write_atomic
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.domains.hashing import domain_hash
+
+log = logging.getLogger(__name__)
+BANK_FORMAT = 1
+CHUNK = 256
+
+
+@dataclass(frozen=True)
+class SampleBank:
+    """Free and boundary samples of one robot domain."""
+
+    free: np.ndarray
+    """Free configurations [N, dof]."""
+    boundary: np.ndarray
+    """Boundary configurations [M, dof]."""
+    normals: np.ndarray
+    """Inward unit normals [M, dof]."""
+    on_limits: np.ndarray
+    """bool [M]: the boundary point lies on a joint-limit face (else next to an obstacle)."""
+    path: Path
+    """The cache file."""
+    from_cache: bool
+    """Loaded rather than generated."""
+    seconds_free: float
+    """Generation time of the free samples (0 when loaded)."""
+    seconds_boundary: float
+    """Generation time of the boundary samples (0 when loaded)."""
+
+
+def default_cache_dir() -> Path:
+    """``$CSPACE_GEODESIC_CACHE`` or ``~/.cache/cspace-geodesic``."""
+    return Path(os.environ.get("CSPACE_GEODESIC_CACHE",
+                               Path.home() / ".cache" / "cspace-geodesic"))
+
+
+def bank_key(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int) -> str:
+    """Hex digest identifying a bank's content."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": BANK_FORMAT, "domain": domain_hash(domain), "n_free": n_free,
+                         "n_boundary": n_boundary, "seed": seed}, sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def load_or_create_bank(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int = 0,
+                        cache_dir: str | Path | None = None, progress: bool = True) -> SampleBank:
+    """The bank for these parameters: from the cache if present, else sampled and cached."""
+    for name, n in (("free", n_free), ("boundary", n_boundary)):
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InputError(f"number of {name} samples must be an integer >= 0, got {n!r}")
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed)}.npz"
+    bank = _load_cached(path, n_free, n_boundary, domain.dim)
+    if bank is not None:
+        return bank
+    with file_lock(path):  # another process may be building this very bank: wait for it
+        bank = _load_cached(path, n_free, n_boundary, domain.dim)
+        return bank if bank is not None else _build(domain, n_free, n_boundary, seed, path,
+                                                    progress)
+
+
+def _load_cached(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
+    """The cached bank, or None when missing; a damaged file is reported and ignored."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            free, boundary = z["free"], z["boundary"]
+            normals, on_limits = z["normals"], z["on_limits"]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        log.warning("%s: unreadable cache file (%s); sampling it again", path, exc)
+        return None
+    shapes = (free.shape, boundary.shape, normals.shape, on_limits.shape, on_limits.dtype)
+    if shapes != ((n_free, dim), (n_boundary, dim), (n_boundary, dim), (n_boundary,),
+                  np.dtype(bool)):
+        log.warning("%s: cache file has the wrong shapes %s; sampling it again", path, shapes)
+        return None
+    return SampleBank(free, boundary, normals, on_limits, path, True, 0.0, 0.0)
+
+
+def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: Path,
+           progress: bool) -> SampleBank:
+    """Sample the bank and write it to ``path`` (atomically)."""
+    rng = np.random.default_rng(seed)
+    free, t_free = _chunks(n_free, lambda k: domain.sample_interior(k, rng), domain.dim,
+                           f"{domain.name} free", progress)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def boundary_chunk(k: int) -> np.ndarray:
+        p, nrm = domain.sample_boundary(k, rng)
+        parts.append((p, nrm, domain.last_boundary_on_limits.copy()))
+        return p
+
+    _, t_bnd = _chunks(n_boundary, boundary_chunk, domain.dim, f"{domain.name} boundary",
+                       progress)
+    dof = domain.dim
+    boundary = np.concatenate([p for p, _, _ in parts]) if parts else np.zeros((0, dof))
+    normals = np.concatenate([n for _, n, _ in parts]) if parts else np.zeros((0, dof))
+    on_limits = np.concatenate([o for _, _, o in parts]) if parts else np.zeros(0, bool)
+
+    def _write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, free=free, boundary=boundary, normals=normals, on_limits=on_limits)
+
+    write_atomic(path, _write)
+    return SampleBank(free, boundary, normals, on_limits, path, False, t_free, t_bnd)
+
+
+def _chunks(n: int, draw: Callable[[int], np.ndarray], dim: int, label: str,
+            progress: bool) -> tuple[np.ndarray, float]:
+    out = []
+    start = time.perf_counter()
+    with tqdm(total=n, desc=label, disable=not progress or n == 0, leave=False) as bar:
+        done = 0
+        while done < n:
+            k = min(CHUNK, n - done)
+            out.append(draw(k))
+            done += k
+            bar.update(k)
+    arr = np.concatenate(out) if out else np.zeros((0, dim))
+    return arr, time.perf_counter() - start

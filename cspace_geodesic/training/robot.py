@@ -1,0 +1,152 @@
+"""One robot run: sample banks -> OMPL data tuples -> train d(·, goal) with the 2D trainer.
+
+Interior and boundary points come from the cached banks (``BankedDomain``), data tuples from
+OMPL shortest paths (``ompl_data``), optionally corrupted by the paper's noise. The saved field
+carries the domain hash, so it is refused for another robot config.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.dataset import add_noise
+from cspace_geodesic.data.goal_paths import PathData, PathDataConfig, ompl_path_data
+from cspace_geodesic.data.pair_paths import ompl_pair_data
+from cspace_geodesic.data.sources import FixedData
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.domains.hashing import domain_hash
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.field import METADATA_FILE, Field
+from cspace_geodesic.samples.bank import SampleBank, load_or_create_bank
+from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.training.trainer import TrainResult, train_field
+
+ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0)
+"""Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
+Soner weight of 100. Measured on planar2 (experiments/soner_weight_planar2.py: 2000 iterations,
+10 paths, 100 queries), raw planning success for Soner weight 1 / 10 / 30 / 100: 81% / 82% /
+79% / 100% (mean distance error 0.9% / 1.3% / 1.4% / 2.6%): thin C-space obstacles get few
+boundary points per batch, and with a low weight the descent runs into them."""
+
+
+@dataclass(frozen=True)
+class RobotDataConfig:
+    """Samples, data and noise of a robot run (the network's training is ``TrainConfig``)."""
+
+    n_free: int = 20_000
+    """Free configurations in the bank (Eikonal points are drawn from it)."""
+    n_boundary: int = 10_000
+    """Boundary points with normals in the bank (Soner points are drawn from it)."""
+    bank_seed: int = 0
+    """Seed of the banks."""
+    noise: float = 0.0
+    """Noise level η of the data tuples (the paper's models)."""
+    data: PathDataConfig = PathDataConfig()
+    """OMPL paths for the data tuples."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_free", "n_boundary"):
+            if getattr(self, name) < 1:
+                raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (np.isfinite(self.noise) and self.noise >= 0):
+            raise InputError(f"noise must be a finite number >= 0, got {self.noise}")
+
+
+@dataclass(frozen=True)
+class RobotRun:
+    """What one robot training run produced."""
+
+    field: Field
+    """The trained field (its domain is the robot's CSpaceDomain)."""
+    result: TrainResult
+    data: PathData
+    bank: SampleBank
+    robot_hash: str
+    seconds: dict[str, float]
+    """Wall time of 'bank', 'data' and 'train'."""
+
+    def save(self, directory: str | Path, config: RobotDataConfig, metrics: dict | None = None,
+             figure: Callable[[Path], None] | None = None) -> None:
+        """Write the field (model.pt, model.json), data.npz, paths.npz, train.json and, when
+        given, metrics.json and field.png (``figure(path)``) into ``directory``: everything is
+        staged first and moved in at the end."""
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        summary = {"robot_hash": self.robot_hash, "robot_config": asdict(config),
+                   "data": self.data.summary(), "train_result": self.result.to_json(),
+                   "seconds": self.seconds}
+        with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
+            staging = Path(tmp)
+            self.field.save(staging, extra=summary)
+            self.data.dataset.save(staging / "data.npz")
+            counts = np.array([len(p) for p in self.data.paths], dtype=np.int64)
+            with open(staging / "paths.npz", "wb") as fh:
+                np.savez(fh, vertices=np.concatenate(self.data.paths), counts=counts)
+            write_json(staging / "train.json", summary)
+            if metrics is not None:
+                write_json(staging / "metrics.json", metrics)
+            if figure is not None:
+                figure(staging / "field.png")
+            for item in staging.iterdir():
+                item.replace(out / item.name)
+
+
+def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,
+                goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
+                cache_dir: str | Path | None = None, progress: bool = True,
+                checkpoint_dir: str | Path | None = None, resume: bool = False) -> RobotRun:
+    """Banks, OMPL data and training for ``domain``'s goal (default: the robot's); with
+    ``train.all_pairs``, d(x, y) from paths between random free pairs (``goal`` is the field's
+    default goal); ``checkpoint_dir`` / ``resume``: as ``train_field``."""
+    goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
+    t0 = time.perf_counter()
+    bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
+                               cache_dir, progress=progress)
+    t1 = time.perf_counter()
+    data = (ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
+            if train.all_pairs else
+            ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir))
+    t2 = time.perf_counter()
+    noisy = add_noise(data.dataset, config.noise,
+                      np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
+    field, result = train_field(BankedDomain(domain, bank), goal, FixedData(noisy), train,
+                                progress=progress, checkpoint_dir=checkpoint_dir, resume=resume)
+    t3 = time.perf_counter()
+    field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
+    return RobotRun(field, result, data, bank, domain_hash(domain),
+                    {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2})
+
+
+def load_robot_field(directory: str | Path, robot: str | Path | None = None,
+                     device: str = "cpu") -> Field:
+    """Load a robot field, refusing it when its robot (or ``robot``, a TOML) has changed."""
+    field = Field.load(directory, device=device)
+    if not isinstance(field.domain, CSpaceDomain):
+        raise InputError(f"{directory}: this field was trained on {field.domain.name!r}, not a "
+                         f"robot configuration space")
+    meta = json.loads((Path(directory) / METADATA_FILE).read_text())
+    stored = meta.get("robot_hash")
+    if stored is None:
+        raise InputError(f"{directory}/{METADATA_FILE}: no 'robot_hash'; retrain with "
+                         f"'cspace-geodesic train ROBOT.toml'")
+    now = domain_hash(field.domain)
+    if now != stored:
+        raise InputError(f"{directory}: checkpoint was trained for robot hash {stored}, but its "
+                         f"robot files now hash to {now} (URDF, SRDF or meshes changed); retrain")
+    if robot is not None:
+        other = CSpaceDomain.from_toml(robot)
+        theirs = domain_hash(other)
+        if theirs != stored:
+            raise InputError(f"{directory}: checkpoint was trained for robot "
+                             f"{field.domain.name!r} (hash {stored}), not for {robot} "
+                             f"(hash {theirs})")
+    return field

@@ -1,0 +1,145 @@
+"""The robot pipeline on the command line: train ROBOT.toml, plan, compare, and bad input."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from robot_fixtures import CACHE_DIR, ROBOTS_DIR
+
+from cspace_geodesic.cli.main import main
+
+TRAIN = ["--paths", "3", "--path-planner", "RRTConnect", "--path-budget", "5",
+         "--first-solution", "--free", "2000",
+         "--boundary", "1000",
+         "--max-iterations", "150", "--seed", "0", "--cache-dir", str(CACHE_DIR), "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robot") / "planar2"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--out", str(out)]) == 0
+    return out
+
+
+def run_fails(argv, capsys, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+
+
+def test_train_writes_everything(trained):
+    for name in ("model.pt", "model.json", "metrics.json", "train.json", "data.npz",
+                 "paths.npz", "field.png"):
+        assert (trained / name).is_file(), name
+    meta = json.loads((trained / "model.json").read_text())
+    assert meta["domain"]["kind"] == "robot" and len(meta["robot_hash"]) == 20
+    assert meta["data"]["paths"] == 3 and meta["data"]["points"] > 3
+    assert meta["goal"] == pytest.approx([2.4, -0.6])
+    metrics = json.loads((trained / "metrics.json").read_text())
+    assert metrics["e_distance_relative"] > 0 and metrics["max_distance"] > 1
+    assert not list(trained.glob(".*"))
+
+
+def test_plan_round_trip(trained, tmp_path, capsys):
+    out = tmp_path / "p.npz"
+    rc = main(["plan", str(trained), "--start", "2.3,-0.5", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0 and "success: length" in text and "time" in text, text
+    with np.load(out) as z:
+        assert bool(z["success"]) and z["path"].shape[1] == 2
+        np.testing.assert_allclose(z["path"][0], [2.3, -0.5])
+        np.testing.assert_allclose(z["path"][-1], [2.4, -0.6])
+    # a far start with the OMPL repair: always a path, and the repair is reported if used
+    rc = main(["plan", str(trained), "--start", "straight_right", "--hybrid",
+               "--goal", "reach_left"])
+    text = capsys.readouterr().out
+    assert rc == 0 and (trained / "path.npz").is_file()
+    with np.load(trained / "path.npz") as z:
+        assert bool(z["success"]) == ("OMPL repair used" in text or z["failure"] == "")
+
+
+def test_compare_writes_table(trained, tmp_path, capsys):
+    assert main(["compare", str(trained), "--queries", "2", "--ompl-budget", "0.2", "--out",
+                 str(tmp_path), "--quiet"]) == 0
+    result = json.loads((tmp_path / "compare.json").read_text())
+    assert [r["method"] for r in result["rows"]] == ["neural", "neural+repair", "RRTConnect",
+                                                     "optimal"]
+    assert len(result["records"]["neural"]) == 2 and len(result["starts"]) == 2
+    assert "--queries 2" in result["command"]
+    md = (tmp_path / "compare.md").read_text()
+    assert "OMPL RRTstar (0.2 s)" in md and "len / FMM" in md
+
+
+@pytest.mark.parametrize("start, message", [
+    ("0.8,0.2", "collides with obstacle 'box'"),
+    ("3.5,0.0", "outside its limits"),
+    ("0.1,0.2,0.3", "expected 2 values"),
+    ("nowhere", "no configuration named 'nowhere'"),
+])
+def test_plan_bad_start_writes_nothing(trained, tmp_path, capsys, start, message):
+    out = tmp_path / "p.npz"
+    run_fails(["plan", str(trained), "--start", start, "--out", str(out)], capsys, message)
+    assert not out.exists()
+
+
+def test_plan_other_goal_is_refused(trained, tmp_path, capsys):
+    run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--goal", "folded_down", "--out",
+               str(tmp_path / "p.npz")], capsys, "trained for the goal")
+
+
+def test_checkpoint_for_another_robot_config_is_refused(trained, tmp_path, capsys):
+    other = tmp_path / "moved.toml"
+    text = (ROBOTS_DIR / "planar2.toml").read_text()
+    other.write_text(text.replace("position = [1.1, 0.9, 0.0]", "position = [1.1, 1.0, 0.0]")
+                     .replace('urdf = "planar2.urdf"', f'urdf = "{ROBOTS_DIR / "planar2.urdf"}"'))
+    out = tmp_path / "p.npz"
+    run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--robot", str(other), "--out",
+               str(out)], capsys, "hash")
+    assert not out.exists()
+    # the same config elsewhere is accepted
+    same = tmp_path / "same.toml"
+    same.write_text(text.replace('urdf = "planar2.urdf"',
+                                 f'urdf = "{ROBOTS_DIR / "planar2.urdf"}"'))
+    assert main(["plan", str(trained), "--start", "2.3,-0.5", "--robot", str(same), "--out",
+                 str(out)]) == 0
+
+
+def test_checkpoint_whose_urdf_changed_is_refused(trained, tmp_path, capsys):
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy)
+    (copy / "path.npz").unlink(missing_ok=True)
+    urdf = tmp_path / "planar2.urdf"
+    urdf.write_text((ROBOTS_DIR / "planar2.urdf").read_text())
+    meta = json.loads((copy / "model.json").read_text())
+    meta["domain"]["config"]["urdf"] = str(urdf)
+    (copy / "model.json").write_text(json.dumps(meta))
+    urdf.write_text(urdf.read_text().replace('effort="10"', 'effort="11"'))
+    run_fails(["plan", str(copy), "--start", "2.3,-0.5"], capsys, "URDF, SRDF or meshes changed")
+    assert not (copy / "path.npz").exists()
+
+
+def test_train_goal_unreachable_within_budget(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--out", str(out)]
+    argv[argv.index("5")] = "1e-6"
+    run_fails(argv, capsys, "no exact path to the goal")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--goal", "0.8,0.2"], "collides"),
+    (["--goal", "0.5"], "expected 2 values"),
+    (["--data", "10"], "--paths"),
+    (["--paths", "-1"], "paths"),
+])
+def test_train_bad_input_writes_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "out"
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, *extra, "--out", str(out)],
+              capsys, message)
+    assert not out.exists()
+
+
+def test_paths_flag_is_for_robots(tmp_path, capsys):
+    run_fails(["train", "convex", "--goal", "0,0", "--paths", "3", "--out", str(tmp_path / "o")],
+              capsys, "robot configs")

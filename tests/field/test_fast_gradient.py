@@ -1,0 +1,128 @@
+"""The closed-form training step equals autograd's double backward (losses, weight gradients)."""
+
+import numpy as np
+import pytest
+import torch
+
+import cspace_geodesic as cg
+from cspace_geodesic.field.closed_form import (
+    batch_distance_and_gradient,
+    distance_and_gradient,
+    mlp_value_and_gradient,
+)
+from cspace_geodesic.field.losses import data_loss, eikonal_loss, soner_loss
+from cspace_geodesic.field.model import GeodesicModel
+from cspace_geodesic.field.speed_model import SpeedModel
+
+GOAL = np.array([-0.5, 0.5])
+
+
+def make(cls=GeodesicModel, dim=2, dtype=torch.float64, width=128, layers=5, seed=0):
+    torch.manual_seed(seed)
+    bounds = np.stack([-2.0 * np.ones(dim), 3.0 * np.ones(dim) + np.arange(dim)])
+    return cls(bounds, width, layers).to(dtype)
+
+
+def batches(dim, dtype, seed=1, n=256, n_data=200):
+    g = torch.Generator().manual_seed(seed)
+    r = lambda *s: torch.rand(*s, generator=g, dtype=dtype) * 4 - 1.5  # noqa: E731
+    unit = lambda k: torch.nn.functional.normalize(  # noqa: E731
+        torch.randn(k, dim, generator=g, dtype=dtype), dim=1)
+    return ({"eikonal": r(n, dim), "soner": r(n, dim), "data": r(n_data, dim)}, unit(n),
+            torch.rand(n_data, generator=g, dtype=dtype) * 3, unit(n_data))
+
+
+def step(model, step_name, parts, normals, d_gt, g_gt, goal):
+    """The trainer's loss terms (Soner weight 100) and the weight gradients of their sum."""
+    model.zero_grad(set_to_none=True)
+    f = batch_distance_and_gradient(model, goal, parts, step_name)
+    terms = {"eikonal": eikonal_loss(f["eikonal"][1]),
+             "soner": 100.0 * soner_loss(f["soner"][1], normals),
+             "data": data_loss(*f["data"], d_gt, g_gt)}
+    sum(terms.values()).backward()
+    return ({k: float(v.detach()) for k, v in terms.items()},
+            [p.grad.clone() for p in model.parameters()])
+
+
+@pytest.mark.parametrize("dim", [2, 7])
+@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-10), (torch.float32, 1e-5)])
+def test_losses_and_weight_gradients_equal_the_double_backward(dim, dtype, tol):
+    model = make(dim=dim, dtype=dtype)
+    parts, normals, d_gt, g_gt = batches(dim, dtype)
+    goal = torch.full((dim,), 0.1, dtype=dtype)
+    base_terms, base_grads = step(model, "autograd", parts, normals, d_gt, g_gt, goal)
+    fast_terms, fast_grads = step(model, "closed_form", parts, normals, d_gt, g_gt, goal)
+    for k in base_terms:
+        assert abs(fast_terms[k] - base_terms[k]) <= tol * max(1.0, abs(base_terms[k])), k
+    for a, b in zip(base_grads, fast_grads, strict=True):
+        scale = max(1.0, float(a.abs().max()))
+        assert float((a - b).abs().max()) <= tol * scale
+
+
+@pytest.mark.parametrize("cls", [GeodesicModel, SpeedModel])
+@pytest.mark.parametrize("dim, width, layers", [(2, 128, 5), (7, 128, 5), (3, 16, 1),
+                                                (2, 8, 2)])
+def test_distance_gradient_and_their_weight_gradients(cls, dim, width, layers):
+    model = make(cls, dim, width=width, layers=layers)
+    g = torch.Generator().manual_seed(2)
+    x = torch.rand(40, dim, generator=g, dtype=torch.float64) * 4 - 1.5
+    y = torch.rand(40, dim, generator=g, dtype=torch.float64)
+    d0, g0 = model.distance_and_gradient(x, y, create_graph=True)
+    ((d0 ** 2).mean() + (g0 ** 3).sum()).backward()
+    ref = [p.grad.clone() for p in model.parameters()]
+    model.zero_grad(set_to_none=True)
+    d1, g1 = distance_and_gradient(model, x, y)
+    ((d1 ** 2).mean() + (g1 ** 3).sum()).backward()
+    torch.testing.assert_close(d1, d0, rtol=0, atol=1e-12)
+    torch.testing.assert_close(g1, g0, rtol=0, atol=1e-12)
+    for a, b in zip(ref, [p.grad for p in model.parameters()], strict=True):
+        torch.testing.assert_close(b, a, rtol=1e-10, atol=1e-12)
+
+
+def test_input_gradient_matches_finite_differences():
+    model = make(dim=3)
+    z = torch.rand(10, 6, dtype=torch.float64, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        _, grad = mlp_value_and_gradient(model.f, z)
+        h = 1e-6
+        fd = torch.stack([(model.f(z + h * e) - model.f(z - h * e)) / (2 * h)
+                          for e in torch.eye(6, dtype=torch.float64)], dim=1)
+    torch.testing.assert_close(grad, fd, rtol=1e-6, atol=1e-8)
+
+
+def test_inference_needs_no_graph_and_zero_distance_has_zero_gradient():
+    model = make(dim=2, dtype=torch.float32)
+    x = torch.tensor([[0.3, -0.2], [0.1, 0.1]])
+    y = torch.tensor([[0.1, 0.1], [0.1, 0.1]])
+    with torch.no_grad():
+        d, g = distance_and_gradient(model, x, y)
+    assert not d.requires_grad and not g.requires_grad
+    d0, g0 = model.distance_and_gradient(x, y)
+    torch.testing.assert_close(d, d0, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(g, g0, rtol=1e-5, atol=1e-6)
+    assert d[1] == 0 and torch.all(g[1] == 0)
+
+
+def test_bad_step_names_the_value():
+    model = make(dim=2)
+    x = torch.zeros(1, 2, dtype=torch.float64)
+    with pytest.raises(cg.InputError, match="'fast'"):
+        distance_and_gradient(model, x, x, "fast")
+    with pytest.raises(cg.InputError, match="training_step"):
+        cg.TrainConfig(training_step="fast")
+
+
+def test_trainer_closed_form_and_autograd_train_the_same_field(domains):
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    runs = {}
+    for name in ("autograd", "closed_form"):
+        config = cg.TrainConfig(seed=0, max_iterations=30, min_iterations=30, window=10,
+                                training_step=name)
+        runs[name] = cg.train_field(d, GOAL, cg.FixedData(data), config, progress=False)
+    (fa, ra), (fc, rc) = runs["autograd"], runs["closed_form"]
+    assert ra.iterations == rc.iterations == 30
+    for k in ra.final_terms:  # float rounding only, accumulated over 30 Adam steps
+        assert rc.final_terms[k] == pytest.approx(ra.final_terms[k], rel=1e-3, abs=1e-6)
+    pts = d.sample_interior(50, np.random.default_rng(5))
+    np.testing.assert_allclose(fc.distance(pts), fa.distance(pts), rtol=1e-3, atol=1e-4)

@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+from robot_fixtures import planar2_run, robot_domain
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.field.field import Field
+from cspace_geodesic.planning.planner import DescentConfig, Failure, NeuralPlanner
+from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
+from cspace_geodesic.training.trainer import seeded_model
+
+
+@pytest.fixture(scope="module")
+def run():
+    return planar2_run()
+
+
+@pytest.fixture(scope="module")
+def fmm():
+    return robot_fmm_reference(robot_domain("planar2"), cells_per_axis=128)
+
+
+def test_short_training_cuts_the_error_against_fmm(run, fmm):
+    f = run.field
+    untrained = Field(seeded_model(f.domain.bounds, f.config), f.domain, f.goal, f.config)
+    before, after = fmm_metrics(untrained, fmm), fmm_metrics(f, fmm)
+    assert run.data.n_paths == 6 and run.result.iterations == 600
+    assert after.metrics.mean_abs_distance < before.metrics.mean_abs_distance / 4, (before, after)
+    assert after.metrics.e_distance < before.metrics.e_distance / 2
+    assert 0 < after.mean_distance_relative < 0.1
+
+
+def test_successful_plans_are_collision_free_at_4x_finer_resolution(run):
+    domain = run.field.domain
+    planner = NeuralPlanner(run.field)
+    certified = domain.resolution / planner.config.certify_subdivision
+    fine = CSpaceDomain(domain.robot, resolution=certified / 4)
+    starts = domain.sample_interior(12, np.random.default_rng(3))
+    results = [planner.plan(s) for s in starts]
+    wins = [r for r in results if r.success]
+    assert len(wins) >= 3, [r.failure for r in results]
+    for r in wins:
+        assert fine.segment_valid(r.path[:-1], r.path[1:]).all()
+        np.testing.assert_allclose(r.path[-1], run.field.goal)
+        assert r.failure is None and not r.repaired
+    for r, s in zip(results, starts, strict=True):
+        np.testing.assert_allclose(r.path[0], s)
+        if not r.success:  # failed plans still only hold certified segments
+            assert isinstance(r.failure, Failure)
+            assert fine.segment_valid(r.path[:-1], r.path[1:]).all() or r.failure == \
+                Failure.COLLISION
+
+
+def test_plan_near_the_goal_and_json(run):
+    goal = run.field.goal
+    r = NeuralPlanner(run.field).plan(goal + np.array([0.03, 0.0]))
+    assert r.success and r.steps == 1 and r.length == pytest.approx(0.03)
+    js = r.to_json()
+    assert js["success"] and js["failure"] is None and not js["repaired"]
+
+
+def test_failures_are_typed_and_hybrid_repair_is_reported(run):
+    planner = NeuralPlanner(run.field, DescentConfig(max_steps=3, repair_budget=30.0))
+    start = np.array([0.0, 0.0])
+    raw = planner.plan(start)
+    assert not raw.success and raw.failure in (Failure.STEP_LIMIT, Failure.COLLISION)
+    hybrid = planner.plan_hybrid(start)
+    assert hybrid.success and hybrid.repaired and hybrid.descent_failure == raw.failure
+    assert hybrid.repair_seconds > 0 and hybrid.to_json()["repaired"]
+    fine = CSpaceDomain(run.field.domain.robot, resolution=0.0025)
+    assert fine.segment_valid(hybrid.path[:-1], hybrid.path[1:]).all()
+    np.testing.assert_allclose(hybrid.path[-1], run.field.goal)
+
+
+@pytest.mark.parametrize("start, message", [
+    ([0.8, 0.2], "collides"), ([0.0, 2.8], "outside its limits"), ([0.0], "expected 2")])
+def test_bad_start(run, start, message):
+    with pytest.raises(InputError, match=message):
+        NeuralPlanner(run.field).plan(start)
+
+
+def test_other_goal_is_refused(run):
+    with pytest.raises(InputError, match="trained for the goal"):
+        NeuralPlanner(run.field).plan([0.0, 0.0], goal=[-1.5, 2.0])
+
+
+def test_bad_planner_config():
+    with pytest.raises(InputError, match="min_step"):
+        DescentConfig(step=0.01, min_step=0.1)
+    with pytest.raises(InputError, match="repair_attempts"):
+        DescentConfig(repair_attempts=0)

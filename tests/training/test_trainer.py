@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+
+import cspace_geodesic as cg
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.data.sources import DataSource, FixedData
+from cspace_geodesic.training.trainer import ConvergenceRule
+
+GOAL = np.array([-0.5, 0.5])
+
+
+def test_convergence_rule():
+    rule = ConvergenceRule(min_iterations=300, window=100, tolerance=1e-4)
+    stops = [rule.add(1.0) for _ in range(300)]
+    assert not any(stops[:299]) and stops[299]  # flat loss: stops at the minimum
+    rule = ConvergenceRule(min_iterations=10, window=100, tolerance=1e-4)
+    stops = [rule.add(1.0 - 1e-5 * i) for i in range(400)]  # 1e-3 drop per window
+    assert not any(stops)
+
+
+@pytest.mark.slow
+def test_convex_physics_only_learns_euclidean_distance(domains):
+    run = cg.train_polygon(domains["convex"], GOAL, 0, 0.0,
+                           cg.TrainConfig(seed=0, max_iterations=400, min_iterations=400),
+                           progress=False)
+    assert run.result.iterations == 400
+    assert run.metrics.e_distance < 0.01  # measured 0.0011 (seed 0)
+    assert run.metrics.e_boundary < 0.01
+
+
+@pytest.mark.slow
+def test_data_beats_physics_only_on_the_non_convex_domain(domains):
+    config = cg.TrainConfig(seed=0, max_iterations=600, min_iterations=600)
+    physics = cg.train_polygon(domains["non_convex"], GOAL, 0, 0.0, config, progress=False)
+    data = cg.train_polygon(domains["non_convex"], GOAL, 100, 0.0, config, progress=False)
+    assert physics.metrics.e_distance > 1.0  # the wall is ignored without data
+    assert data.metrics.e_distance < 0.5
+    assert data.metrics.mean_abs_distance < 0.5 * physics.metrics.mean_abs_distance
+
+
+class NanOnce(DataSource):
+    """Real data, except one batch of NaN distances at a chosen call."""
+
+    def __init__(self, data: Dataset, at: int) -> None:
+        self.inner, self.at, self.calls = FixedData(data), at, 0
+
+    def batch(self, size, rng):
+        self.calls += 1
+        b = self.inner.batch(size, rng)
+        if self.calls == self.at:
+            return Dataset(b.points, np.full_like(b.distance, np.nan), b.gradient)
+        return b
+
+
+def test_nan_loss_rolls_back_and_lowers_the_learning_rate(domains, caplog):
+    d = domains["non_convex"]
+    ref = cg.ExactPolygonReference(d, GOAL)
+    data = cg.sample_dataset(d, ref, 10, np.random.default_rng(0))
+    config = cg.TrainConfig(seed=0, max_iterations=30, min_iterations=30, window=10)
+    field, result = cg.train_field(d, GOAL, NanOnce(data, at=15), config, progress=False)
+    assert result.rollbacks == 1 and result.iterations == 30
+    assert np.isfinite(result.final_loss)
+    assert np.all(np.isfinite(field.distance(data.points)))
+    assert "rolled back" in caplog.text
+
+
+def test_same_seed_same_numbers(domains):
+    config = cg.TrainConfig(seed=3, max_iterations=20, min_iterations=20)
+    a = cg.train_polygon(domains["non_convex"], GOAL, 10, 0.1, config, progress=False)
+    b = cg.train_polygon(domains["non_convex"], GOAL, 10, 0.1, config, progress=False)
+    assert a.metrics == b.metrics
+    np.testing.assert_array_equal(a.dataset.distance, b.dataset.distance)
+
+
+def test_infinite_data_turns_physics_off(domains):
+    config = cg.TrainConfig(seed=0, max_iterations=5, min_iterations=5)
+    run = cg.train_polygon(domains["non_convex"], GOAL, None, 0.0, config, progress=False)
+    assert run.dataset is None
+    assert run.field.config.use_physics is False
+    assert run.result.final_terms["eikonal"] == 0 and run.result.final_terms["data"] > 0
+
+
+def test_bad_training_inputs(domains):
+    config = cg.TrainConfig(max_iterations=5, min_iterations=5)
+    with pytest.raises(cg.InputError, match="outside the domain"):
+        cg.train_polygon(domains["non_convex"], np.array([0.0, 0.5]), 10, 0.0, config)
+    with pytest.raises(cg.InputError, match="--data"):
+        cg.train_polygon(domains["non_convex"], GOAL, -3, 0.0, config)
+    with pytest.raises(cg.InputError, match="--noise"):
+        cg.train_polygon(domains["non_convex"], GOAL, 3, -0.5, config)
+    with pytest.raises(cg.InputError, match="max_iterations"):
+        cg.TrainConfig(max_iterations=10, min_iterations=100)
