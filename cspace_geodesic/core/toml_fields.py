@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, get_type_hints
 
 from cspace_geodesic.core.errors import InputError
+
+T = TypeVar("T")
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -65,3 +68,27 @@ def get_table(table: dict[str, Any], key: str, where: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise InputError(f"{where}: field {key!r} must be a table, got {value!r}")
     return value
+
+
+def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
+    """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
+    hints = get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
+    for name, value in values.items():
+        expected = hints[name]
+        ok = (isinstance(value, bool) if expected is bool else
+              isinstance(value, int) and not isinstance(value, bool) if expected is int else
+              isinstance(value, int | float) and not isinstance(value, bool)
+              if expected is float else isinstance(value, expected))
+        if not ok:
+            raise InputError(f"{source}: field {name!r} must be {expected.__name__}, "
+                             f"got {value!r}")
+    try:
+        return cls(**values)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None

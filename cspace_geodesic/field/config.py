@@ -5,12 +5,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar, get_type_hints
+from typing import Any
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.core.toml_fields import read_toml
-
-T = TypeVar("T")
+from cspace_geodesic.core.toml_fields import dataclass_from_mapping, read_toml
 
 
 @dataclass(frozen=True)
@@ -130,30 +128,6 @@ class TrainConfig:
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with the given fields changed (validated like the original)."""
         return dataclasses.replace(self, **changes)
-
-
-def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
-    """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
-    if not isinstance(values, dict):
-        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
-    hints = get_type_hints(cls)
-    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(values) - fields)
-    if unknown:
-        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
-    for name, value in values.items():
-        expected = hints[name]
-        ok = (isinstance(value, bool) if expected is bool else
-              isinstance(value, int) and not isinstance(value, bool) if expected is int else
-              isinstance(value, int | float) and not isinstance(value, bool)
-              if expected is float else isinstance(value, expected))
-        if not ok:
-            raise InputError(f"{source}: field {name!r} must be {expected.__name__}, "
-                             f"got {value!r}")
-    try:
-        return cls(**values)
-    except InputError as exc:
-        raise InputError(f"{source}: {exc}") from None
 
 
 def load_train_config(path: str | Path) -> TrainConfig:

@@ -13,9 +13,10 @@ import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.core.toml_fields import dataclass_from_mapping
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.field.closed_form import OUTER, distance_and_gradient, field_method
-from cspace_geodesic.field.config import TrainConfig, dataclass_from_mapping
+from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.methods import model_class
 from cspace_geodesic.field.model import GeodesicModel
 
