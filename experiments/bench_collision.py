@@ -5,9 +5,10 @@ Three implementations of the same answer, side by side in one run (interleaved r
 and their geometry reused (only transforms set), and a vectorised bounding-sphere broad phase
 (robot/broad_phase.py) that sends only the pairs that can touch to FCL; "FCL broadphase" is the
 implementation before issue 7 (every object placed per configuration, DynamicAABBTree managers
-for robot against scene, every allowed self pair tested: ``broadphase_in_collision``); "naive"
-is FK one configuration at a time and every link shape against every obstacle with
-``fcl.collide``. Also segment certification (``segment_valid``, 0.05-rad segments at 0.01 rad),
+for robot against scene, every allowed self pair tested: ``fcl_broadphase_in_collision``);
+"naive" is FK one configuration at a time and every link shape against every obstacle with
+``fcl.collide`` (``naive_in_collision``; both in experiments/collision_reference.py). Also
+segment certification (``segment_valid``, 0.05-rad segments at 0.01 rad),
 the normal accuracy (cosine to finite differences of clearance) and the share of boundary
 samples on joint-limit faces. Writes experiments/results/bench_collision.json.
 
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from bench_common import interleaved, machine, median
+from collision_reference import fcl_broadphase_in_collision, naive_in_collision
 
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -55,13 +57,14 @@ def bench(name: str, n_cfg: int, n_naive: int, n_boundary: int, n_cos: int,
     q = rng.uniform(dom.bounds[0], dom.bounds[1], size=(n_cfg, dom.dim))
     col.in_collision(q[:10])  # warm-up
     times = interleaved({"batched": lambda: col.in_collision(q),
-                         "broadphase": lambda: col.broadphase_in_collision(q),
-                         "naive": lambda: col.naive_in_collision(q[:n_naive])}, rounds)
+                         "broadphase": lambda: fcl_broadphase_in_collision(col, q),
+                         "naive": lambda: naive_in_collision(col, q[:n_naive])}, rounds)
     batched, broadphase = n_cfg / median(times["batched"]), n_cfg / median(times["broadphase"])
     naive = n_naive / median(times["naive"])
     agree = bool(np.array_equal(col.in_collision(q[:n_naive]),
-                                col.naive_in_collision(q[:n_naive])))
-    agree_broadphase = bool(np.array_equal(col.in_collision(q), col.broadphase_in_collision(q)))
+                                naive_in_collision(col, q[:n_naive])))
+    agree_broadphase = bool(np.array_equal(col.in_collision(q),
+                                           fcl_broadphase_in_collision(col, q)))
     seg_rng = np.random.default_rng(1)  # its own draws: the boundary sample below is unchanged
     free = dom.sample_interior(n_cfg // 20, seg_rng)
     step = seg_rng.normal(size=free.shape)

@@ -5,7 +5,8 @@ free starts (seed 0). Every query is a raw descent plus the certification of all
 (a plan is certified whether it succeeds or is cut at its first collision): sequential is
 ``NeuralPlanner.plan`` start after start, batched is ``NeuralPlanner.plan_batch`` on B starts at
 once. Also "sequential, before issue 7": the same planner with the field's gradient by autograd
-in float32, the FCL broad phase per configuration (``broadphase_in_collision``) and
+in float32, the FCL broad phase per configuration (``fcl_broadphase_in_collision`` of
+experiments/collision_reference.py) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
 certifies 4x finer and proves every segment free, domains/certification.py), the code the first
 comparison tables were made with. Sequential and batched plans are compared
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from bench_common import machine, md_table, median, save_results
+from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
 from cspace_geodesic.domains.certification import certify_segments
@@ -138,7 +140,8 @@ def main() -> None:
                         DescentConfig(certify_subdivision=1, certify_proof=False))
 
     def before(s: np.ndarray) -> tuple[float, list]:
-        col.in_collision = col.broadphase_in_collision  # the FCL path before the sphere filter
+        # the FCL path before the sphere filter
+        col.in_collision = lambda q: fcl_broadphase_in_collision(col, q)
         try:
             return sequential(old, s)
         finally:

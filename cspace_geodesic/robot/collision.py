@@ -59,6 +59,22 @@ def _distance_callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject,
     return best.distance <= 0, best.distance
 
 
+@dataclass(frozen=True)
+class PlacedGeometry:
+    """A robot's FCL collision objects placed at one configuration, and the scene's."""
+
+    robot: tuple[tuple[str, fcl.CollisionObject, bool], ...]
+    """(link, object, moved by an active joint) per robot collision object, [M]."""
+    scene: tuple[tuple[str, fcl.CollisionObject], ...]
+    """(obstacle name, object) per obstacle."""
+    self_pairs: tuple[tuple[int, int], ...]
+    """Object index pairs checked for self-collision."""
+    adjacent: frozenset[frozenset[str]]
+    """Link pairs joined by a joint (never checked)."""
+    disabled: frozenset[frozenset[str]]
+    """Link pairs the SRDF disables."""
+
+
 class RobotCollision:
     """Collision geometry of a robot's links (from its URDF) and of a scene, in FCL."""
 
@@ -175,7 +191,7 @@ class RobotCollision:
 
         One FK call for the batch; bounding spheres and boxes, tested in numpy for the whole
         batch, pick the pairs that can touch; FCL decides those (the same answer as testing
-        every pair, ``broadphase_in_collision``)."""
+        every pair, experiments/collision_reference.py)."""
         poses = self.object_poses(q)
         cand = self._filter.candidates(poses)
         out = np.zeros(len(poses), dtype=bool)
@@ -244,31 +260,6 @@ class RobotCollision:
             d = fcl.distance(objs[a], objs[b] if b >= 0 else scene[~b], req, fcl.DistanceResult())
             out[i] = max(d, 0.0)
         return out
-
-    def broadphase_in_collision(self, q: np.ndarray) -> np.ndarray:
-        """``in_collision`` with FCL's broad phase per configuration: every object placed,
-        DynamicAABBTree managers for robot against scene, every allowed self pair tested
-        (the implementation before the sphere filter; benchmark and tests)."""
-        poses = self.object_poses(q)
-        out = np.zeros(len(poses), dtype=bool)
-        for n, pose in enumerate(poses):
-            self._place(pose)
-            out[n] = self._hits_scene() or self._hits_self()
-        return out
-
-    def _hits_scene(self) -> bool:
-        if not self._scene:
-            return False
-        data = fcl.CollisionData(request=self._collision_request)
-        self._robot_manager.collide(self._scene_manager, data, fcl.defaultCollisionCallback)
-        return bool(data.result.is_collision)
-
-    def _hits_self(self) -> bool:
-        objs, req = self._objects, self._collision_request
-        for i, j in self.self_pairs:
-            if fcl.collide(objs[i], objs[j], req, fcl.CollisionResult()):
-                return True
-        return False
 
     def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
         """All (link, obstacle or link) pairs in collision at one configuration q [dof]."""
@@ -345,59 +336,18 @@ class RobotCollision:
                 grad[rows] += sign * np.einsum("nij,ni->nj", jac, normal[rows])
         return c.distance, grad
 
-    # --- reference implementations (benchmark and tests) ---------------------------------
-    def naive_in_collision(self, q: np.ndarray) -> np.ndarray:
-        """``in_collision`` the slow way: FK one configuration at a time and every
-        (link shape, obstacle) and allowed self pair tested on its own, no broadphase."""
-        q = np.atleast_2d(q)
-        out = np.zeros(len(q), dtype=bool)
-        for n in range(len(q)):
-            poses = self.object_poses(q[n:n + 1])[0]
-            for obj, pose in zip(self._objects, poses, strict=True):
-                obj.setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
-            hit = any(fcl.collide(obj, sobj, self._collision_request, fcl.CollisionResult())
-                      for obj, moves in zip(self._objects, self._moving, strict=True) if moves
-                      for sobj in self._scene)
-            out[n] = hit or self._hits_self()
-        return out
-
-    def brute_force_pairs(self, q: np.ndarray, include_disabled: bool = False
-                          ) -> set[tuple[str, str]]:
-        """Every colliding pair at one configuration [dof], testing all object pairs with
-        ``fcl.collide`` (adjacent pairs never; SRDF-disabled pairs when asked)."""
-        poses = self.object_poses(np.atleast_2d(q))[0]
-        for obj, pose in zip(self._objects, poses, strict=True):
-            obj.setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
-        hits = set()
-        for i, obj in enumerate(self._objects):
-            a = self.links[self._owner[i]]
-            for ob, sobj in zip(self.obstacles, self._scene, strict=True):
-                if fcl.collide(obj, sobj, fcl.CollisionRequest(), fcl.CollisionResult()):
-                    hits.add((a, ob.name))
-            for j in range(i + 1, len(self._objects)):
-                b = self.links[self._owner[j]]
-                pair = frozenset((a, b))
-                if a == b or pair in self._adjacent or not (self._moving[i] or self._moving[j]) or (
-                        pair in self.disabled and not include_disabled):
-                    continue
-                if fcl.collide(obj, self._objects[j], fcl.CollisionRequest(),
-                               fcl.CollisionResult()):
-                    hits.add((a, b))
-        return hits
-
-    def brute_force_distance(self, q: np.ndarray) -> float:
-        """Minimum of ``fcl.distance`` over every checked pair at one configuration [dof]."""
-        poses = self.object_poses(np.atleast_2d(q))[0]
-        for obj, pose in zip(self._objects, poses, strict=True):
-            obj.setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
-        pairs = [(o, s) for o, m in zip(self._objects, self._moving, strict=True) if m
-                 for s in self._scene]
-        pairs += [(self._objects[i], self._objects[j]) for i, j in self.self_pairs]
-        best = np.inf
-        for a, b in pairs:
-            best = min(best, fcl.distance(a, b, self._distance_request, fcl.DistanceResult()))
-        return max(best, 0.0)
-
+    # --- the placed geometry, for reference checks outside the class --------------------
+    def placed(self, q: np.ndarray) -> PlacedGeometry:
+        """The FCL objects placed at one configuration q [dof] (reference implementations
+        that test every pair on its own use it: experiments/collision_reference.py)."""
+        self._place(self.object_poses(np.atleast_2d(q))[0])
+        return PlacedGeometry(
+            robot=tuple((self.links[k], obj, m) for obj, k, m in
+                        zip(self._objects, self._owner, self._moving, strict=True)),
+            scene=tuple((ob.name, obj) for ob, obj in zip(self.obstacles, self._scene,
+                                                          strict=True)),
+            self_pairs=tuple(self.self_pairs), adjacent=frozenset(self._adjacent),
+            disabled=frozenset(self.disabled))
 
 
 def _moving_links(model: UrdfModel, active: set[str]) -> set[str]:

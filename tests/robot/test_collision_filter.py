@@ -3,6 +3,7 @@
 import fcl
 import numpy as np
 import pytest
+from collision_reference import fcl_broadphase_in_collision
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
 from cspace_geodesic.robot.broad_phase import MARGIN, SphereFilter, bounding_box, bounding_sphere
@@ -57,7 +58,8 @@ def test_filtered_check_equals_testing_every_pair(name):
     near = np.concatenate([p, p - 3e-4 * n, p + 3e-4 * n])
     near = near[dom.robot.within_limits(near)]
     for batch in (q, near):
-        np.testing.assert_array_equal(col.in_collision(batch), col.broadphase_in_collision(batch))
+        np.testing.assert_array_equal(col.in_collision(batch),
+                                      fcl_broadphase_in_collision(col, batch))
     hits = col.in_collision(near)
     assert 0 < hits.mean() < 1
 

@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+from collision_reference import brute_force_distance, brute_force_pairs, naive_in_collision
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
 
@@ -12,9 +13,9 @@ def test_batched_matches_brute_force_per_pair(name):
     lim = robot_domain(name).bounds
     q = rng.uniform(lim[0], lim[1], size=(60, lim.shape[1]))
     batched = col.in_collision(q)
-    brute = np.array([bool(col.brute_force_pairs(x)) for x in q])
+    brute = np.array([bool(brute_force_pairs(col, x)) for x in q])
     np.testing.assert_array_equal(batched, brute)
-    np.testing.assert_array_equal(col.naive_in_collision(q[:20]), batched[:20])
+    np.testing.assert_array_equal(naive_in_collision(col, q[:20]), batched[:20])
     assert 0 < batched.mean() < 1  # the sample saw both cases
 
 
@@ -28,8 +29,8 @@ def test_srdf_disabled_pairs_are_skipped():
     lim = robot_domain("panda").bounds
     witnessed = 0
     for q in rng.uniform(lim[0], lim[1], size=(80, 7)):
-        with_all = col.brute_force_pairs(q, include_disabled=True)
-        default = col.brute_force_pairs(q)
+        with_all = brute_force_pairs(col, q, include_disabled=True)
+        default = brute_force_pairs(col, q)
         only_disabled = {tuple(sorted(p)) for p in with_all - default}
         assert only_disabled <= disabled
         if only_disabled and not default:
@@ -48,7 +49,7 @@ def test_clearance_witnesses(name):
     assert np.all(c.distance > 0)
     np.testing.assert_allclose(np.linalg.norm(c.point_link - c.point_other, axis=1), c.distance,
                                atol=1e-6)
-    brute = np.array([col.brute_force_distance(x) for x in q])
+    brute = np.array([brute_force_distance(col, x) for x in q])
     np.testing.assert_allclose(c.distance, brute, atol=1e-6)
     names = set(col.links) | {o.name for o in col.obstacles}
     assert set(c.link) <= set(col.links) and set(c.other) <= names
