@@ -1,4 +1,5 @@
-"""Robot commands of the CLI: ``train ROBOT.toml``, ``plan DIR``, ``compare DIR``."""
+"""Robot commands of the CLI: ``sample``, ``check``, ``train ROBOT.toml``, ``plan DIR``,
+``compare DIR``."""
 
 from __future__ import annotations
 
@@ -8,14 +9,66 @@ from pathlib import Path
 
 import numpy as np
 
+from cspace_geodesic.cli.common import parse_configuration, remove_checkpoint
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.field.config import TrainConfig
 
 
-def _robot_goal(domain, text: str | None) -> np.ndarray:
-    from cspace_geodesic.cli.main import parse_configuration
+def add_sample_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``sample`` subcommand."""
+    sa = sub.add_parser("sample", help="free and boundary samples of a robot (cached)")
+    sa.add_argument("robot", type=Path, help="robot config, e.g. robots/planar2.toml")
+    sa.add_argument("--free", type=int, default=1000, help="free configurations (default 1000)")
+    sa.add_argument("--boundary", type=int, default=1000, help="boundary points (default 1000)")
+    sa.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    sa.add_argument("--cache-dir", type=Path, default=None,
+                    help="cache folder (default $CSPACE_GEODESIC_CACHE, else "
+                         "~/.cache/cspace-geodesic)")
+    sa.add_argument("--quiet", action="store_true", help="no progress bar")
 
+
+def add_check_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``check`` subcommand."""
+    ch = sub.add_parser("check", help="is a configuration free? if not, what collides")
+    ch.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
+    ch.add_argument("q", help="joint values q1,...,qn, or the name of a configuration")
+
+
+def add_plan_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``plan`` subcommand."""
+    pl = sub.add_parser("plan", help="plan with a trained robot field (gradient descent)")
+    pl.add_argument("directory", type=Path, help="folder written by 'train ROBOT.toml'")
+    pl.add_argument("--start", required=True, help="start q1,...,qn or a configuration name")
+    pl.add_argument("--goal", default=None, help="goal (must be the field's goal, unless it "
+                                                 "was trained with --all-pairs)")
+    pl.add_argument("--hybrid", action="store_true",
+                    help="repair a failed descent with OMPL RRTConnect (reported)")
+    pl.add_argument("--robot", type=Path, default=None,
+                    help="refuse the field unless it was trained for this robot config")
+    pl.add_argument("--out", type=Path, default=None, help="output .npz (default DIR/path.npz)")
+
+
+def add_compare_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``compare`` subcommand."""
+    co = sub.add_parser("compare", help="neural planning against OMPL on random queries")
+    co.add_argument("directory", type=Path, help="folder written by 'train ROBOT.toml'")
+    co.add_argument("--queries", type=int, default=100, help="random free starts (default 100)")
+    co.add_argument("--ompl-budget", type=float, default=5.0,
+                    help="time budget of the optimal OMPL planner in s (default 5)")
+    co.add_argument("--optimal-planner", default="RRTstar", help="RRTstar (default) or BITstar")
+    co.add_argument("--seed", type=int, default=0, help="seed of the queries (default 0)")
+    co.add_argument("--workers", type=int, default=1,
+                    help="parallel workers for the optimal planner's queries (default 1)")
+    co.add_argument("--robot", type=Path, default=None,
+                    help="refuse the field unless it was trained for this robot config")
+    co.add_argument("--out", type=Path, default=None,
+                    help="folder for compare.json and compare.md (default DIR)")
+    co.add_argument("--quiet", action="store_true", help="no per-query progress")
+
+
+
+def _robot_goal(domain, text: str | None) -> np.ndarray:
     if text is None:
         return domain.robot.goal
     goal = parse_configuration(text, domain.robot, "--goal")
@@ -27,7 +80,6 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 
 def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     """``cspace-geodesic train ROBOT.toml [--paths K] [--seed S] [--out DIR]``."""
-    from cspace_geodesic.cli.main import remove_checkpoint
     from cspace_geodesic.data.goal_paths import PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
@@ -73,7 +125,6 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
 
 def command_plan(args: argparse.Namespace) -> int:
     """``cspace-geodesic plan DIR --start q [--goal q] [--hybrid]``."""
-    from cspace_geodesic.cli.main import parse_configuration
     from cspace_geodesic.planning.planner import NeuralPlanner
     from cspace_geodesic.training.robot import load_robot_field
 
@@ -123,4 +174,49 @@ def command_compare(args: argparse.Namespace) -> int:
     js, md = result.save(args.out or args.directory, command)
     print(result.markdown())
     print(f"-> {js}, {md}")
+    return 0
+
+
+def command_sample(args: argparse.Namespace) -> None:
+    """``cspace-geodesic sample ROBOT.toml``: build (or load) the cached banks."""
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+    from cspace_geodesic.samples.bank import load_or_create_bank
+
+    for flag, n in (("--free", args.free), ("--boundary", args.boundary)):
+        if n < 0:
+            raise InputError(f"{flag}: expected a count >= 0, got {n}")
+    domain = CSpaceDomain.from_toml(args.robot)
+    bank = load_or_create_bank(domain, args.free, args.boundary, args.seed, args.cache_dir,
+                               progress=not args.quiet)
+    if bank.from_cache:
+        print(f"{domain.name}: {len(bank.free)} free, {len(bank.boundary)} boundary samples "
+              f"loaded from the cache")
+    else:
+        rate_f = len(bank.free) / bank.seconds_free if bank.seconds_free else float("nan")
+        rate_b = len(bank.boundary) / bank.seconds_boundary if bank.seconds_boundary \
+            else float("nan")
+        print(f"{domain.name}: {len(bank.free)} free samples ({rate_f:.0f}/s), "
+              f"{len(bank.boundary)} boundary samples ({rate_b:.0f}/s)")
+    share = float(bank.on_limits.mean()) if len(bank.on_limits) else float("nan")
+    print(f"boundary on joint-limit faces: {100 * share:.1f}%, next to obstacles: "
+          f"{100 * (1 - share):.1f}%")
+    print(f"cache: {bank.path}")
+
+
+def command_check(args: argparse.Namespace) -> int:
+    """``cspace-geodesic check ROBOT.toml Q``: 0 when Q is free, 1 when it is not."""
+    from cspace_geodesic.robot.arm import Robot
+
+    robot = Robot.from_toml(args.robot)
+    q = parse_configuration(args.q, robot)
+    problem = robot.why_not_free(q)
+    if problem:
+        print(f"not free: {problem}")
+        return 1
+    c = robot.collision.clearance(q[None])
+    if np.isfinite(c.distance[0]):
+        print(f"free: clearance {c.distance[0]:.4f} m (link {c.link[0]!r} to "
+              f"{'link' if c.other_is_link[0] else 'obstacle'} {c.other[0]!r})")
+    else:
+        print("free: nothing to collide with")
     return 0

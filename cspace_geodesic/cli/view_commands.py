@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cspace_geodesic.cli.common import parse_configuration, parse_point
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.field.field import Field
 
@@ -185,11 +186,7 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
 def _parse_start(text: str, field: Field) -> np.ndarray:
     robot = getattr(field.domain, "robot", None)
     if robot is not None:
-        from cspace_geodesic.cli.main import parse_configuration
-
         return parse_configuration(text, robot, "--start")
-    from cspace_geodesic.cli.main import parse_point
-
     start = parse_point(text, "--start")
     if start.shape != (field.dim,):
         raise InputError(f"--start: expected {field.dim} numbers, got {len(start)}")

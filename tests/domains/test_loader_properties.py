@@ -20,7 +20,7 @@ from hypothesis.extra import numpy as hnp
 from shapely.geometry import Polygon
 
 import cspace_geodesic as cg
-from cspace_geodesic.cli.main import load_points
+from cspace_geodesic.cli.common import load_points
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.arm import Robot
 

@@ -1,0 +1,157 @@
+"""Field commands of the CLI: ``train`` (a polygon here; a robot TOML goes to
+robot_commands.py) and ``query``."""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from cspace_geodesic.cli.common import (
+    load_points,
+    parse_data_size,
+    parse_point,
+    remove_checkpoint,
+    train_config_from_args,
+)
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.errors import InputError
+
+
+def add_train_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``train`` subcommand (polygons and robots)."""
+    tr = sub.add_parser("train", help="train a geodesic field on a domain")
+    tr.add_argument("domain", help="GeoJSON polygon file, a built-in domain (convex, "
+                                   "non_convex, non_simply_connected), or a robot ROBOT.toml")
+    tr.add_argument("--goal", default=None, help="goal point, e.g. -0.5,0.5 (required for a "
+                                                 "polygon; a robot's default is its config goal, "
+                                                 "or give a configuration name)")
+    tr.add_argument("--data", default="0", help="polygon: number of exact data points, or 'inf'")
+    tr.add_argument("--paths", type=int, default=None,
+                    help="robot: number of OMPL shortest paths for the data (default 10)")
+    tr.add_argument("--path-budget", type=float, default=None,
+                    help="robot: OMPL RRT* time per path in s (default 2)")
+    tr.add_argument("--path-planner", default="RRTstar",
+                    help="robot: OMPL planner of the data paths (default RRTstar)")
+    tr.add_argument("--first-solution", action="store_true",
+                    help="robot: stop each OMPL data path at its first solution, then simplify")
+    tr.add_argument("--free", type=int, default=None,
+                    help="robot: free configurations in the bank (default 20000)")
+    tr.add_argument("--boundary", type=int, default=None,
+                    help="robot: boundary points in the bank (default 10000)")
+    tr.add_argument("--workers", type=int, default=1,
+                    help="robot: parallel OMPL workers for the data (default 1)")
+    tr.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="robot: run OMPL data on Ray ('local', 'auto' or an address)")
+    tr.add_argument("--cache-dir", type=Path, default=None,
+                    help="robot: cache of banks and OMPL paths (default $CSPACE_GEODESIC_CACHE)")
+    tr.add_argument("--noise", type=float, default=0.0, help="noise level η of the data")
+    tr.add_argument("--seed", type=int, default=None, help="seed (default: config's, 0)")
+    tr.add_argument("--out", type=Path, default=None, help="output folder (default runs/NAME)")
+    tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
+    tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
+    tr.add_argument("--device", default=None, help="torch device (default cpu)")
+    tr.add_argument("--method", choices=["soner", "speed"], default=None,
+                    help="boundary encoding: the Soner condition (default) or the NTField speed "
+                         "model baseline (TrainConfig.speed_* set its S*)")
+    tr.add_argument("--all-pairs", action="store_true",
+                    help="robot: learn d(x, y) for every pair of free configurations (paths "
+                         "between random pairs); plan then takes any free --goal")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    tr.add_argument("--checkpoint-every", type=int, default=None,
+                    help="save the training state every K iterations (default: config's, 500; "
+                         "0: never)")
+    tr.add_argument("--checkpoint-dir", type=Path, default=None,
+                    help="folder of the training checkpoint (default OUT/checkpoint)")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue from the checkpoint of an interrupted run of the same "
+                         "command (a fresh start when there is none)")
+
+
+def add_query_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``query`` subcommand."""
+    q = sub.add_parser("query", help="distance and gradient of a trained field at points")
+    q.add_argument("directory", type=Path, help="folder written by 'train'")
+    q.add_argument("points", type=Path, help=".npy file of shape [N, dim], float")
+    q.add_argument("--out", type=Path, default=None, help="output .npz (default POINTS.out.npz)")
+    q.add_argument("--device", default="cpu", help="torch device")
+
+
+def command_train(args: argparse.Namespace) -> None:
+    """``cspace-geodesic train DOMAIN|ROBOT.toml ...``."""
+    from cspace_geodesic.domains.loading import load_domain
+    from cspace_geodesic.domains.polygon import PolygonDomain
+    from cspace_geodesic.training.polygon import train_polygon
+    from cspace_geodesic.viz.field_figure import save_field_figure
+
+    if str(args.domain).lower().endswith(".toml"):
+        from cspace_geodesic.cli.robot_commands import train_robot_command
+        from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG
+
+        return train_robot_command(args, train_config_from_args(args, ROBOT_TRAIN_CONFIG))
+    for flag, value in (("--paths", args.paths), ("--path-budget", args.path_budget),
+                        ("--free", args.free), ("--boundary", args.boundary),
+                        ("--all-pairs", args.all_pairs or None)):
+        if value is not None:
+            raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")
+    config = train_config_from_args(args)
+    if config.all_pairs:
+        raise InputError(f"all-pairs training is for robot configs (ROBOT.toml), not "
+                         f"{args.domain}: set all_pairs = false in {args.config}")
+    domain = load_domain(args.domain)
+    if not isinstance(domain, PolygonDomain):
+        raise InputError(f"{args.domain}: training needs a polygon domain or a robot .toml")
+    if args.goal is None:
+        raise InputError(f"--goal is required for the polygon domain {args.domain}")
+    goal = parse_point(args.goal, "--goal")
+    if goal.shape != (domain.dim,):
+        raise InputError(f"--goal: expected {domain.dim} numbers, got {len(goal)}")
+    data_size = parse_data_size(args.data)
+    out = args.out or Path("runs") / domain.name
+    checkpoints = args.checkpoint_dir or out / "checkpoint"
+    run = train_polygon(domain, goal, data_size, args.noise, config, progress=not args.quiet,
+                        checkpoint_dir=checkpoints, resume=args.resume)
+    # write everything into a fresh folder beside OUT, then move the files in: never half-written
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
+        staging = Path(tmp)
+        run.field.save(staging, extra={"data": {"size": data_size, "noise": args.noise},
+                                       "train_result": run.result.to_json()})
+        write_json(staging / "metrics.json", {"metrics": run.metrics.to_json(),
+                                              "train": run.result.to_json()})
+        if run.dataset is not None:
+            run.dataset.save(staging / "data.npz")
+        title = (f"{domain.name}, data={args.data}, η={args.noise}, seed={config.seed}: "
+                 f"e_distance={run.metrics.e_distance:.3f}")
+        save_field_figure(staging / "field.png", run.field, run.dataset, run.reference, title)
+        for item in staging.iterdir():
+            item.replace(out / item.name)
+    remove_checkpoint(checkpoints)
+    if not args.quiet:
+        m, r = run.metrics, run.result
+        print(f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
+              f"{'converged' if r.converged else 'not converged'}"
+              f"{f', resumed from {r.resumed_from}' if r.resumed_from else ''}) -> {out}")
+        print(f"e_distance {m.e_distance:.4f}  e_gradient {m.e_gradient:.4f}  "
+              f"e_boundary {m.e_boundary:.4f}  mean |Δd| {m.mean_abs_distance:.4f}")
+
+
+def command_query(args: argparse.Namespace) -> None:
+    """``cspace-geodesic query DIR POINTS.npy``."""
+    from cspace_geodesic.field.field import Field
+
+    field = Field.load(args.directory, device=args.device)
+    points = load_points(args.points, field.dim)
+    dist, grad = field(points)
+    out = args.out or args.points.with_suffix(".out.npz")
+
+    def _write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, distance=dist, gradient=grad)
+
+    write_atomic(out, _write)
+    inside = field.domain.contains(points)
+    print(f"{len(points)} points ({int((~inside).sum())} outside the domain): distance "
+          f"min {dist.min():.4f} mean {dist.mean():.4f} max {dist.max():.4f} -> {out}")
