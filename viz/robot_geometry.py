@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.robot.resources import resolve_mesh_uri
-from cspace_geodesic.robot.urdf_model import UrdfModel
+from cspace_geodesic.robot.urdf_model import UrdfModel, geometry_shape
 
 log = logging.getLogger(__name__)
 
@@ -81,32 +80,17 @@ def _link_visuals(model: UrdfModel, link) -> tuple[list[LinkShape], str | None]:
     """A link's visual shapes, or the reason one of them cannot be drawn."""
     shapes = []
     for vis in link.visuals:
-        origin = np.eye(4) if vis.origin is None else np.asarray(vis.origin, np.float64)
-        rgba = _material_rgba(model, vis.material)
-        g = vis.geometry
-        if g.box is not None:
-            shapes.append(LinkShape(link.name, "box", tuple(map(float, g.box.size)), origin,
-                                    rgba=rgba))
-        elif g.sphere is not None:
-            shapes.append(LinkShape(link.name, "sphere", (float(g.sphere.radius),), origin,
-                                    rgba=rgba))
-        elif g.cylinder is not None:
-            shapes.append(LinkShape(link.name, "cylinder", (float(g.cylinder.radius),
-                                                             float(g.cylinder.length)),
-                                    origin, rgba=rgba))
-        elif g.mesh is not None:
-            try:
-                path = resolve_mesh_uri(g.mesh.filename, model.path)
-            except InputError:
-                return [], f"visual mesh {g.mesh.filename!r} not found"
-            if path.suffix.lower() not in MESH_FORMATS:
-                return [], (f"visual mesh {g.mesh.filename!r} is not one of "
-                            f"{list(MESH_FORMATS)}")
-            scale = (1.0, 1.0, 1.0) if g.mesh.scale is None else tuple(
-                float(s) for s in np.broadcast_to(np.asarray(g.mesh.scale, np.float64), (3,)))
-            shapes.append(LinkShape(link.name, "mesh", scale, origin, path, rgba))
-        else:
+        try:
+            s = geometry_shape(link.name, vis, model.path)
+        except InputError:
+            return [], f"visual mesh {vis.geometry.mesh.filename!r} not found"
+        if s is None:
             return [], "a visual has no box, sphere, cylinder or mesh"
+        if s.mesh_file is not None and s.mesh_file.suffix.lower() not in MESH_FORMATS:
+            return [], (f"visual mesh {vis.geometry.mesh.filename!r} is not one of "
+                        f"{list(MESH_FORMATS)}")
+        shapes.append(LinkShape(s.link, s.shape, s.params, s.origin, s.mesh_file,
+                                _material_rgba(model, vis.material)))
     return shapes, None
 
 

@@ -1,10 +1,13 @@
-"""Typed reads of TOML values that name the file and field on any mismatch."""
+"""Reading configuration files: a text document (TOML, GeoJSON, ...) with errors naming the
+file, typed TOML values, and a TOML table into a frozen dataclass, naming the field on any
+mismatch."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
@@ -13,21 +16,28 @@ from cspace_geodesic.core.errors import InputError
 T = TypeVar("T")
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, or an InputError naming it."""
+def read_document(path: Path, kind: str, parse: Callable[[str], Any],
+                  invalid: tuple[type[Exception], ...]) -> Any:
+    """``parse`` of a text file's content, or an InputError naming the file: missing, a
+    directory, unreadable, or (``invalid`` raised, or nested too deeply) not a valid ``kind``
+    document."""
     try:
-        return tomllib.loads(path.read_text())
+        return parse(path.read_text())
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a TOML file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+        raise InputError(f"{path}: is a directory, expected a {kind} file") from None
+    except (*invalid, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid {kind} ({exc})") from None
     except RecursionError:
-        raise InputError(f"{path}: not valid TOML (nested too deeply)") from None
+        raise InputError(f"{path}: not valid {kind} (nested too deeply)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
 
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, or an InputError naming it."""
+    return read_document(path, "TOML", tomllib.loads, (tomllib.TOMLDecodeError,))
 
 def check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
     """Refuse unknown keys (typos) in a table."""

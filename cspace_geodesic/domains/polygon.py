@@ -13,6 +13,7 @@ from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
 from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.core.toml_fields import read_document
 from cspace_geodesic.domains.base import Domain, rejection_sample
 
 
@@ -45,18 +46,7 @@ class PolygonDomain(Domain):
     def from_geojson(cls, path: str | Path) -> PolygonDomain:
         """Read a GeoJSON ``Polygon`` or a ``Feature`` whose geometry is one."""
         path = Path(path)
-        try:
-            obj = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"{path}: file not found") from None
-        except IsADirectoryError:
-            raise InputError(f"{path}: is a directory, expected a GeoJSON file") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: not valid JSON ({exc})") from None
-        except RecursionError:
-            raise InputError(f"{path}: not valid GeoJSON (nested too deeply)") from None
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
+        obj = read_document(path, "GeoJSON", json.loads, (json.JSONDecodeError,))
         name = path.stem
         if isinstance(obj, dict) and isinstance(obj.get("properties"), dict):
             name = str(obj["properties"].get("name", name))

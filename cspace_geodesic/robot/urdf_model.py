@@ -9,6 +9,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yourdfpy
@@ -99,27 +100,11 @@ def load_urdf_model(path: Path) -> UrdfModel:
     shapes = []
     for link in urdf.robot.links:
         for k, col in enumerate(link.collisions):
-            where = f"{path}: link {link.name!r} collision {k}"
-            origin = np.eye(4) if col.origin is None else np.asarray(col.origin, np.float64)
-            g = col.geometry
-            if g.box is not None:
-                shapes.append(CollisionShape(link.name, "box", tuple(map(float, g.box.size)),
-                                             origin))
-            elif g.sphere is not None:
-                shapes.append(CollisionShape(link.name, "sphere", (float(g.sphere.radius),),
-                                             origin))
-            elif g.cylinder is not None:
-                shapes.append(CollisionShape(link.name, "cylinder", (float(g.cylinder.radius),
-                                                                      float(g.cylinder.length)),
-                                             origin))
-            elif g.mesh is not None:
-                scale = g.mesh.scale
-                scale = (1.0, 1.0, 1.0) if scale is None else tuple(
-                    float(s) for s in np.broadcast_to(np.asarray(scale, np.float64), (3,)))
-                shapes.append(CollisionShape(link.name, "mesh", scale, origin,
-                                             resolve_mesh_uri(g.mesh.filename, path)))
-            else:
-                raise InputError(f"{where}: geometry has no box, sphere, cylinder or mesh")
+            shape = geometry_shape(link.name, col, path)
+            if shape is None:
+                raise InputError(f"{path}: link {link.name!r} collision {k}: geometry has no "
+                                 f"box, sphere, cylinder or mesh")
+            shapes.append(shape)
     parent = {j.child: j.parent for j in urdf.robot.joints}
     return UrdfModel(path=path, urdf=urdf, shapes=tuple(shapes), parent_link=parent)
 
@@ -140,3 +125,24 @@ def srdf_disabled_pairs(path: Path, links: set[str]) -> set[frozenset[str]]:
             raise InputError(f"{path}: disable_collisions names unknown link(s) {unknown}")
         pairs.add(frozenset((a, b)))
     return pairs
+
+
+def geometry_shape(link: str, element: Any, urdf_path: Path) -> CollisionShape | None:
+    """The shape of one ``<collision>`` or ``<visual>`` element (yourdfpy) of ``link``, its
+    mesh resolved against the URDF's location (an InputError when it cannot be); None when the
+    geometry has no box, sphere, cylinder or mesh."""
+    origin = np.eye(4) if element.origin is None else np.asarray(element.origin, np.float64)
+    g = element.geometry
+    if g.box is not None:
+        return CollisionShape(link, "box", tuple(map(float, g.box.size)), origin)
+    if g.sphere is not None:
+        return CollisionShape(link, "sphere", (float(g.sphere.radius),), origin)
+    if g.cylinder is not None:
+        return CollisionShape(link, "cylinder", (float(g.cylinder.radius),
+                                                 float(g.cylinder.length)), origin)
+    if g.mesh is not None:
+        scale = (1.0, 1.0, 1.0) if g.mesh.scale is None else tuple(
+            float(s) for s in np.broadcast_to(np.asarray(g.mesh.scale, np.float64), (3,)))
+        return CollisionShape(link, "mesh", scale, origin,
+                              resolve_mesh_uri(g.mesh.filename, urdf_path))
+    return None

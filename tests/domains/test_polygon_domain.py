@@ -97,7 +97,7 @@ def write(tmp_path, obj, name="d.geojson"):
 
 
 @pytest.mark.parametrize("obj, message", [
-    ("{not json", "not valid JSON"),
+    ("{not json", "not valid GeoJSON"),
     ([1, 2], "GeoJSON object"),
     ({"type": "Point", "coordinates": [0, 0]}, "'Point'"),
     ({"type": "MultiPolygon", "coordinates": []}, "'MultiPolygon'"),
