@@ -37,6 +37,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "CSpaceDomain": "domains.cspace",
     "load_domain": "domains.loading",
     "certify_segments": "domains.certification",
+    "check_endpoint": "domains.endpoints",
     # samples
     "SampleBank": "samples.bank",
     "load_or_create_bank": "samples.bank",
@@ -74,9 +75,9 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "load_robot_field": "training.robot",
     "train_robot": "training.robot",
     # planning
-    "DescentConfig": "planning.planner",
+    "DescentConfig": "planning.results",
     "NeuralPlanner": "planning.planner",
-    "PlanResult": "planning.planner",
+    "PlanResult": "planning.results",
     # evaluation
     "CompareConfig": "evaluation.comparison",
     "compare": "evaluation.comparison",

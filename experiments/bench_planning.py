@@ -31,10 +31,11 @@ from bench_common import machine, md_table, median, save_results
 from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
-from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.certification import first_invalid_segment, first_invalid_segments
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.planning.batch import descend_batch, first_invalid_segments
-from cspace_geodesic.planning.planner import DescentConfig, NeuralPlanner
+from cspace_geodesic.planning.batch import descend_batch
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,8 +81,7 @@ def split(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     t1 = time.perf_counter()
     k = cfg.certify_subdivision  # the planner certifies at dom.resolution / k
     for p in paths:
-        if len(p) > 1:
-            certify_segments(dom, p[:-1], p[1:], k, cfg.certify_proof)
+        first_invalid_segment(dom, p, k, cfg.certify_proof)  # what NeuralPlanner.plan does
     t2 = time.perf_counter()
     bpaths, _ = descend_batch(field, starts, goal, cfg)
     t3 = time.perf_counter()

@@ -38,7 +38,8 @@ from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.planning.planner import NeuralPlanner, PlanResult
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import PlanResult
 from cspace_geodesic.training.robot import load_robot_field
 
 matplotlib.use("Agg")

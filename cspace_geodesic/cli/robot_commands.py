@@ -12,6 +12,7 @@ import numpy as np
 from cspace_geodesic.cli.common import parse_configuration, remove_checkpoint
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.config import TrainConfig
 
 
@@ -71,11 +72,7 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
 def _robot_goal(domain, text: str | None) -> np.ndarray:
     if text is None:
         return domain.robot.goal
-    goal = parse_configuration(text, domain.robot, "--goal")
-    problem = domain.robot.why_not_free(goal)
-    if problem:
-        raise InputError(f"--goal {np.round(goal, 4).tolist()} is not free: {problem}")
-    return goal
+    return check_endpoint(domain, parse_configuration(text, domain.robot, "--goal"), "--goal")
 
 
 def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:

@@ -10,7 +10,9 @@ OMPL under a time budget is timing-dependent, so the cache is what makes a run r
 lock per cache file makes two runs that need the same data agree on it: the first plans and
 writes, the second waits and loads the same paths (without it, both planned and the last writer
 won, so the first run had trained on paths the cache no longer held). A damaged cache file is
-planned again, never used.
+planned again, never used. A path is kept when OMPL solved it exactly: every motion of it was
+accepted by OMPL's motion validator, which is the one certification (domains/certification.py)
+at the Domain's own resolution (no finer subdivision, no proof).
 """
 
 from __future__ import annotations
@@ -31,8 +33,9 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.hashing import domain_hash
-from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, plan_task
+from cspace_geodesic.reference.ompl import OmplConfig, plan_task
 from cspace_geodesic.samples.bank import default_cache_dir
 
 log = logging.getLogger(__name__)
@@ -139,7 +142,7 @@ def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDa
                    cache_dir: str | Path | None = None, use_cache: bool = True) -> PathData:
     """K OMPL shortest paths to ``goal`` (default: the robot's) and their data tuples."""
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
-    OmplPlanner(domain).check_endpoint(goal, "goal")
+    check_endpoint(domain, goal, "goal")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     file = cache / f"{domain.name}-paths-{_cache_key(domain, goal, config)}.npz"
     if not use_cache:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.errors import InputError, as_points
 
 
 class Domain(ABC):
@@ -39,10 +39,30 @@ class Domain(ABC):
 
     @abstractmethod
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Whether each straight segment a[i]→b[i] stays in the domain.
+        """Whether each straight segment a[i]→b[i] stays in the domain: exactly, or at points
+        at most ``resolution`` apart. a, b: [N, dim] -> bool [N].
 
-        a, b: [N, dim] -> bool [N].
+        Callers that certify paths go through domains/certification.py, not this method.
         """
+
+    @property
+    def resolution(self) -> float | None:
+        """Largest gap between the points at which ``segment_valid`` checks a segment; None
+        (the default) when it checks segments exactly (polygons)."""
+        return None
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Which segments a[i]→b[i] ([N, dim] each, already accepted by the point checks) are
+        proven free between the points, bool [N]. Default: all of them, nothing to prove (an
+        exact domain's ``segment_valid`` has decided; a domain without a proof keeps its
+        sampled answer). Robots override it (robot/segment_proof.py)."""
+        return np.ones(len(a), dtype=bool)
+
+    def why_not_free(self, q: np.ndarray) -> str | None:
+        """None when the point q [dim] is in the domain, else why not (robots name the joint
+        outside its limits or the colliding links)."""
+        inside = self.contains(as_points(q, self.dim, "point"))[0]
+        return None if inside else f"outside the domain {self.name!r}"
 
     def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
         """Distance of each point to the obstacles, x: [N, dim] -> [N] (the NTField speed
@@ -74,3 +94,21 @@ def rejection_sample(
     else:
         raise RuntimeError(f"rejection sampling in {domain.name!r} found {count} of {n} points")
     return np.concatenate(found, axis=0)[:n] if found else np.zeros((0, domain.dim))
+
+
+def sampled_segment_valid(domain: Domain, a: np.ndarray, b: np.ndarray,
+                          spacing: float) -> np.ndarray:
+    """Whether each segment a[i] → b[i] ([N, dim] each) is in ``domain`` at points at most
+    ``spacing`` apart, both ends included (``domain.contains``); bool [N]."""
+    a = as_points(a, domain.dim, "segment starts")
+    b = as_points(b, domain.dim, "segment ends")
+    if a.shape != b.shape:
+        raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
+    if len(a) == 0:
+        return np.ones(0, dtype=bool)
+    steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / spacing)).astype(int)
+    seg = np.repeat(np.arange(len(a)), steps + 1)
+    frac = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in steps])
+    pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
+    free = domain.contains(pts)
+    return np.bincount(seg[~free], minlength=len(a)) == 0

@@ -1,16 +1,23 @@
-"""Certification of reported paths: segment checks finer than the Domain's own resolution.
+"""The one certification of segments and paths: every planner, repair, baseline and data path.
 
-The Domain checks a segment at points at most ``resolution`` apart, which is what OMPL's motion
-validator and the descent use. A grazing contact shorter than that can slip between two
-samples (the panda soak found such contacts of 0.002–0.008 rad at 0.01 rad), so every path the
-planner reports is certified again with each segment cut into pieces at most
-``resolution / subdivision`` long. Domains without a resolution (polygons: shapely checks the
-segment exactly) are certified by their own ``segment_valid``.
+A Domain declares what it can do (domains/base.py): ``segment_valid`` checks a segment, exactly
+(``resolution`` None: polygons, shapely) or at points at most ``resolution`` apart (robots), and
+``prove_segments`` proves segments free between those points (robots: robot/segment_proof.py;
+the default has nothing to prove). The functions here are what callers use:
 
-Points, however dense, can still straddle a contact (the 2000-query soak found one finger
-grazing the shelf for 0.0007 rad). With ``prove`` (the planner's default), a robot segment that
-passes the points is also proven free from FCL clearance at its ends and a bound on how far
-the arm can move along it (robot/segment_proof.py): that proof cannot miss a contact.
+- ``certify_segments``: a batch of segments, at ``resolution / subdivision`` and, with
+  ``prove``, proven; ``subdivision=1`` without ``prove`` is exactly ``segment_valid``, the check
+  OMPL's motion validator makes (reference/ompl.py), so OMPL paths (the baselines, the data
+  paths) are accepted by this same check;
+- ``first_invalid_segment``: the first segment of one path that fails (descent, OMPL repair);
+- ``first_invalid_segments``: the same for many paths at once, in waves (batched descent).
+
+Why finer than the resolution: a grazing contact shorter than it can slip between two samples
+(the panda soak found such contacts of 0.002–0.008 rad at 0.01 rad), so reported descent and
+repair paths are certified with each segment cut into pieces at most ``resolution /
+subdivision`` long. Points, however dense, can still straddle a contact (the 2000-query soak
+found one finger grazing the shelf for 0.0007 rad); with ``prove`` (the planner's default) a
+segment that passes the points must also be proven free, which cannot miss a contact.
 """
 
 from __future__ import annotations
@@ -18,31 +25,64 @@ from __future__ import annotations
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.base import Domain, sampled_segment_valid
 
 
 def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int = 4,
                      prove: bool = False) -> np.ndarray:
     """Whether each segment a[i] → b[i] (both [N, dim]) is free when checked at points at most
-    ``domain.resolution / subdivision`` apart and, with ``prove`` on a domain that can
-    (``prove_segments_free``: robots), proven free; bool [N]."""
+    ``domain.resolution / subdivision`` apart (an exact domain: by its ``segment_valid``) and,
+    with ``prove``, proven free by ``domain.prove_segments``; bool [N]."""
     if subdivision < 1:
         raise InputError(f"certification subdivision must be >= 1, got {subdivision}")
-    resolution = getattr(domain, "resolution", None)
+    resolution = domain.resolution
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if len(a) == 0:
         return np.ones(0, dtype=bool)
     if resolution is None or subdivision == 1:
         ok = domain.segment_valid(a, b)
     else:
-        fine = resolution / subdivision
-        pieces = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / fine)).astype(int)
-        seg = np.repeat(np.arange(len(a)), pieces + 1)
-        frac = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in pieces])
-        pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
-        free = domain.contains(pts)
-        ok = np.bincount(seg[~free], minlength=len(a)) == 0
-    prover = getattr(domain, "prove_segments_free", None)
-    if prove and prover is not None and ok.any():
-        ok[ok] = prover(a[ok], b[ok])
+        ok = sampled_segment_valid(domain, a, b, resolution / subdivision)
+    if prove and ok.any():
+        ok[ok] = domain.prove_segments(a[ok], b[ok])
     return ok
+
+
+def first_invalid_segment(domain: Domain, path: np.ndarray, subdivision: int = 4,
+                          prove: bool = False) -> int | None:
+    """Index of the first segment of ``path`` [K, dim] (segment i: waypoint i → i + 1) that
+    ``certify_segments`` rejects, or None when every segment is certified (K <= 1 included)."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 2:
+        return None
+    bad = np.flatnonzero(~certify_segments(domain, path[:-1], path[1:], subdivision, prove))
+    return int(bad[0]) if len(bad) else None
+
+
+def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32,
+                           subdivision: int = 4, prove: bool = False) -> list[int | None]:
+    """``first_invalid_segment`` of each path [K_p, dim], checking ``wave`` segments of every
+    unresolved path per ``certify_segments`` call (all paths together) and a path no further
+    than its first rejected segment. Certification answers per segment, so the indices are the
+    ones ``first_invalid_segment`` gives path by path."""
+    if wave < 1:
+        raise InputError(f"wave must be >= 1 segment, got {wave}")
+    first: list[int | None] = [None] * len(paths)
+    todo = [k for k, p in enumerate(paths) if len(p) > 1]
+    offset = 0
+    while todo:
+        parts = [(k, paths[k][offset:offset + wave + 1]) for k in todo]
+        a = np.concatenate([p[:-1] for _, p in parts])
+        b = np.concatenate([p[1:] for _, p in parts])
+        ok = certify_segments(domain, a, b, subdivision, prove)
+        at, nxt = 0, []
+        for k, p in parts:
+            seg = ok[at:at + len(p) - 1]
+            at += len(p) - 1
+            bad = np.flatnonzero(~seg)
+            if len(bad):
+                first[k] = offset + int(bad[0])
+            elif offset + wave < len(paths[k]) - 1:
+                nxt.append(k)
+        todo, offset = nxt, offset + wave
+    return first

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError, as_points
-from cspace_geodesic.domains.base import Domain, rejection_sample
+from cspace_geodesic.domains.base import Domain, rejection_sample, sampled_segment_valid
 from cspace_geodesic.robot.arm import Robot
 from cspace_geodesic.robot.description import load_robot_description, robot_description_from_mapping
 from cspace_geodesic.robot.segment_proof import prove_segments_free
@@ -33,8 +33,7 @@ class CSpaceDomain(Domain):
         self.name = robot.name
         self.tolerance = tolerance
         """Bisection stops when the free/colliding interval is this short (rad)."""
-        self.resolution = resolution
-        """Segment checks are at most this far apart in joint space (rad, Euclidean)."""
+        self._resolution = resolution
         self.march_step = march_step
         """Rays from free points look for the first collision at this step (rad)."""
         self.config_path = config_path
@@ -72,6 +71,11 @@ class CSpaceDomain(Domain):
     @property
     def bounds(self) -> np.ndarray:
         return self.robot.limits.copy()
+
+    @property
+    def resolution(self) -> float:
+        """Segment checks are at most this far apart in joint space (rad, Euclidean)."""
+        return self._resolution
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         x = as_points(x, self.dim)
@@ -165,21 +169,17 @@ class CSpaceDomain(Domain):
         Joint limits are not obstacles here (NTFields do not encode them either)."""
         return self.robot.collision.clearance(as_points(x, self.dim)).distance
 
-    def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
         clearance and the arm's motion bound (robot/segment_proof.py); bool [N]."""
         a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
         return prove_segments_free(self.robot.collision, a, b).free
 
+    def why_not_free(self, q: np.ndarray) -> str | None:
+        """None when q [dof] is free, else the joint outside its limits or the colliding
+        links."""
+        return self.robot.why_not_free(q)
+
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
-        a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
-        if a.shape != b.shape:
-            raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
-        steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / self.resolution)).astype(int)
-        seg = np.repeat(np.arange(len(a)), steps + 1)
-        frac = np.concatenate([np.linspace(0.0, 1.0, s + 1) for s in steps]) if len(a) else \
-            np.zeros(0)
-        pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
-        ok = self.contains(pts)
-        return np.bincount(seg[~ok], minlength=len(a)) == 0
+        return sampled_segment_valid(self, a, b, self.resolution)

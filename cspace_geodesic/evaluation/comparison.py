@@ -7,6 +7,10 @@ The optimal planner's queries can run in a process pool (its time is its budget 
 neural and RRTConnect run one after the other in this process, so their times compare.
 The hybrid reuses the raw descent of its query; the raw plans are also made once more with all
 starts in one batch, for the amortised time per query of batched planning (``batched``).
+Every path is certified by domains/certification.py: the neural and repaired ones at the
+planner's settings (``DescentConfig.certify_subdivision``, ``certify_proof``), the OMPL
+baselines' motions by OMPL's motion validator, which is that certification at the Domain's own
+resolution; a baseline succeeds when OMPL solved the query exactly.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.planning.planner import DescentConfig, NeuralPlanner
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, plan_task
 
 METHODS = ("neural", "neural+repair", "RRTConnect", "optimal")

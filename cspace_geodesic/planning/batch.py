@@ -4,10 +4,11 @@ The same plans as ``NeuralPlanner.plan`` start by start (planning/planner.py), u
 every descent step is one field call for all unfinished starts (one forward and closed-form
 gradient, field/closed_form.py, evaluated in float64 so that a start's numbers do not depend on
 the batch), with each start's own step size, stall counter and stopping rule.
-Certification asks the Domain about the segments of every path in waves of ``wave`` segments
-per path (one ``segment_valid`` call per wave, all paths together) and stops checking a path at
-its first invalid segment; the path is cut there, as in the sequential planner (``segment_valid``
-answers per segment, so the first invalid one is the same).
+Certification (``first_invalid_segments``, domains/certification.py) checks the segments of
+every path in waves of ``wave`` segments per path (one certification call per wave, all paths
+together) and stops checking a path at its first invalid segment; the path is cut there, as in
+the sequential planner (certification answers per segment, so the first invalid one is the
+same). Starts are checked by ``check_endpoints`` (domains/endpoints.py).
 """
 
 from __future__ import annotations
@@ -16,27 +17,11 @@ import time
 
 import numpy as np
 
-from cspace_geodesic.core.errors import InputError, as_points
-from cspace_geodesic.domains.base import Domain
-from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.certification import first_invalid_segments
+from cspace_geodesic.domains.endpoints import check_endpoints
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.planning.planner import DescentConfig, Failure, PlanResult
+from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
 from cspace_geodesic.reference.ompl import path_length
-
-
-def check_starts(domain: Domain, starts: np.ndarray) -> np.ndarray:
-    """Starts as [B, dim] float64, or an InputError naming the first one that is not free."""
-    arr = np.asarray(starts)
-    if arr.ndim != 2 or arr.shape[1] != domain.dim:
-        raise InputError(f"starts: expected shape [B, {domain.dim}], got {list(arr.shape)}")
-    arr = as_points(arr, domain.dim, "starts")
-    free = domain.contains(arr)
-    if not free.all():
-        k = int(np.flatnonzero(~free)[0])
-        robot = getattr(domain, "robot", None)
-        why = robot.why_not_free(arr[k]) if robot is not None else "outside the domain"
-        raise InputError(f"start {k} {np.round(arr[k], 4).tolist()} is not free: {why}")
-    return arr
 
 
 def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: DescentConfig
@@ -87,34 +72,6 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
     return paths, failure
 
 
-def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32,
-                           subdivision: int = 1, prove: bool = False) -> list[int | None]:
-    """Index of the first segment of each path that the certification rejects (None: all
-    valid; ``certify_segments`` at the Domain's resolution / ``subdivision``), checking
-    ``wave`` segments of every unresolved path per call."""
-    if wave < 1:
-        raise InputError(f"wave must be >= 1 segment, got {wave}")
-    first: list[int | None] = [None] * len(paths)
-    todo = [k for k, p in enumerate(paths) if len(p) > 1]
-    offset = 0
-    while todo:
-        parts = [(k, paths[k][offset:offset + wave + 1]) for k in todo]
-        a = np.concatenate([p[:-1] for _, p in parts])
-        b = np.concatenate([p[1:] for _, p in parts])
-        ok = certify_segments(domain, a, b, subdivision, prove)
-        at, nxt = 0, []
-        for k, p in parts:
-            seg = ok[at:at + len(p) - 1]
-            at += len(p) - 1
-            bad = np.flatnonzero(~seg)
-            if len(bad):
-                first[k] = offset + int(bad[0])
-            elif offset + wave < len(paths[k]) - 1:
-                nxt.append(k)
-        todo, offset = nxt, offset + wave
-    return first
-
-
 def plan_batch(field: Field, starts: np.ndarray, config: DescentConfig | None = None,
                wave: int = 32) -> list[PlanResult]:
     """Raw descent from every start [B, dim] (each free, else InputError) to the field's goal,
@@ -122,7 +79,7 @@ def plan_batch(field: Field, starts: np.ndarray, config: DescentConfig | None = 
     (the amortised time per query)."""
     t0 = time.perf_counter()
     config = config or DescentConfig()
-    starts = check_starts(field.domain, starts)
+    starts = check_endpoints(field.domain, starts, "start")
     goal = np.asarray(field.goal, dtype=np.float64)
     paths, failures = descend_batch(field, starts, goal, config)
     steps = [len(p) - 1 for p in paths]

@@ -3,121 +3,35 @@
 Raw descent: from the start, step along −∇d/‖∇d‖ by h = clip(step_fraction · d(q), min_step,
 step) rad (so steps shrink near the goal) until within ``goal_tolerance`` of the goal, then join
 the goal with a straight segment. It stops at ``max_steps`` or when d has not decreased for
-``stall_steps`` steps (a local minimum). Every segment is then checked by the Domain at its
-resolution; the path is cut at the first invalid one (a collision). Hybrid: when descent fails,
-OMPL plans from the last certified configuration to the goal; ``PlanResult.repaired`` says so.
+``stall_steps`` steps (a local minimum). The path is then certified (domains/certification.py,
+at the Domain's resolution / ``certify_subdivision`` and, with ``certify_proof``, proven) and cut
+at its first invalid segment (a collision). Hybrid: when descent fails, OMPL plans from the last
+certified configuration to the goal, and its path passes the same certification;
+``PlanResult.repaired`` says so. Starts and goals are checked by domains/endpoints.py.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.field import Field
+from cspace_geodesic.planning.batch import plan_batch
+from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
-
-
-class Failure(StrEnum):
-    """Why a plan failed."""
-
-    LOCAL_MINIMUM = "local_minimum"
-    """d stopped decreasing away from the goal."""
-    COLLISION = "collision"
-    """A descent segment left the free space or could not be certified free (the path is cut
-    at the last certified configuration)."""
-    STEP_LIMIT = "step_limit"
-    """``max_steps`` reached before the goal."""
-    REPAIR_FAILED = "repair_failed"
-    """Hybrid only: OMPL found no exact path from the last certified configuration."""
-
-
-@dataclass(frozen=True)
-class DescentConfig:
-    """Gradient-descent planning and its OMPL repair."""
-
-    step: float = 0.05
-    """Largest step (rad)."""
-    min_step: float = 0.005
-    """Smallest step (rad)."""
-    step_fraction: float = 0.5
-    """Step = this fraction of the learned distance, clipped to [min_step, step]."""
-    goal_tolerance: float = 0.05
-    """Within this Euclidean distance (rad) of the goal, connect straight to it."""
-    max_steps: int = 2000
-    """Give up after this many steps."""
-    stall_steps: int = 30
-    """A local minimum: d has not set a new low for this many steps."""
-    repair_planner: str = "RRTConnect"
-    """OMPL planner of the hybrid repair."""
-    repair_budget: float = 2.0
-    """OMPL time budget of the repair (s)."""
-    repair_simplify: float = 0.2
-    """Simplification time of the repaired part (s)."""
-    seed: int = 0
-    """Seed of the repair's OMPL random numbers (attempt k uses seed + k)."""
-    repair_attempts: int = 3
-    """OMPL repairs tried in turn while the found path fails the certification."""
-    certify_subdivision: int = 4
-    """Reported paths are certified at the Domain's resolution divided by this
-    (domains/certification.py); 1 certifies at the Domain's own resolution."""
-    certify_proof: bool = True
-    """Robot paths must also be proven free by clearance and a motion bound
-    (robot/segment_proof.py), which no contact between check points escapes."""
-
-    def __post_init__(self) -> None:
-        for name in ("step", "min_step", "step_fraction", "goal_tolerance", "repair_budget"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
-        if self.min_step > self.step:
-            raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
-        for name in ("max_steps", "stall_steps", "certify_subdivision", "repair_attempts"):
-            if getattr(self, name) < 1:
-                raise InputError(f"planner field {name!r} must be >= 1, got {getattr(self, name)}")
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """One neural plan (raw or hybrid)."""
-
-    success: bool
-    """A certified path from start to goal."""
-    path: np.ndarray
-    """Certified waypoints [K, dof], start first (the goal last on success)."""
-    length: float
-    """Length of ``path`` (rad, Euclidean in joint space)."""
-    seconds: float
-    """Wall time: descent, certification and any repair."""
-    failure: Failure | None
-    """Why it failed (None on success)."""
-    steps: int
-    """Descent steps taken."""
-    repaired: bool = False
-    """OMPL repair was used (hybrid mode, after a failed descent)."""
-    descent_failure: Failure | None = None
-    """Hybrid mode: why the descent failed before the repair (None when it succeeded)."""
-    repair_seconds: float = 0.0
-    """Time spent in the OMPL repair, its certification and any further attempts."""
-
-    def to_json(self) -> dict:
-        return {"success": self.success, "path": self.path.tolist(), "length": self.length,
-                "seconds": self.seconds, "failure": self.failure.value if self.failure else None,
-                "steps": self.steps, "repaired": self.repaired,
-                "descent_failure": self.descent_failure.value if self.descent_failure else None,
-                "repair_seconds": self.repair_seconds}
 
 
 class NeuralPlanner:
     """Gradient descent on ``field`` toward its goal, certified by its domain."""
 
-    def __init__(self, field: Field, config: DescentConfig = DescentConfig()) -> None:
+    def __init__(self, field: Field, config: DescentConfig | None = None) -> None:
         self.field = field
         self.domain = field.domain
-        self.config = config
+        self.config = config if config is not None else DescentConfig()
         self._ompl = OmplPlanner(self.domain)
 
     def check_goal(self, goal: np.ndarray | None) -> np.ndarray:
@@ -125,7 +39,7 @@ class NeuralPlanner:
         one refuses it)."""
         if goal is None:
             return self.field.goal
-        goal = self._ompl.check_endpoint(goal, "goal")
+        goal = check_endpoint(self.domain, goal, "goal")
         if not self.field.all_pairs and not np.allclose(goal, self.field.goal, atol=1e-6):
             raise InputError(f"goal {np.round(goal, 4).tolist()}: this field was trained for the "
                              f"goal {np.round(self.field.goal, 4).tolist()} only; train another "
@@ -134,16 +48,15 @@ class NeuralPlanner:
 
     def plan(self, start: np.ndarray, goal: np.ndarray | None = None) -> PlanResult:
         """Raw descent from ``start`` [dof] (free, else InputError)."""
-        start = self._ompl.check_endpoint(start, "start")
+        start = check_endpoint(self.domain, start, "start")
         goal = self.check_goal(goal)
         t0 = time.perf_counter()
         path, failure = self._descend(start, goal)
         steps = len(path) - 1
-        ok = certify_segments(self.domain, path[:-1], path[1:], self.config.certify_subdivision,
-                              self.config.certify_proof)
-        bad = np.flatnonzero(~ok)
-        if len(bad):
-            path, failure = path[:bad[0] + 1], Failure.COLLISION
+        bad = first_invalid_segment(self.domain, path, self.config.certify_subdivision,
+                                    self.config.certify_proof)
+        if bad is not None:
+            path, failure = path[:bad + 1], Failure.COLLISION
         return PlanResult(success=failure is None, path=path, length=path_length(path),
                           seconds=time.perf_counter() - t0, failure=failure, steps=steps)
 
@@ -152,8 +65,6 @@ class NeuralPlanner:
         """``plan`` for many starts [B, dof] at once (planning/batch.py): the same plans up to
         float rounding, one field call per descent step for all starts, batched certification;
         ``seconds`` is the batch's wall time per start."""
-        from cspace_geodesic.planning.batch import plan_batch
-
         field = self.field.for_goal(self.check_goal(goal))
         return plan_batch(field, starts, self.config, wave)
 
@@ -175,8 +86,8 @@ class NeuralPlanner:
                 break
             # OMPL checked its motions at the Domain's resolution, and its shortcuts can graze
             # an obstacle between those checks: certify finer (and prove), else plan again
-            if certify_segments(self.domain, repair.path[:-1], repair.path[1:],
-                                c.certify_subdivision, c.certify_proof).all():
+            if first_invalid_segment(self.domain, repair.path, c.certify_subdivision,
+                                     c.certify_proof) is None:
                 path = np.concatenate([raw.path, repair.path[1:]])
                 spent = time.perf_counter() - t0
                 return PlanResult(True, path, path_length(path), raw.seconds + spent, None,

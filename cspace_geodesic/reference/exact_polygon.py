@@ -7,6 +7,7 @@ import shapely
 from scipy.sparse.csgraph import shortest_path
 
 from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.polygon import PolygonDomain
 
 
@@ -19,9 +20,7 @@ class ExactPolygonReference:
     """
 
     def __init__(self, domain: PolygonDomain, goal: np.ndarray, chunk: int = 4096) -> None:
-        goal = as_points(goal, 2, "goal")[0]
-        if not domain.contains(goal[None])[0]:
-            raise InputError(f"goal {goal.tolist()} lies outside the domain {domain.name!r}")
+        goal = check_endpoint(domain, goal, "goal")
         self.domain = domain
         self.goal = goal
         self.chunk = chunk

@@ -8,8 +8,9 @@ import numpy as np
 import skfmm
 from scipy.interpolate import RegularGridInterpolator
 
-from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.core.errors import as_points
 from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.endpoints import check_endpoint
 
 
 @dataclass(frozen=True)
@@ -30,9 +31,7 @@ class FmmGrid:
 def fmm_distance(domain: Domain, goal: np.ndarray, cells_per_axis: int = 401,
                  order: int = 2) -> FmmGrid:
     """Fast-marching geodesic distance to ``goal`` on a grid; cells outside are obstacles."""
-    goal = as_points(goal, domain.dim, "goal")[0]
-    if not domain.contains(goal[None])[0]:
-        raise InputError(f"goal {goal.tolist()} lies outside the domain {domain.name!r}")
+    goal = check_endpoint(domain, goal, "goal")
     low, high = domain.bounds
     axes = tuple(np.linspace(low[k], high[k], cells_per_axis) for k in range(domain.dim))
     spacing = np.array([a[1] - a[0] for a in axes])

@@ -1,9 +1,11 @@
 """OMPL on a Domain: a RealVectorStateSpace over its bounds, validity and motions from the Domain.
 
-States are checked with ``domain.contains`` and motions with ``domain.segment_valid`` (one
-batched call per motion, at the domain's resolution), so OMPL and the neural planner certify
-paths the same way. The objective is path length; the solution is simplified, optionally
-interpolated, and reported as a typed result that tells exact solutions from approximate ones.
+States are checked with ``domain.contains`` and motions with the one certification
+(``certify_segments`` at ``subdivision=1``, domains/certification.py: the Domain's
+``segment_valid``, one batched call per motion, at the domain's resolution); starts and goals
+with ``check_endpoint`` (domains/endpoints.py). The objective is path length; the solution is
+simplified, optionally interpolated, and reported as a typed result that tells exact solutions
+from approximate ones.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ import ompl.base as ob
 import ompl.geometric as og
 import ompl.util as ou
 
-from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.loading import domain_from_metadata
 
 PLANNERS = {
@@ -124,7 +128,8 @@ def path_length(path: np.ndarray) -> float:
 
 
 class _DomainMotionValidator(ob.MotionValidator):
-    """A motion is valid when ``domain.segment_valid`` says so (batched along the segment)."""
+    """A motion is valid when the certification at the Domain's own resolution accepts it
+    (``certify_segments`` with ``subdivision=1``: ``domain.segment_valid``)."""
 
     def __init__(self, si: ob.SpaceInformation, domain: Domain) -> None:
         super().__init__(si)
@@ -133,7 +138,7 @@ class _DomainMotionValidator(ob.MotionValidator):
     def checkMotion(self, a: ob.State, b: ob.State) -> bool:  # noqa: N802 (OMPL's name)
         qa = np.array([a[i] for i in range(self._dim)])
         qb = np.array([b[i] for i in range(self._dim)])
-        return bool(self._domain.segment_valid(qa[None], qb[None])[0])
+        return bool(certify_segments(self._domain, qa[None], qb[None], subdivision=1)[0])
 
 
 class OmplPlanner:
@@ -142,7 +147,8 @@ class OmplPlanner:
     def __init__(self, domain: Domain, resolution: float | None = None) -> None:
         self.domain = domain
         self.dim = domain.dim
-        self.resolution = float(resolution or getattr(domain, "resolution", 0.01))
+        self.resolution = float(resolution or domain.resolution or 0.01)
+        """OMPL's longest valid segment (interpolation); 0.01 for a domain without one."""
 
     def _setup(self, config: OmplConfig) -> tuple[og.SimpleSetup, ob.RealVectorStateSpace,
                                                    tuple]:
@@ -175,22 +181,10 @@ class OmplPlanner:
             s[i] = float(q[i])
         return s
 
-    def check_endpoint(self, q: np.ndarray, what: str) -> np.ndarray:
-        """q as [dim] float64, or an InputError when it has the wrong size or is not free."""
-        arr = np.asarray(q, dtype=np.float64).reshape(-1)
-        if arr.shape != (self.dim,):
-            raise InputError(f"{what}: expected {self.dim} joint values, got {arr.size}")
-        arr = as_points(arr, self.dim, what)[0]
-        if not self.domain.contains(arr[None])[0]:
-            robot = getattr(self.domain, "robot", None)
-            why = robot.why_not_free(arr) if robot is not None else "outside the domain"
-            raise InputError(f"{what} {np.round(arr, 4).tolist()} is not free: {why}")
-        return arr
-
     def plan(self, start: np.ndarray, goal: np.ndarray, config: OmplConfig) -> OmplResult:
         """Plan start [dim] -> goal [dim]; both must be free (InputError otherwise)."""
-        start = self.check_endpoint(start, "start")
-        goal = self.check_endpoint(goal, "goal")
+        start = check_endpoint(self.domain, start, "start")
+        goal = check_endpoint(self.domain, goal, "goal")
         seed_ompl(config.seed)
         t0 = time.perf_counter()
         setup, space, keep = self._setup(config)

@@ -53,8 +53,15 @@ class BankedDomain(Domain):
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.segment_valid(a, b)
 
-    def prove_segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return self.inner.prove_segments_free(a, b)
+    @property
+    def resolution(self) -> float:
+        return self.inner.resolution
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.inner.prove_segments(a, b)
+
+    def why_not_free(self, q: np.ndarray) -> str | None:
+        return self.inner.why_not_free(q)
 
     def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
         """The wrapped domain's clearance, memoised per configuration: training redraws the

@@ -1,12 +1,23 @@
-"""Certification finer than the Domain's resolution is the Domain's check at that resolution."""
+"""The one certification (domains/certification.py): finer than the Domain's resolution it is
+the Domain's check at that resolution; a Domain without a resolution is certified exactly; a
+Domain's proof refuses what the points miss; paths are cut at their first refused segment."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cspace_geodesic import CSpaceDomain, InputError, load_domain
-from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.base import Domain, rejection_sample, sampled_segment_valid
+from cspace_geodesic.domains.certification import (
+    certify_segments,
+    first_invalid_segment,
+    first_invalid_segments,
+)
+from cspace_geodesic.samples.bank import SampleBank
+from cspace_geodesic.samples.banked_domain import BankedDomain
 
 ROBOTS = "robots"
 
@@ -37,3 +48,133 @@ def test_polygons_use_their_exact_check_and_bad_subdivision() -> None:
     np.testing.assert_array_equal(certify_segments(domain, a, b), domain.segment_valid(a, b))
     with pytest.raises(InputError, match="subdivision"):
         certify_segments(domain, a, b, 0)
+
+
+class Walled(Domain):
+    """The square [-1, 1]² minus a wall 1e-4 thick (x in [0, 1e-4], |y| <= 0.5); segments are
+    checked exactly (no resolution): a segment is refused when it meets the wall's box."""
+
+    name = "walled"
+    wall = np.array([[0.0, -0.5], [1e-4, 0.5]])
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.array([[-1.0, -1.0], [1.0, 1.0]])
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        in_box = np.all(np.abs(x) <= 1.0, axis=1)
+        return in_box & ~np.all((x >= self.wall[0]) & (x <= self.wall[1]), axis=1)
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # Liang–Barsky: clip each segment a + t (b - a), t in [0, 1], to the wall's box
+        d = b - a
+        lo, hi = np.zeros(len(a)), np.ones(len(a))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k in range(2):
+                low = (self.wall[0, k] - a[:, k]) / d[:, k]
+                high = (self.wall[1, k] - a[:, k]) / d[:, k]
+                along = d[:, k] == 0  # parallel to this side: inside its slab or never
+                inside = (a[:, k] >= self.wall[0, k]) & (a[:, k] <= self.wall[1, k])
+                lo = np.maximum(lo, np.where(along, np.where(inside, 0.0, 2.0),
+                                             np.minimum(low, high)))
+                hi = np.minimum(hi, np.where(along, 1.0, np.maximum(low, high)))
+        return (lo > hi) & self.contains(a) & self.contains(b)
+
+    def sample_interior(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        return rejection_sample(self, n, rng)
+
+    def sample_boundary(self, n: int, rng: np.random.Generator):
+        raise NotImplementedError
+
+    def to_metadata(self) -> dict:
+        return {"kind": "walled"}
+
+
+class SampledWalled(Walled):
+    """The same space, but checked at points ``resolution`` apart (and proven only if
+    ``proves``: then by the exact check)."""
+
+    def __init__(self, proves: bool) -> None:
+        self.proves = proves
+
+    @property
+    def resolution(self) -> float:
+        return 0.01
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return sampled_segment_valid(self, a, b, self.resolution)
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return Walled.segment_valid(self, a, b) if self.proves else super().prove_segments(a, b)
+
+
+# through the wall, with points 0.0025 apart at x = -0.1003 + 0.0025 k: none lands on the wall
+THROUGH = (np.array([[-0.1003, 0.0]]), np.array([[0.0997, 0.0]]))
+BESIDE = (np.array([[-0.1003, 0.7]]), np.array([[0.0997, 0.7]]))
+
+
+def test_a_domain_without_resolution_is_certified_exactly() -> None:
+    dom = Walled()
+    assert dom.resolution is None
+    a, b = np.concatenate([THROUGH[0], BESIDE[0]]), np.concatenate([THROUGH[1], BESIDE[1]])
+    for subdivision in (1, 4, 64):
+        for prove in (False, True):
+            assert certify_segments(dom, a, b, subdivision, prove).tolist() == [False, True]
+    path = np.array([[-0.5, 0.7], [-0.1003, 0.0], [0.0997, 0.0], [0.5, 0.0]])
+    assert first_invalid_segment(dom, path) == 1
+    assert first_invalid_segment(dom, path[2:]) is None and first_invalid_segment(dom, path[:1]) \
+        is None
+
+
+def test_a_sampled_domain_is_certified_at_its_resolution_and_by_its_proof() -> None:
+    unproven, proven = SampledWalled(proves=False), SampledWalled(proves=True)
+    for dom in (unproven, proven):
+        # the points (0.01 apart, then 0.0025) miss the wall
+        assert certify_segments(dom, *THROUGH, subdivision=1)[0]
+        assert certify_segments(dom, *THROUGH, subdivision=4)[0]
+        assert certify_segments(dom, *BESIDE, subdivision=4, prove=True)[0]
+    assert certify_segments(unproven, *THROUGH, subdivision=4, prove=True)[0]  # nothing proves
+    assert not certify_segments(proven, *THROUGH, subdivision=4, prove=True)[0]
+    # a path certified in waves gives the path-by-path answer
+    paths = [np.array([[-0.5, 0.0], *THROUGH[0], *THROUGH[1]]), np.array([*BESIDE[0], *BESIDE[1]]),
+             np.array([[0.5, 0.5]])]
+    for wave in (1, 2, 32):
+        assert first_invalid_segments(proven, paths, wave, 4, True) == [1, None, None]
+        assert first_invalid_segments(unproven, paths, wave, 4, True) == [None, None, None]
+    with pytest.raises(InputError, match="wave"):
+        first_invalid_segments(proven, paths, 0)
+
+
+def test_a_path_through_an_obstacle_is_refused(planar2) -> None:
+    # a straight joint-space line through the box (the start of test_robot_collision's q)
+    path = np.array([[0.0, 0.0], [0.4, 0.1], [0.8, 0.2], [1.2, 0.3]])
+    assert not planar2.contains(path[2:3])[0]
+    for subdivision, prove in ((1, False), (4, False), (4, True)):
+        bad = first_invalid_segment(planar2, path, subdivision, prove)
+        assert bad == 1, (subdivision, prove)
+        assert first_invalid_segments(planar2, [path, path[:2]], 1, subdivision, prove) == \
+            [1, first_invalid_segment(planar2, path[:2], subdivision, prove)]
+    polygon = load_domain("non_convex")
+    assert first_invalid_segment(polygon, np.array([[-0.5, 0.5], [0.5, 0.5], [0.5, -0.5]])) == \
+        int(np.flatnonzero(~polygon.segment_valid(np.array([[-0.5, 0.5], [0.5, 0.5]]),
+                                                  np.array([[0.5, 0.5], [0.5, -0.5]])))[0])
+
+
+def test_banked_domain_certifies_as_its_robot(planar2) -> None:
+    bank = SampleBank(free=planar2.sample_interior(4, np.random.default_rng(0)),
+                      boundary=np.zeros((1, 2)), normals=np.ones((1, 2)),
+                      on_limits=np.zeros(1, bool), path=Path("unused.npz"), from_cache=False,
+                      seconds_free=0.0, seconds_boundary=0.0)
+    banked = BankedDomain(planar2, bank)
+    assert banked.resolution == planar2.resolution
+    rng = np.random.default_rng(1)
+    a = planar2.sample_interior(50, rng)
+    b = np.clip(a + rng.normal(scale=0.3, size=a.shape), *planar2.bounds)
+    np.testing.assert_array_equal(certify_segments(banked, a, b, 4, True),
+                                  certify_segments(planar2, a, b, 4, True))
+    assert banked.why_not_free([0.8, 0.2]) == planar2.why_not_free([0.8, 0.2])

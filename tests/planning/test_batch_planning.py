@@ -5,8 +5,10 @@ import pytest
 from robot_fixtures import planar2_run
 
 import cspace_geodesic as cg
-from cspace_geodesic.planning.batch import first_invalid_segments, plan_batch
-from cspace_geodesic.planning.planner import DescentConfig, NeuralPlanner
+from cspace_geodesic.domains.certification import first_invalid_segments
+from cspace_geodesic.planning.batch import plan_batch
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +57,7 @@ def test_first_invalid_segment_is_segment_valids(domains, wave):
     rng = np.random.default_rng(9)
     paths = [np.cumsum(rng.normal(scale=0.15, size=(k, 2)), axis=0) * 0.5 for k in
              (1, 2, 5, 30, 60, 61)]
-    first = first_invalid_segments(dom, paths, wave)
+    first = first_invalid_segments(dom, paths, wave, subdivision=1)
     for path, got in zip(paths, first, strict=True):
         ok = dom.segment_valid(path[:-1], path[1:]) if len(path) > 1 else np.ones(0, bool)
         bad = np.flatnonzero(~ok)

@@ -6,7 +6,8 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.planning.planner import DescentConfig, Failure, NeuralPlanner
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig, Failure
 from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
 from cspace_geodesic.training.trainer import seeded_model
 

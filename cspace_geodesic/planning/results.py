@@ -1,0 +1,101 @@
+"""What descent planning is configured by and what it returns: ``DescentConfig``, ``Failure``
+and ``PlanResult`` (shared by the sequential planner, planning/planner.py, and the batched one,
+planning/batch.py)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from cspace_geodesic.core.errors import InputError
+
+
+class Failure(StrEnum):
+    """Why a plan failed."""
+
+    LOCAL_MINIMUM = "local_minimum"
+    """d stopped decreasing away from the goal."""
+    COLLISION = "collision"
+    """A descent segment left the free space or could not be certified free (the path is cut
+    at the last certified configuration)."""
+    STEP_LIMIT = "step_limit"
+    """``max_steps`` reached before the goal."""
+    REPAIR_FAILED = "repair_failed"
+    """Hybrid only: OMPL found no exact path from the last certified configuration."""
+
+
+@dataclass(frozen=True)
+class DescentConfig:
+    """Gradient-descent planning and its OMPL repair."""
+
+    step: float = 0.05
+    """Largest step (rad)."""
+    min_step: float = 0.005
+    """Smallest step (rad)."""
+    step_fraction: float = 0.5
+    """Step = this fraction of the learned distance, clipped to [min_step, step]."""
+    goal_tolerance: float = 0.05
+    """Within this Euclidean distance (rad) of the goal, connect straight to it."""
+    max_steps: int = 2000
+    """Give up after this many steps."""
+    stall_steps: int = 30
+    """A local minimum: d has not set a new low for this many steps."""
+    repair_planner: str = "RRTConnect"
+    """OMPL planner of the hybrid repair."""
+    repair_budget: float = 2.0
+    """OMPL time budget of the repair (s)."""
+    repair_simplify: float = 0.2
+    """Simplification time of the repaired part (s)."""
+    seed: int = 0
+    """Seed of the repair's OMPL random numbers (attempt k uses seed + k)."""
+    repair_attempts: int = 3
+    """OMPL repairs tried in turn while the found path fails the certification."""
+    certify_subdivision: int = 4
+    """Reported paths are certified at the Domain's resolution divided by this
+    (domains/certification.py); 1 certifies at the Domain's own resolution."""
+    certify_proof: bool = True
+    """Robot paths must also be proven free by clearance and a motion bound
+    (robot/segment_proof.py), which no contact between check points escapes."""
+
+    def __post_init__(self) -> None:
+        for name in ("step", "min_step", "step_fraction", "goal_tolerance", "repair_budget"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
+        if self.min_step > self.step:
+            raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
+        for name in ("max_steps", "stall_steps", "certify_subdivision", "repair_attempts"):
+            if getattr(self, name) < 1:
+                raise InputError(f"planner field {name!r} must be >= 1, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One neural plan (raw or hybrid)."""
+
+    success: bool
+    """A certified path from start to goal."""
+    path: np.ndarray
+    """Certified waypoints [K, dof], start first (the goal last on success)."""
+    length: float
+    """Length of ``path`` (rad, Euclidean in joint space)."""
+    seconds: float
+    """Wall time: descent, certification and any repair."""
+    failure: Failure | None
+    """Why it failed (None on success)."""
+    steps: int
+    """Descent steps taken."""
+    repaired: bool = False
+    """OMPL repair was used (hybrid mode, after a failed descent)."""
+    descent_failure: Failure | None = None
+    """Hybrid mode: why the descent failed before the repair (None when it succeeded)."""
+    repair_seconds: float = 0.0
+    """Time spent in the OMPL repair, its certification and any further attempts."""
+
+    def to_json(self) -> dict:
+        return {"success": self.success, "path": self.path.tolist(), "length": self.length,
+                "seconds": self.seconds, "failure": self.failure.value if self.failure else None,
+                "steps": self.steps, "repaired": self.repaired,
+                "descent_failure": self.descent_failure.value if self.descent_failure else None,
+                "repair_seconds": self.repair_seconds}

@@ -1,0 +1,77 @@
+"""Every planner reports paths through the one certification (domains/certification.py)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from robot_fixtures import planar2_run
+
+from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.planning.batch import descend_batch
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig, Failure
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+
+
+class Unprovable(CSpaceDomain):
+    """A robot C-space whose proof refuses every segment."""
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.zeros(len(a), dtype=bool)
+
+
+class Counting(CSpaceDomain):
+    """A robot C-space that counts the segments ``segment_valid`` is asked about."""
+
+    asked = 0
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        self.asked += len(a)
+        return super().segment_valid(a, b)
+
+
+@pytest.fixture(scope="module")
+def run():
+    return planar2_run()
+
+
+def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
+    field, domain = run.field, run.field.domain
+    config = DescentConfig(step=0.4, min_step=0.2)  # long steps: some land in the obstacles
+    starts = domain.sample_interior(24, np.random.default_rng(5))
+    uncut, _ = descend_batch(field, starts, field.goal, config)
+    expected = [first_invalid_segment(domain, p, config.certify_subdivision,
+                                      config.certify_proof) for p in uncut]
+    assert any(e is None for e in expected) and any(e is not None for e in expected)
+    planner = NeuralPlanner(field, config)
+    sequential = [planner.plan(s) for s in starts]
+    batched = planner.plan_batch(starts)
+    for path, bad, one, many in zip(uncut, expected, sequential, batched, strict=True):
+        for r in (one, many):
+            if bad is None:
+                assert r.failure != Failure.COLLISION and len(r.path) == len(path)
+            else:
+                assert r.failure == Failure.COLLISION and len(r.path) == bad + 1
+            assert first_invalid_segment(domain, r.path, config.certify_subdivision,
+                                         config.certify_proof) is None
+
+
+def test_descent_and_repair_ask_the_domain_for_its_proof(run):
+    field = replace(run.field, domain=Unprovable(run.field.domain.robot))
+    start = field.goal + np.array([0.03, 0.0])  # one short straight segment, free
+    planner = NeuralPlanner(field, DescentConfig(repair_attempts=1))
+    raw = planner.plan(start)
+    assert raw.failure == Failure.COLLISION and len(raw.path) == 1
+    assert planner.plan_batch(start[None])[0].failure == Failure.COLLISION
+    assert NeuralPlanner(field, DescentConfig(certify_proof=False)).plan(start).success
+    hybrid = planner.plan_hybrid(start, raw=raw)  # OMPL finds a path; its proof fails too
+    assert hybrid.repaired and hybrid.failure == Failure.REPAIR_FAILED
+
+
+def test_ompl_motions_are_the_domain_s_segment_check(run):
+    domain = Counting(run.field.domain.robot)
+    r = OmplPlanner(domain).plan([0.0, 0.0], domain.robot.goal,
+                                 OmplConfig(planner="RRTConnect", budget=5.0, simplify=0.1))
+    assert r.exact and domain.asked > 0
+    assert first_invalid_segment(domain, r.path, subdivision=1) is None
