@@ -6,7 +6,8 @@ metrics against a reference. Imports ``core`` to ``data``."""
 from cspace_geodesic.core.lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "GeodesicModel": "model", "SpeedModel": "speed_model", "model_class": "methods",
+    "GeodesicModel": "model", "SpeedModel": "speed_model",
+    "FieldMethod": "methods", "METHODS": "methods", "field_method": "methods",
     "TrainConfig": "config", "load_train_config": "config", "Field": "field",
     "eikonal_loss": "losses", "soner_loss": "losses", "data_loss": "losses",
     "Metrics": "metrics", "evaluate": "metrics", "evaluation_set": "metrics",

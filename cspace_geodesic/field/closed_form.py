@@ -7,7 +7,9 @@ hand-written adjoint (GELU'' analytic), so no autograd graph is built inside the
 training needs one ordinary ``loss.backward()``. Both symmetric passes, f([x̂, ŷ]) and
 f([ŷ, x̂]), and the points of every loss term run as one batch.
 
-``step`` selects the implementation (``TrainConfig.training_step``):
+``step`` selects the implementation (``TrainConfig.training_step``; a field method's
+``from_tau`` in field/methods.py gives d and ∇ₓd from τ and ∇ₓτ, and a method without one
+trains with ``"autograd"`` only — asking it for another step is an InputError):
 
 - ``"closed_form"`` (default): the above, eager;
 - ``"compiled"``: the same expression under ``torch.compile`` (fuses the elementwise work;
@@ -16,7 +18,7 @@ f([ŷ, x̂]), and the points of every loss term run as one batch.
 - ``"autograd"``: the baseline — autograd's double backward, one call per loss term.
 
 All three give the same losses and weight gradients up to float rounding (tests/
-test_fast_gradient.py); the work is the same six matrix products per hidden layer in each
+field/test_fast_gradient.py); the work is the same six matrix products per hidden layer in each
 (forward, input VJP, and the VJP's adjoint), so what the closed form saves is the elementwise
 and graph overhead around them (experiments/bench_train.py measures it). Without grad mode
 (``Field`` queries) the same closed form runs with nothing kept for an adjoint.
@@ -30,21 +32,11 @@ from collections.abc import Callable, Mapping
 import torch
 from torch.nn import functional as F
 
-from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.field.methods import FromTau, method_of
 from cspace_geodesic.field.model import GeodesicModel, ResMLP
-
-STEPS = ("closed_form", "compiled", "autograd")
-"""Implementations of the training step's d and ∇ₓd."""
 
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 _gelu_backward = torch.ops.aten.gelu_backward
-
-
-def check_step(step: str) -> str:
-    """``step`` if it names an implementation, else an InputError listing them."""
-    if step not in STEPS:
-        raise InputError(f"training step {step!r}: expected one of {list(STEPS)}")
-    return step
 
 
 def mlp_parameters(mlp: ResMLP) -> list[torch.Tensor]:
@@ -180,68 +172,37 @@ def symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Ten
     return 0.5 * (f_xy + f_yx), grad
 
 
-def _unit(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """‖x − y‖ [N] and (x − y)/‖x − y‖ [N, dim] (0 where x = y, as autograd's subgradient)."""
-    diff = x - y
-    r = torch.linalg.vector_norm(diff, dim=1)
-    return r, diff / torch.where(r > 0, r, torch.ones_like(r))[:, None]
-
-
-def _soner_outer(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """d = ‖x − y‖(1 + τ), ∇ₓd = (1 + τ)(x − y)/‖x − y‖ + ‖x − y‖∇ₓτ."""
-    r, unit = _unit(x, y)
-    factor = 1.0 + tau
-    return r * factor, unit * factor[:, None] + r[:, None] * grad_tau
-
-
-def _speed_outer(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """T = log(τ)²‖x − y‖, ∇ₓT = log(τ)²(x − y)/‖x − y‖ + 2 log(τ)/τ ‖x − y‖∇ₓτ."""
-    r, unit = _unit(x, y)
-    log_tau = torch.log(tau)
-    return log_tau ** 2 * r, unit * (log_tau ** 2)[:, None] + \
-        (2.0 * log_tau / tau * r)[:, None] * grad_tau
-
-
-OUTER: dict[str, Callable[..., tuple[torch.Tensor, torch.Tensor]]] = {
-    "soner": _soner_outer, "speed": _speed_outer}
-"""Field method (``model.method``) -> its factorisation d(τ, ∇τ); others use autograd."""
-
-
-def field_method(model: GeodesicModel) -> str | None:
-    """The model's field method (a plain ``GeodesicModel`` is the Soner field)."""
-    return getattr(model, "method", "soner" if type(model) is GeodesicModel else None)
-
-
-def _closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor
+def _closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor, from_tau: FromTau
                  ) -> tuple[torch.Tensor, torch.Tensor]:
     tau, grad_tau = symmetric_f_and_gradient(model, x, y)
-    return OUTER[field_method(model)](x, y, tau, grad_tau)
+    return from_tau(x, y, tau, grad_tau)
 
 
 _compiled: Callable[..., tuple[torch.Tensor, torch.Tensor]] | None = None
 
 
-def _compiled_closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor
-                          ) -> tuple[torch.Tensor, torch.Tensor]:
+def _compiled_closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor,
+                          from_tau: FromTau) -> tuple[torch.Tensor, torch.Tensor]:
     global _compiled
     if _compiled is None:
         _compiled = torch.compile(_closed_form, dynamic=False)
-    return _compiled(model, x, y)
+    return _compiled(model, x, y, from_tau)
 
 
 def distance_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor,
                           step: str = "closed_form") -> tuple[torch.Tensor, torch.Tensor]:
     """d(x, y) [N] and ∇ₓd [N, dim] for x, y [N, dim], differentiable w.r.t. the weights when
-    grad mode is on; the same numbers as ``model.distance_and_gradient`` up to float rounding."""
-    check_step(step)
-    closed = step != "autograd" and field_method(model) in OUTER and not x.requires_grad
-    if not closed:
+    grad mode is on; the same numbers as ``model.distance_and_gradient`` up to float rounding.
+    ``step`` must be one the model's field method implements (field/methods.py), else
+    InputError; an ``x`` that requires grad goes through autograd (∇ₓ of the result exists)."""
+    method = method_of(model)
+    method.check_step(step)
+    if step == "autograd" or x.requires_grad:
         return model.distance_and_gradient(x, y, create_graph=torch.is_grad_enabled())
+    assert method.from_tau is not None  # check_step admits no closed form step without it
     if step == "compiled" and torch.is_grad_enabled():
-        return _compiled_closed_form(model, x, y)
-    return _closed_form(model, x, y)
+        return _compiled_closed_form(model, x, y, method.from_tau)
+    return _closed_form(model, x, y, method.from_tau)
 
 
 def batch_distance_and_gradient(model: GeodesicModel,
@@ -252,8 +213,8 @@ def batch_distance_and_gradient(model: GeodesicModel,
     interior, boundary and data points): one pass over all of them, or with ``"autograd"``
     one double-backward call per set (the baseline). ``goal`` is one y [dim] for every point,
     or per set name a y [dim] or one y per point [N_i, dim] (all-pairs training). Returns
-    name -> (d [N_i], ∇d [N_i, dim])."""
-    check_step(step)
+    name -> (d [N_i], ∇d [N_i, dim]). InputError when the model's method lacks ``step``."""
+    method_of(model).check_step(step)
     names = [k for k, v in parts.items() if len(v)]
     if not names:
         return {}

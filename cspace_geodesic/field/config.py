@@ -9,6 +9,7 @@ from typing import Any
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping, read_toml
+from cspace_geodesic.field.methods import METHODS
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,9 @@ class TrainConfig:
     """Where data points go: 'uniform' in the domain, or 'farthest' (graph-geodesic
     farthest-point placement from the goal)."""
     method: str = "soner"
-    """How the boundary is encoded: 'soner' (the Soner condition, the paper's field) or
-    'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*, no Soner term)."""
+    """How the boundary is encoded, a name in field/methods.py's METHODS: 'soner' (the Soner
+    condition, the paper's field) or 'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*,
+    no Soner term)."""
     speed_s_const: float = 1.0
     """Speed model: s_const of S* = s_const / d_max · clip(obstacle distance, d_min, d_max)."""
     speed_d_min: float = 0.1
@@ -75,7 +77,8 @@ class TrainConfig:
     training_step: str = "closed_form"
     """How a step gets ∇d and its weight gradients (field/closed_form.py): 'closed_form' (the
     input gradient written out, one batch, first-order backward), 'compiled' (the same under
-    torch.compile) or 'autograd' (double backward per loss term, the baseline)."""
+    torch.compile) or 'autograd' (double backward per loss term, the baseline); a method
+    without a closed form (``FieldMethod.from_tau``) implements 'autograd' only."""
     all_pairs: bool = False
     """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
     carrying its own goal (False: goal-conditioned, y = the goal)."""
@@ -101,12 +104,13 @@ class TrainConfig:
         if self.data_placement not in ("uniform", "farthest"):
             raise InputError(f"config field 'data_placement' must be 'uniform' or 'farthest', "
                              f"got {self.data_placement!r}")
-        if self.training_step not in ("closed_form", "compiled", "autograd"):
-            raise InputError(f"config field 'training_step' must be 'closed_form', 'compiled' "
-                             f"or 'autograd', got {self.training_step!r}")
-        if self.method not in ("soner", "speed"):
-            raise InputError(f"config field 'method' must be 'soner' or 'speed', got "
+        if self.method not in METHODS:
+            raise InputError(f"config field 'method' must be one of {sorted(METHODS)}, got "
                              f"{self.method!r}")
+        steps = METHODS[self.method].training_steps
+        if self.training_step not in steps:
+            raise InputError(f"config field 'training_step' must be one of {list(steps)} for "
+                             f"method {self.method!r}, got {self.training_step!r}")
         if not (self.speed_s_const > 0 and 0 < self.speed_d_min < self.speed_d_max):
             raise InputError(f"config fields speed_s_const > 0 and 0 < speed_d_min < "
                              f"speed_d_max expected, got {self.speed_s_const}, "

@@ -15,9 +15,9 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping
 from cspace_geodesic.domains.base import Domain
-from cspace_geodesic.field.closed_form import OUTER, distance_and_gradient, field_method
+from cspace_geodesic.field.closed_form import distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
-from cspace_geodesic.field.methods import model_class
+from cspace_geodesic.field.methods import field_method, method_of
 from cspace_geodesic.field.model import GeodesicModel
 
 WEIGHTS_FILE = "model.pt"
@@ -58,21 +58,23 @@ class Field:
                  float64: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays).
 
-        ∇d is the closed form of field/closed_form.py (no autograd graph). ``float64`` evaluates the
-        float32 weights in float64: slower for large batches, but a point's answer then does not
-        depend on the batch it comes in (float32 matrix products round differently for different
-        batch sizes), which is what lets the batched planner repeat the sequential one."""
+        ∇d is the closed form of field/closed_form.py (no autograd graph; autograd for a field
+        method without one). ``float64`` evaluates the float32 weights in float64 (closed form
+        only): slower for large batches, but a point's answer then does not depend on the batch
+        it comes in (float32 matrix products round differently for different batch sizes),
+        which is what lets the batched planner repeat the sequential one."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
         device = next(self.model.parameters()).device
-        closed = field_method(self.model) in OUTER
+        closed = method_of(self.model).from_tau is not None
+        step = "closed_form" if closed else "autograd"
         dtype = torch.float64 if float64 and closed else torch.float32
         y_t = torch.tensor(y, dtype=dtype, device=device)
         dist, grad = np.empty(len(x)), np.empty_like(x)
         for s in range(0, len(x), batch):
             xs = torch.as_tensor(x[s:s + batch], dtype=dtype, device=device)
             with torch.no_grad():
-                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs))
+                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs), step)
             dist[s:s + batch] = d.detach().cpu().double().numpy()
             grad[s:s + batch] = g.detach().cpu().double().numpy()
         return dist, grad
@@ -140,7 +142,7 @@ class Field:
                 OverflowError, RecursionError) as exc:
             raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
                              f"{exc})") from None
-        model = model_class(config.method)(domain.bounds, width, layers)
+        model = field_method(config.method).model_class(domain.bounds, width, layers)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
             model.load_state_dict(state)

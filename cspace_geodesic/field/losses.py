@@ -1,8 +1,30 @@
-"""The paper's loss terms: Eikonal, Soner boundary condition, and sparse data regression."""
+"""The paper's loss terms: Eikonal, Soner boundary condition, and sparse data regression; and
+the ``TrainingBatch`` one iteration computes them on."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
+
+
+@dataclass(frozen=True)
+class TrainingBatch:
+    """One iteration's points and targets, float32 tensors on the model's device."""
+
+    points: dict[str, torch.Tensor]
+    """Part name -> points [N_i, dim], in this order: 'interior' (Eikonal), 'boundary'
+    (Soner), 'data'; a part is absent when it is off or empty."""
+    goals: dict[str, torch.Tensor]
+    """Part name -> y of d(x, y): one goal [dim], or one per point [N_i, dim] (all pairs)."""
+    normals: torch.Tensor | None = None
+    """Inward unit normals of the boundary points [N_boundary, dim]."""
+    speed: torch.Tensor | None = None
+    """S* at the interior then the boundary points [N_interior + N_boundary] (speed model)."""
+    data_distance: torch.Tensor | None = None
+    """d_gt of the data points [N_data]."""
+    data_gradient: torch.Tensor | None = None
+    """∇d_gt of the data points [N_data, dim]."""
 
 
 def eikonal_loss(grad: torch.Tensor) -> torch.Tensor:

@@ -1,5 +1,6 @@
 """The paper's network: the symmetric factorised distance
-d(x, y) = ‖x−y‖(1 + ½(f([x,y]) + f([y,x]))).
+d(x, y) = ‖x−y‖(1 + ½(f([x,y]) + f([y,x]))), and its ∇ₓd in closed form given τ and ∇ₓτ
+(``soner_from_tau``, what field/closed_form.py's training step uses).
 """
 
 from __future__ import annotations
@@ -52,9 +53,6 @@ class GeodesicModel(nn.Module):
                              torch.tensor((bounds[1] - bounds[0]) / 2, dtype=torch.float32))
         self.f = ResMLP(2 * self.dim, width, layers)
 
-    method = "soner"
-    """The field type (``TrainConfig.method``) this class implements."""
-
     def symmetric_f(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """½(f([x̂, ŷ]) + f([ŷ, x̂])) on bound-normalised inputs; x, y: [N, dim] -> [N]."""
         xn = (x - self.center) / self.half_extent
@@ -75,3 +73,19 @@ class GeodesicModel(nn.Module):
             d = self(x, y)
             (g,) = torch.autograd.grad(d.sum(), x, create_graph=create_graph)
         return d, g
+
+
+def unit_offset(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """‖x − y‖ [N] and (x − y)/‖x − y‖ [N, dim] (0 where x = y, as autograd's subgradient)."""
+    diff = x - y
+    r = torch.linalg.vector_norm(diff, dim=1)
+    return r, diff / torch.where(r > 0, r, torch.ones_like(r))[:, None]
+
+
+def soner_from_tau(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``GeodesicModel``'s d = ‖x − y‖(1 + τ) [N] and ∇ₓd = (1 + τ)(x − y)/‖x − y‖ + ‖x − y‖∇ₓτ
+    [N, dim], from τ [N] and ∇ₓτ [N, dim]."""
+    r, unit = unit_offset(x, y)
+    factor = 1.0 + tau
+    return r * factor, unit * factor[:, None] + r[:, None] * grad_tau

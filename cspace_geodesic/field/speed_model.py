@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.field.model import GeodesicModel
+from cspace_geodesic.field.model import GeodesicModel, unit_offset
 
 
 class SpeedModel(GeodesicModel):
@@ -27,12 +27,20 @@ class SpeedModel(GeodesicModel):
     ``GeodesicModel``; only the factorisation differs.
     """
 
-    method = "speed"
-
     def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """T(x, y) for x, y: [N, dim] -> [N]."""
         tau = self.symmetric_f(x, y)
         return torch.log(tau) ** 2 * torch.linalg.vector_norm(x - y, dim=1)
+
+
+def speed_from_tau(x: torch.Tensor, y: torch.Tensor, tau: torch.Tensor, grad_tau: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``SpeedModel``'s T = log(τ)²‖x − y‖ [N] and
+    ∇ₓT = log(τ)²(x − y)/‖x − y‖ + 2 log(τ)/τ ‖x − y‖∇ₓτ [N, dim], from τ [N] and ∇ₓτ [N, dim]."""
+    r, unit = unit_offset(x, y)
+    log_tau = torch.log(tau)
+    return log_tau ** 2 * r, unit * (log_tau ** 2)[:, None] + \
+        (2.0 * log_tau / tau * r)[:, None] * grad_tau
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,17 @@
-"""Train a geodesic field: Eikonal + Soner + data losses, the paper's convergence rule."""
+"""Train a geodesic field: Eikonal + Soner + data losses, the paper's convergence rule.
+
+``train_field`` is the loop; each step of it has a name here:
+
+- ``BatchSampler.draw``: one iteration's points and targets — interior and boundary points
+  (from the curriculum's growing region while it grows, interior partly residual-weighted),
+  a y per physics point in all-pairs mode, the data batch — always in the same RNG order;
+- ``loss_terms``: d and ∇d of every part in one pass, the field method's physics terms
+  (field/methods.py) and the data term;
+- ``RollbackGuard``: a NaN or a loss jump restores the last good weights, learning rate halved;
+- ``ConvergenceRule``: at least ``min_iterations``, then stop when the window mean settles;
+- ``LoopCheckpoints``: save the whole loop state every ``checkpoint_every`` iterations and
+  resume from it bit for bit (training/checkpoint.py).
+"""
 
 from __future__ import annotations
 
@@ -18,10 +31,10 @@ from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.field.closed_form import batch_distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.field.losses import data_loss, eikonal_loss, soner_loss
-from cspace_geodesic.field.methods import model_class
+from cspace_geodesic.field.losses import TrainingBatch, data_loss
+from cspace_geodesic.field.methods import field_method
 from cspace_geodesic.field.model import GeodesicModel
-from cspace_geodesic.field.speed_model import SpeedTarget, speed_eikonal_loss
+from cspace_geodesic.field.speed_model import SpeedTarget
 from cspace_geodesic.samples.curriculum import GrowingRegion
 from cspace_geodesic.training.adaptive_sampling import ResidualResampler
 from cspace_geodesic.training.checkpoint import Checkpointer, LoopState, run_identity
@@ -75,11 +88,182 @@ class ConvergenceRule:
 
 
 def seeded_model(bounds: np.ndarray, config: TrainConfig) -> GeodesicModel:
-    """A fresh model whose initial weights depend only on ``config.seed``."""
+    """A fresh model of ``config.method`` whose initial weights depend only on ``config.seed``;
+    bounds: [2, dim]."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
-        model = model_class(config.method)(bounds, config.width, config.layers)
+        model = field_method(config.method).model_class(bounds, config.width, config.layers)
     return model.to(config.device)
+
+
+class BatchSampler:
+    """Draws each iteration's ``TrainingBatch``. The order of the draws from the shared
+    generator is fixed (seeds and checkpoint resumption depend on it): interior points,
+    boundary points, a y per physics point (all pairs), the data batch."""
+
+    def __init__(self, domain: Domain, goal: np.ndarray, data: DataSource,
+                 config: TrainConfig) -> None:
+        """goal: [dim]."""
+        self.domain, self.data, self.config = domain, data, config
+        self.device = torch.device(config.device)
+        self.goal = torch.tensor(goal, dtype=torch.float32, device=self.device)
+        self.region = GrowingRegion(
+            domain, goal, config.curriculum_iterations, config.curriculum_metric,
+            np.random.default_rng(np.random.SeedSequence([config.seed, 4])))
+        self.resampler = (ResidualResampler(domain, self.goal, config.adaptive_fraction)
+                          if config.adaptive_fraction > 0 else None)
+        self.speed_target = (SpeedTarget(config.speed_s_const, config.speed_d_min,
+                                         config.speed_d_max)
+                             if field_method(config.method).uses_speed else None)
+
+    def tensor(self, a: np.ndarray) -> torch.Tensor:
+        """A float32 tensor on the training device."""
+        return torch.as_tensor(a, dtype=torch.float32, device=self.device)
+
+    def draw(self, model: GeodesicModel, it: int, rng: np.random.Generator) -> TrainingBatch:
+        """The batch of iteration ``it`` (``model`` scores the adaptive pool)."""
+        points: dict[str, torch.Tensor] = {}
+        normals = speed = None
+        if self.config.use_physics:
+            points, normals, speed = self._physics_points(model, it, rng)
+        # y of each point: the goal, or (all pairs) a free sample per physics point
+        goals = {k: self.tensor(self.domain.sample_interior(len(v), rng))
+                 if self.config.all_pairs else self.goal for k, v in points.items()}
+        batch = self.data.batch(self.config.batch_data, rng)
+        if batch is None:
+            return TrainingBatch(points, goals, normals, speed)
+        if batch.goals is None and self.config.all_pairs:
+            raise InputError("all-pairs training needs data tuples with their own goals "
+                             "(Dataset.goals), e.g. OMPL paths between random pairs")
+        points["data"] = self.tensor(batch.points)
+        goals["data"] = self.goal if batch.goals is None else self.tensor(batch.goals)
+        return TrainingBatch(points, goals, normals, speed, self.tensor(batch.distance),
+                             self.tensor(batch.gradient))
+
+    def _physics_points(self, model: GeodesicModel, it: int, rng: np.random.Generator
+                        ) -> tuple[dict[str, torch.Tensor], torch.Tensor | None,
+                                   torch.Tensor | None]:
+        """{'interior': [N, dim], 'boundary': [Nb, dim] (when Nb > 0)}, the boundary
+        normals [Nb, dim] and, for a speed method, S* at both [N + Nb]."""
+        c = self.config
+        if self.region.active(it):
+            x = self.region.sample_interior(c.batch_interior, it, rng)
+            xb, nb = self.region.sample_boundary(c.batch_boundary, it, rng)
+        else:
+            x = (self.resampler.sample(model, c.batch_interior, it, rng) if self.resampler
+                 else self.domain.sample_interior(c.batch_interior, rng))
+            xb, nb = self.domain.sample_boundary(c.batch_boundary, rng)
+        points, normals, speed = {"interior": self.tensor(x)}, None, None
+        if self.speed_target is not None:
+            speed = self.tensor(self.speed_target(self.domain.obstacle_distance(
+                np.concatenate([x, xb]) if len(xb) else x)))
+        if len(xb):
+            points["boundary"], normals = self.tensor(xb), self.tensor(nb)
+        return points, normals, speed
+
+
+def loss_terms(model: GeodesicModel, batch: TrainingBatch, config: TrainConfig
+               ) -> dict[str, torch.Tensor]:
+    """The weighted loss terms of one batch, in the order 'eikonal', 'soner', 'data': d and ∇d
+    of every part in one pass (``config.training_step``), the physics terms of
+    ``config.method`` (field/methods.py), and the data term."""
+    fields = batch_distance_and_gradient(model, batch.goals, batch.points, config.training_step)
+    terms = field_method(config.method).physics_terms(fields, batch, config)
+    if "data" in fields:
+        dd, gd = fields["data"]
+        terms["data"] = config.weight_data * data_loss(dd, gd, batch.data_distance,
+                                                       batch.data_gradient)
+    if not terms:
+        raise InputError("nothing to train: physics losses are off and there is no data")
+    return terms
+
+
+class RollbackGuard:
+    """Divergence rollback: keeps the (model, optimizer) state of the last window boundary;
+    a non-finite loss, or one far above the recent mean, restores it with the learning rate
+    halved, at most ``config.max_rollbacks`` times."""
+
+    def __init__(self, model: GeodesicModel, optimizer: torch.optim.Optimizer,
+                 config: TrainConfig) -> None:
+        self.model, self.optimizer, self.config = model, optimizer, config
+        self.rollbacks = 0
+        self.good_state = self._snapshot()
+
+    def _snapshot(self) -> tuple[dict, dict]:
+        return copy.deepcopy(self.model.state_dict()), copy.deepcopy(self.optimizer.state_dict())
+
+    def remember(self) -> None:
+        """The current state becomes the one to roll back to."""
+        self.good_state = self._snapshot()
+
+    def diverged(self, value: float, rule: ConvergenceRule) -> bool:
+        """A non-finite loss, or one above ``divergence_factor`` × the recent mean (floored)."""
+        if not np.isfinite(value):
+            return True
+        floor = 1e-2  # small losses fluctuate by large factors; only jumps above 100 × 1e-2 count
+        return len(rule.losses) >= rule.window and value > self.config.divergence_factor * max(
+            rule.recent_mean(), floor)
+
+    def roll_back(self, it: int, value: float) -> None:
+        """Restore the good state and halve the learning rate; RuntimeError past the limit."""
+        self.rollbacks += 1
+        if self.rollbacks > self.config.max_rollbacks:
+            raise RuntimeError(f"training diverged {self.rollbacks} times; last loss {value}")
+        self.model.load_state_dict(self.good_state[0])
+        self.optimizer.load_state_dict(self.good_state[1])
+        for group in self.optimizer.param_groups:
+            group["lr"] *= 0.5
+        log.warning("iteration %d: loss %s diverged; rolled back, learning rate now %.2e",
+                    it, value, self.optimizer.param_groups[0]["lr"])
+
+
+class TermLog:
+    """Each loss term's value per iteration (0 where a term is off)."""
+
+    NAMES = ("eikonal", "soner", "data")
+
+    def __init__(self) -> None:
+        self.values: dict[str, list[float]] = {k: [] for k in self.NAMES}
+
+    def add(self, terms: dict[str, torch.Tensor]) -> None:
+        for name in self.values:
+            self.values[name].append(float(terms[name].detach()) if name in terms else 0.0)
+
+    def final(self, window: int) -> dict[str, float]:
+        """Mean of each term over the last ``window`` iterations."""
+        return {k: float(np.mean(v[-window:])) if v else 0.0 for k, v in self.values.items()}
+
+
+class LoopCheckpoints:
+    """Saves the loop's whole state (weights, optimizer, RNGs, adaptive pool, rollback state,
+    loss histories) every ``config.checkpoint_every`` iterations, and restores it."""
+
+    def __init__(self, checkpointer: Checkpointer, config: TrainConfig, model: GeodesicModel,
+                 optimizer: torch.optim.Optimizer, rng: np.random.Generator,
+                 resampler: ResidualResampler | None, guard: RollbackGuard,
+                 rule: ConvergenceRule, terms: TermLog) -> None:
+        self.checkpointer, self.config = checkpointer, config
+        self.model, self.optimizer, self.rng, self.resampler = model, optimizer, rng, resampler
+        self.guard, self.rule, self.terms = guard, rule, terms
+
+    def resume(self) -> tuple[int, float]:
+        """Restore the last checkpoint, if any: (its iteration, the seconds spent before it);
+        (0, 0.0) when there is none."""
+        state = self.checkpointer.load(self.model, self.optimizer, self.rng, self.resampler)
+        if state is None:
+            return 0, 0.0
+        self.guard.rollbacks, self.guard.good_state = state.rollbacks, state.good_state
+        self.rule.losses, self.terms.values = state.losses, state.terms
+        return state.iteration, state.seconds
+
+    def save_if_due(self, it: int, seconds: float) -> None:
+        """Save after iteration ``it`` when it is a checkpoint iteration before the last."""
+        every = self.config.checkpoint_every
+        if every and it % every == 0 and it < self.config.max_iterations:
+            self.checkpointer.save(
+                LoopState(it, self.guard.rollbacks, self.rule.losses, self.terms.values,
+                          self.guard.good_state, seconds),
+                self.model, self.optimizer, self.rng, self.resampler)
 
 
 def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: TrainConfig,
@@ -93,134 +277,54 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     weights as an uninterrupted run. With ``config.all_pairs`` it trains d(x, y) for every pair:
     each physics point gets its own y from ``domain.sample_interior`` (a BankedDomain: the free
     bank), each data tuple its own goal (``Dataset.goals``, required); ``goal`` is then only
-    the field's default goal.
+    the field's default goal. goal: [dim].
     """
     goal = as_points(goal, domain.dim, "goal")[0]
     if not domain.contains(goal[None])[0]:
         raise InputError(f"goal {goal.tolist()} lies outside the domain {domain.name!r}")
-    device = torch.device(config.device)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
-    goal_t = torch.tensor(goal, dtype=torch.float32, device=device)
-    tensor = lambda a: torch.as_tensor(a, dtype=torch.float32, device=device)  # noqa: E731
-    speed_target = SpeedTarget(config.speed_s_const, config.speed_d_min, config.speed_d_max)
-
-    region = GrowingRegion(domain, goal, config.curriculum_iterations, config.curriculum_metric,
-                           np.random.default_rng(np.random.SeedSequence([config.seed, 4])))
-    resampler = (ResidualResampler(domain, goal_t, config.adaptive_fraction)
-                 if config.adaptive_fraction > 0 else None)
-    # the convergence rule starts counting once the region covers the domain
+    sampler = BatchSampler(domain, goal, data, config)
+    # the convergence rule starts counting once the curriculum region covers the domain
     rule = ConvergenceRule(config.min_iterations + config.curriculum_iterations, config.window,
                            config.tolerance)
-    terms_log: dict[str, list[float]] = {"eikonal": [], "soner": [], "data": []}
-    good_state = (copy.deepcopy(model.state_dict()), copy.deepcopy(optimizer.state_dict()))
-    rollbacks, converged, it = 0, False, 0
-    checkpoints = (Checkpointer(checkpoint_dir, run_identity(domain, goal, data, config))
-                   if checkpoint_dir is not None else None)
-    prior_seconds, resumed_from = 0.0, 0
-    if resume and checkpoints is not None:
-        state = checkpoints.load(model, optimizer, rng, resampler)
-        if state is not None:
-            it = resumed_from = state.iteration
-            rollbacks, good_state, prior_seconds = state.rollbacks, state.good_state, state.seconds
-            rule.losses, terms_log = state.losses, state.terms
-    start = time.perf_counter()
+    guard, terms_log = RollbackGuard(model, optimizer, config), TermLog()
+    checkpoints = None if checkpoint_dir is None else LoopCheckpoints(
+        Checkpointer(checkpoint_dir, run_identity(domain, goal, data, config)), config, model,
+        optimizer, rng, sampler.resampler, guard, rule, terms_log)
+    it, prior_seconds = checkpoints.resume() if resume and checkpoints is not None else (0, 0.0)
+    resumed_from, converged, start = it, False, time.perf_counter()
     bar = tqdm(total=config.max_iterations, initial=it, disable=not progress, desc="train",
                unit="it", leave=False, mininterval=0.5)
     while it < config.max_iterations:
         optimizer.zero_grad(set_to_none=True)
-        terms, points = {}, {}
-        if config.use_physics:
-            if region.active(it):
-                x = region.sample_interior(config.batch_interior, it, rng)
-                xb, nb = region.sample_boundary(config.batch_boundary, it, rng)
-            else:
-                x = (resampler.sample(model, config.batch_interior, it, rng) if resampler
-                     else domain.sample_interior(config.batch_interior, rng))
-                xb, nb = domain.sample_boundary(config.batch_boundary, rng)
-            points["eikonal"] = tensor(x)
-            if config.method == "speed":  # S* at the interior and boundary points
-                speeds = tensor(speed_target(domain.obstacle_distance(
-                    np.concatenate([x, xb]) if len(xb) else x)))
-            if len(xb):
-                points["soner"], normals = tensor(xb), tensor(nb)
-        # y of each point: the goal, or (all pairs) a free sample per physics point
-        ys = {k: tensor(domain.sample_interior(len(v), rng)) if config.all_pairs else goal_t
-              for k, v in points.items()}
-        batch = data.batch(config.batch_data, rng)
-        if batch is not None:
-            points["data"] = tensor(batch.points)
-            if batch.goals is None and config.all_pairs:
-                raise InputError("all-pairs training needs data tuples with their own goals "
-                                 "(Dataset.goals), e.g. OMPL paths between random pairs")
-            ys["data"] = goal_t if batch.goals is None else tensor(batch.goals)
-        # d and ∇d of every term's points in one pass (field/closed_form.py)
-        fields = batch_distance_and_gradient(model, ys, points, config.training_step)
-        if "eikonal" in fields:
-            if config.method == "speed":  # ‖∇T‖ = 1/S* everywhere, no Soner term
-                grads = torch.cat([fields["eikonal"][1]]
-                                  + ([fields["soner"][1]] if "soner" in fields else []))
-                terms["eikonal"] = config.weight_eikonal * speed_eikonal_loss(grads, speeds)
-                fields.pop("soner", None)
-            else:
-                terms["eikonal"] = config.weight_eikonal * eikonal_loss(fields["eikonal"][1])
-        if "soner" in fields:
-            terms["soner"] = config.weight_soner * soner_loss(fields["soner"][1], normals)
-        if "data" in fields:
-            dd, gd = fields["data"]
-            terms["data"] = config.weight_data * data_loss(
-                dd, gd, tensor(batch.distance), tensor(batch.gradient))
-        if not terms:
-            raise InputError("nothing to train: physics losses are off and there is no data")
+        terms = loss_terms(model, sampler.draw(model, it, rng), config)
         loss = sum(terms.values())
         value = float(loss.detach())
-        if _diverged(value, rule, config):
-            rollbacks += 1
-            if rollbacks > config.max_rollbacks:
-                raise RuntimeError(f"training diverged {rollbacks} times; last loss {value}")
-            model.load_state_dict(good_state[0])
-            optimizer.load_state_dict(good_state[1])
-            for group in optimizer.param_groups:
-                group["lr"] *= 0.5
-            log.warning("iteration %d: loss %s diverged; rolled back, learning rate now %.2e",
-                        it, value, optimizer.param_groups[0]["lr"])
+        if guard.diverged(value, rule):
+            guard.roll_back(it, value)
             continue
         loss.backward()
         optimizer.step()
         it += 1
-        for name in terms_log:
-            terms_log[name].append(float(terms[name].detach()) if name in terms else 0.0)
+        terms_log.add(terms)
         if it % config.window == 0:
-            good_state = (copy.deepcopy(model.state_dict()), copy.deepcopy(optimizer.state_dict()))
+            guard.remember()
             bar.set_postfix(loss=f"{rule.recent_mean():.2e}")
         bar.update(1)
         if rule.add(value):
             converged = True
             break
-        if (checkpoints is not None and config.checkpoint_every
-                and it % config.checkpoint_every == 0 and it < config.max_iterations):
-            checkpoints.save(LoopState(it, rollbacks, rule.losses, terms_log, good_state,
-                                       prior_seconds + time.perf_counter() - start),
-                             model, optimizer, rng, resampler)
+        if checkpoints is not None:
+            checkpoints.save_if_due(it, prior_seconds + time.perf_counter() - start)
     bar.close()
     session = time.perf_counter() - start
     result = TrainResult(
         iterations=it, converged=converged, final_loss=rule.recent_mean(),
-        final_terms={k: float(np.mean(v[-config.window:])) if v else 0.0
-                     for k, v in terms_log.items()},
-        seconds=prior_seconds + session,
+        final_terms=terms_log.final(config.window), seconds=prior_seconds + session,
         iterations_per_second=(it - resumed_from) / session if session > 0 else float("nan"),
-        rollbacks=rollbacks, learning_rate=float(optimizer.param_groups[0]["lr"]),
+        rollbacks=guard.rollbacks, learning_rate=float(optimizer.param_groups[0]["lr"]),
         resumed_from=resumed_from)
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result
-
-
-def _diverged(value: float, rule: ConvergenceRule, config: TrainConfig) -> bool:
-    """A non-finite loss, or one far above the recent mean (with a floor)."""
-    if not np.isfinite(value):
-        return True
-    floor = 1e-2  # small losses fluctuate by large factors; only jumps above 100 × 1e-2 count
-    return len(rule.losses) >= rule.window and value > config.divergence_factor * max(
-        rule.recent_mean(), floor)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from cspace_geodesic import Field, InputError, TrainConfig, load_domain
-from cspace_geodesic.field.methods import model_class
+from cspace_geodesic.field.methods import field_method
 from cspace_geodesic.field.speed_model import SpeedModel, SpeedTarget, speed_eikonal_loss
 from cspace_geodesic.training.polygon import train_polygon
 
@@ -50,7 +50,7 @@ def test_unknown_method_is_named() -> None:
     with pytest.raises(InputError, match="'method'"):
         TrainConfig(method="ntfield")
     with pytest.raises(InputError, match="unknown field method"):
-        model_class("ntfield")
+        field_method("ntfield")
 
 
 def test_short_speed_training_learns_and_round_trips(tmp_path) -> None:
@@ -66,7 +66,7 @@ def test_short_speed_training_learns_and_round_trips(tmp_path) -> None:
     _, g = run.field(x)
     speed = SpeedTarget()(domain.obstacle_distance(x))
     residual = np.mean((speed * np.linalg.norm(g, axis=1) - 1) ** 2)
-    fresh = Field(model_class("speed")(domain.bounds), domain, run.field.goal, config)
+    fresh = Field(field_method("speed").model_class(domain.bounds), domain, run.field.goal, config)
     _, g0 = fresh(x)
     residual0 = np.mean((speed * np.linalg.norm(g0, axis=1) - 1) ** 2)
     assert residual < residual0 / 5
@@ -77,7 +77,7 @@ def test_short_speed_training_learns_and_round_trips(tmp_path) -> None:
 
 
 def test_cli_trains_and_queries_a_speed_field(tmp_path) -> None:
-    from cspace_geodesic.cli.main import main
+    from cspace_geodesic.cli.app import main
 
     out = tmp_path / "speed"
     assert main(["train", "convex", "--goal", "-0.5,0.5", "--method", "speed",

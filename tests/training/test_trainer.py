@@ -4,7 +4,9 @@ import pytest
 import cspace_geodesic as cg
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.sources import DataSource, FixedData
-from cspace_geodesic.training.trainer import ConvergenceRule
+from cspace_geodesic.field.methods import METHODS, FieldMethod
+from cspace_geodesic.field.model import GeodesicModel
+from cspace_geodesic.training.trainer import BatchSampler, ConvergenceRule, seeded_model
 
 GOAL = np.array([-0.5, 0.5])
 
@@ -90,3 +92,70 @@ def test_bad_training_inputs(domains):
         cg.train_polygon(domains["non_convex"], GOAL, 3, -0.5, config)
     with pytest.raises(cg.InputError, match="max_iterations"):
         cg.TrainConfig(max_iterations=10, min_iterations=100)
+
+
+@pytest.mark.parametrize("name, step", [(name, step) for name in sorted(METHODS)
+                                        for step in ("closed_form", "autograd")])
+def test_every_registered_method_trains(domains, name, step):
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    config = cg.TrainConfig(method=name, training_step=step, seed=0, max_iterations=5,
+                            min_iterations=5, window=5, width=16, layers=2)
+    field, result = cg.train_field(d, GOAL, FixedData(data), config, progress=False)
+    assert type(field.model) is METHODS[name].model_class
+    assert result.iterations == 5 and np.isfinite(result.final_loss)
+    assert result.final_terms["eikonal"] > 0 and result.final_terms["data"] > 0
+    assert (result.final_terms["soner"] == 0) == (name == "speed")  # speed: no Soner term
+
+
+def test_a_method_added_to_the_registry_trains_with_autograd(domains, monkeypatch):
+    class PlainModel(GeodesicModel):
+        pass
+
+    monkeypatch.setitem(METHODS, "plain", FieldMethod(
+        "plain", "Soner losses, autograd only", PlainModel, None, uses_speed=False,
+        physics_terms=METHODS["soner"].physics_terms))
+    config = cg.TrainConfig(method="plain", training_step="autograd", seed=0, max_iterations=5,
+                            min_iterations=5, window=5, width=16, layers=2)
+    field, result = cg.train_field(domains["convex"], GOAL, NoData(), config, progress=False)
+    assert type(field.model) is PlainModel and result.iterations == 5
+    # the same losses as the Soner method: the registry entry is all that differs
+    _, soner = cg.train_field(domains["convex"], GOAL, NoData(),
+                              config.replace(method="soner"), progress=False)
+    assert result.final_terms == soner.final_terms
+
+
+class NoData(DataSource):
+    def batch(self, size, rng):
+        return None
+
+
+@pytest.mark.parametrize("all_pairs", [False, True])
+def test_batch_sampler_draws_in_the_documented_order(domains, all_pairs):
+    """Interior, boundary, a y per physics point (all pairs), data: the order seeds and
+    checkpoints rely on."""
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    if all_pairs:
+        data = Dataset(data.points, data.distance, data.gradient,
+                       np.tile(GOAL, (len(data), 1)))
+    config = cg.TrainConfig(batch_interior=7, batch_boundary=5, batch_data=4,
+                            all_pairs=all_pairs)
+    sampler = BatchSampler(d, GOAL, FixedData(data), config)
+    model = seeded_model(d.bounds, config)
+    batch = sampler.draw(model, 0, np.random.default_rng(9))
+    rng = np.random.default_rng(9)
+    x, (xb, nb) = d.sample_interior(7, rng), d.sample_boundary(5, rng)
+    ys = [d.sample_interior(7, rng), d.sample_interior(5, rng)] if all_pairs else []
+    expected = FixedData(data).batch(4, rng)
+    assert list(batch.points) == ["interior", "boundary", "data"]
+    for got, want in ((batch.points["interior"], x), (batch.points["boundary"], xb),
+                      (batch.normals, nb), (batch.points["data"], expected.points),
+                      (batch.data_distance, expected.distance)):
+        np.testing.assert_array_equal(got.numpy(), want.astype(np.float32))
+    if all_pairs:
+        np.testing.assert_array_equal(batch.goals["interior"].numpy(), ys[0].astype(np.float32))
+        np.testing.assert_array_equal(batch.goals["boundary"].numpy(), ys[1].astype(np.float32))
+    else:
+        assert all(g.shape == (2,) for g in batch.goals.values())
+    assert batch.speed is None
