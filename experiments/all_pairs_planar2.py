@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.training.robot import load_robot_field

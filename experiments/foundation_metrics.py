@@ -6,6 +6,7 @@ Writes experiments/results/foundation_metrics.json.
 
 from __future__ import annotations
 
+import argparse
 import platform
 from pathlib import Path
 
@@ -38,4 +39,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n")[0]).parse_args()  # --help only
     main()

@@ -21,7 +21,7 @@ from pathlib import Path
 from cspace_geodesic.viz.browser import capture
 from PIL import Image
 
-from cspace_geodesic.cli.main import main as cli
+from cspace_geodesic.cli.app import main as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -31,7 +31,7 @@ SUBPACKAGES = ("core", "robot", "domains", "samples", "reference", "data", "fiel
 
 # One interpreter answers every `--help` of the CLI and the experiment scripts (they import
 # torch): argv is [driver, JSON list of (key, script or None, subcommand or None)]. The CLI is
-# cspace_geodesic.cli.main.main: once that module is imported, it shadows the package's main.
+# cspace_geodesic.cli.app.main, the parser and dispatch behind the console script.
 DRIVER = """
 import contextlib, importlib, io, json, runpy, sys
 out = {}
@@ -46,7 +46,7 @@ for key, script, sub in json.loads(sys.argv[1]):
             if script:
                 runpy.run_path(script, run_name="__main__")
             else:
-                cli = importlib.import_module("cspace_geodesic.cli.main")
+                cli = importlib.import_module("cspace_geodesic.cli.app")
                 code = cli.main([sub, "--help"] if sub else ["--help"])
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else 1

@@ -4,6 +4,6 @@ helpers they share. May import everything, including ``cspace_geodesic.viz`` (st
 
 def main(argv: list[str] | None = None) -> int:
     """The console script's entry point (``cspace-geodesic``)."""
-    from cspace_geodesic.cli.main import main as run
+    from cspace_geodesic.cli.app import main as run
 
     return run(argv)

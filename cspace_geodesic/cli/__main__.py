@@ -2,6 +2,6 @@
 
 import sys
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 
 sys.exit(main())

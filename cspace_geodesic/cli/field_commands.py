@@ -18,6 +18,7 @@ from cspace_geodesic.cli.common import (
 )
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.field.methods import METHODS
 
 
 def add_train_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,7 +54,7 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
     tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
     tr.add_argument("--device", default=None, help="torch device (default cpu)")
-    tr.add_argument("--method", choices=["soner", "speed"], default=None,
+    tr.add_argument("--method", choices=sorted(METHODS), default=None,
                     help="boundary encoding: the Soner condition (default) or the NTField speed "
                          "model baseline (TrainConfig.speed_* set its S*)")
     tr.add_argument("--all-pairs", action="store_true",

@@ -15,6 +15,7 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping
 from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.closed_form import distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.methods import field_method, method_of
@@ -131,9 +132,8 @@ class Field:
                                 f"got {width!r}, {layers!r}")
             config = dataclass_from_mapping(TrainConfig, meta["config"], str(meta_path))
             domain = domain_from_metadata(meta["domain"])
-            goal = as_points(np.asarray(meta["goal"], dtype=np.float64), domain.dim, "goal")[0]
-            if not domain.contains(goal[None])[0]:
-                raise InputError(f"field 'goal' {goal.tolist()} lies outside the domain")
+            goal = check_endpoint(domain, as_points(np.asarray(meta["goal"], dtype=np.float64),
+                                                    domain.dim, "goal"), "field 'goal'")
         except InputError as exc:
             if str(meta_path) in str(exc):
                 raise

@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.data.sources import DataSource
 from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.closed_form import batch_distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
@@ -279,9 +280,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     bank), each data tuple its own goal (``Dataset.goals``, required); ``goal`` is then only
     the field's default goal. goal: [dim].
     """
-    goal = as_points(goal, domain.dim, "goal")[0]
-    if not domain.contains(goal[None])[0]:
-        raise InputError(f"goal {goal.tolist()} lies outside the domain {domain.name!r}")
+    goal = check_endpoint(domain, as_points(goal, domain.dim, "goal"), "goal")
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)

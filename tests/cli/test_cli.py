@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import cspace_geodesic as cg
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 
 
 @pytest.fixture(scope="module")

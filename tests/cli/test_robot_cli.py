@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from robot_fixtures import CACHE_DIR, ROBOTS_DIR
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 
 TRAIN = ["--paths", "3", "--path-planner", "RRTConnect", "--path-budget", "5",
          "--first-solution", "--free", "2000",

@@ -17,7 +17,7 @@ from cspace_geodesic.viz.meshcat_server import any_free_port
 from PIL import Image
 from viz_fixtures import panda_dir, planar2_dir, polygon_dir
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 
 REPO = Path(__file__).resolve().parents[2]
 

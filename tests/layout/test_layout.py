@@ -143,3 +143,16 @@ def test_viz_is_installed_inside_the_package():
 
     assert replay.__name__ == "cspace_geodesic.viz.replay"
     assert Path(replay.__file__).resolve().parent == REPO / "viz"
+
+
+def test_every_experiment_script_imports():
+    """Each script of experiments/ imports (without running) against the current layout."""
+    scripts = sorted(p.stem for p in (REPO / "experiments").glob("*.py"))
+    code = ("import importlib, sys; sys.path.insert(0, 'experiments'); bad = []\n"
+            f"for name in {scripts!r}:\n"
+            "    try:\n        importlib.import_module(name)\n"
+            "    except Exception as exc:\n        bad.append(f'{name}: {exc!r}')\n"
+            "print('\\n'.join(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=REPO).stdout.strip()
+    assert out == "", out

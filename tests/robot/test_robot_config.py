@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from robot_fixtures import ROBOTS_DIR, robot_domain
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.robot.description import load_robot_description

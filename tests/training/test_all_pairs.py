@@ -8,7 +8,7 @@ import pytest
 import torch
 from robot_fixtures import CACHE_DIR, ROBOTS_DIR, robot_domain
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset, add_noise
 from cspace_geodesic.data.goal_paths import PathDataConfig

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 import cspace_geodesic as cg
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.field.config import load_train_config

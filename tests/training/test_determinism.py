@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from robot_fixtures import robot_domain
 
-from cspace_geodesic.cli.main import main
+from cspace_geodesic.cli.app import main
 from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
 
 CONFIG = """[train]
