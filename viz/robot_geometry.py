@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.robot.urdf_model import UrdfModel, geometry_shape
+from cspace_geodesic.robot.urdf_model import CollisionShape, UrdfModel, geometry_shape
 
 log = logging.getLogger(__name__)
 
@@ -26,19 +25,10 @@ PLACEHOLDER_RADIUS = 0.03
 
 
 @dataclass(frozen=True)
-class LinkShape:
-    """One shape to draw, fixed to a link."""
+class LinkShape(CollisionShape):
+    """One shape to draw, fixed to a link: a collision shape's fields, its colour and where it
+    came from."""
 
-    link: str
-    """Link the shape moves with."""
-    shape: str
-    """box | sphere | cylinder | mesh."""
-    params: tuple[float, ...]
-    """box: full sizes; sphere: (radius,); cylinder: (radius, length); mesh: scale xyz."""
-    origin: np.ndarray
-    """Pose in the link frame, [4, 4]."""
-    mesh_file: Path | None = None
-    """Mesh file (meshes only)."""
     rgba: tuple[float, float, float, float] | None = None
     """The URDF material's colour, or None (a DAE keeps its own materials)."""
     source: str = "visual"
