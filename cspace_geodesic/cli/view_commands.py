@@ -13,12 +13,16 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cspace_geodesic.cli.common import parse_configuration, parse_point
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.field.field import Field
+
+if TYPE_CHECKING:
+    from cspace_geodesic.robot.arm import Robot
 
 
 def add_view_parser(sub: argparse._SubParsersAction) -> None:
@@ -131,7 +135,7 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
     from cspace_geodesic.planning.planner import NeuralPlanner
     from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
-    robot = getattr(field.domain, "robot", None)
+    robot = _robot_of(field)
     unit = " rad" if robot is not None else ""  # a polygon's lengths are in its own units
     lines: list[str] = []
     if args.path is not None:
@@ -183,8 +187,15 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
     return ViewPlan(path, ompl_path, tuple(lines), label, ompl_label)
 
 
+def _robot_of(field: Field) -> Robot | None:
+    """The robot of a robot field, None for a polygon field."""
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+
+    return field.domain.robot if isinstance(field.domain, CSpaceDomain) else None
+
+
 def _parse_start(text: str, field: Field) -> np.ndarray:
-    robot = getattr(field.domain, "robot", None)
+    robot = _robot_of(field)
     if robot is not None:
         return parse_configuration(text, robot, "--start")
     start = parse_point(text, "--start")
@@ -214,7 +225,7 @@ def display_robot(field: Field):
     from cspace_geodesic.domains.hashing import domain_hash
 
     domain = field.domain
-    source = getattr(domain, "config_path", None)
+    source = domain.config_path if isinstance(domain, CSpaceDomain) else None
     if source and Path(source).is_file():
         try:
             fresh = CSpaceDomain.from_toml(source)
@@ -242,7 +253,7 @@ def write_figure(args: argparse.Namespace, field: Field, plan: ViewPlan) -> None
     from cspace_geodesic.viz.cspace_figure import FigurePaths, save_cspace_figure
 
     data, data_paths = None, []
-    is_robot = getattr(field.domain, "robot", None) is not None
+    is_robot = _robot_of(field) is not None
     data_file, paths_file = args.directory / "data.npz", args.directory / "paths.npz"
     if not is_robot and data_file.is_file():
         data = Dataset.load(data_file)
