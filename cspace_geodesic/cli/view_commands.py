@@ -284,8 +284,9 @@ def serve_live(args: argparse.Namespace, robot, field: Field, plan: ViewPlan, co
                             args.ee_link)
         print(f"replay: {replay.seconds:.1f} s at {args.speed:g} rad/s, end-effector "
               f"{replay.end_effector!r}; the legend lines above describe it")
-        print(f"meshcat is serving the replay at {server.web_url}  (Ctrl-C to stop)", flush=True)
-        try:
+        try:  # from the message on, Ctrl-C stops cleanly (it may come before the loop runs)
+            print(f"meshcat is serving the replay at {server.web_url}  (Ctrl-C to stop)",
+                  flush=True)
             while server.running:
                 time.sleep(0.25)
         except KeyboardInterrupt:
