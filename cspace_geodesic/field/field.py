@@ -132,8 +132,7 @@ class Field:
                                 f"got {width!r}, {layers!r}")
             config = dataclass_from_mapping(TrainConfig, meta["config"], str(meta_path))
             domain = domain_from_metadata(meta["domain"])
-            goal = check_endpoint(domain, as_points(np.asarray(meta["goal"], dtype=np.float64),
-                                                    domain.dim, "goal"), "field 'goal'")
+            goal = check_endpoint(domain, meta["goal"], "field 'goal'")
         except InputError as exc:
             if str(meta_path) in str(exc):
                 raise

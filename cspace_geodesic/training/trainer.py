@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.sources import DataSource
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.endpoints import check_endpoint
@@ -280,7 +280,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     bank), each data tuple its own goal (``Dataset.goals``, required); ``goal`` is then only
     the field's default goal. goal: [dim].
     """
-    goal = check_endpoint(domain, as_points(goal, domain.dim, "goal"), "goal")
+    goal = check_endpoint(domain, goal, "goal")
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
