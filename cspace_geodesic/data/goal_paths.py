@@ -65,6 +65,10 @@ class PathDataConfig:
     """Starts OMPL may fail on (no exact path in budget) before giving up."""
     seed: int = 0
     """Seed of the starts and of OMPL."""
+    shell: tuple[float, float] | None = None
+    """(inner, outer): draw the starts at a distance from the goal uniform in [inner, outer]
+    (rad, Euclidean in joint space; free, within the limits) instead of over the whole space:
+    short paths that label the final approach (``spread_starts`` is then ignored)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.paths, bool) or not isinstance(self.paths, int) or self.paths < 0:
@@ -74,6 +78,11 @@ class PathDataConfig:
         if self.max_failures < 0:
             raise InputError(f"max_failures must be >= 0, got {self.max_failures}")
         OmplConfig(planner=self.planner, budget=self.budget, simplify=self.simplify)  # validate
+        if self.shell is not None:
+            inner, outer = self.shell
+            if not (np.isfinite(outer) and 0 <= inner < outer):
+                raise InputError(f"path start shell must be (inner, outer) with 0 <= inner < "
+                                 f"outer, got {self.shell}")
 
 
 @dataclass(frozen=True)
@@ -164,7 +173,8 @@ def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, wo
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 3]))
 
     def endpoints(need: int) -> np.ndarray:
-        starts = _starts(domain, goal, need, config.spread_starts, rng)
+        starts = (_shell_starts(domain, goal, need, config.shell, rng) if config.shell else
+                  _starts(domain, goal, need, config.spread_starts, rng))
         return np.stack([starts, np.broadcast_to(goal, starts.shape)], axis=1)
 
     def no_path(failures: int, found: int) -> str:
@@ -226,6 +236,41 @@ def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
         chosen.append(k)
         nearest = np.minimum(nearest, np.linalg.norm(cand - cand[k], axis=1))
     return cand[chosen]
+
+
+def _shell_starts(domain: CSpaceDomain, goal: np.ndarray, n: int, shell: tuple[float, float],
+                  rng: np.random.Generator, max_rounds: int = 10_000) -> np.ndarray:
+    """n free starts [n, dof] at a distance from ``goal`` uniform in ``shell`` (inner, outer),
+    in uniformly random directions."""
+    found: list[np.ndarray] = []
+    count = 0
+    for _ in range(max_rounds):
+        if count >= n:
+            break
+        m = max(64, 4 * (n - count))
+        u = rng.normal(size=(m, domain.dim))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        cand = goal + rng.uniform(shell[0], shell[1], size=(m, 1)) * u
+        keep = cand[domain.contains(cand)]
+        found.append(keep)
+        count += len(keep)
+    else:
+        raise InputError(f"{domain.name}: found {count} of {n} free starts {shell[0]}–{shell[1]} "
+                         f"rad from the goal; widen the shell")
+    return np.concatenate(found)[:n]
+
+
+def merge_path_data(parts: list[PathData]) -> PathData:
+    """The paths and data tuples of several ``PathData`` as one (the first one's cache file)."""
+    first = parts[0]
+    if len(parts) == 1:
+        return first
+    ds = Dataset(np.concatenate([p.dataset.points for p in parts]),
+                 np.concatenate([p.dataset.distance for p in parts]),
+                 np.concatenate([p.dataset.gradient for p in parts]))
+    return PathData(ds, tuple(q for p in parts for q in p.paths),
+                    np.concatenate([p.lengths for p in parts]), sum(p.failures for p in parts),
+                    sum(p.seconds for p in parts), first.path, all(p.from_cache for p in parts))
 
 
 def _from_paths(paths: tuple[np.ndarray, ...], spacing: float, dim: int, failures: int,

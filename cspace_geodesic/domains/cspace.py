@@ -113,8 +113,18 @@ class CSpaceDomain(Domain):
 
     def _boundary_batch(self, m: int, rng: np.random.Generator
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.boundary_from(self.sample_interior(m, rng), rng)
+
+    def boundary_from(self, start: np.ndarray, rng: np.random.Generator
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One ray per free configuration of ``start`` [m, dof], in a random direction, to the
+        first collision or the joint-limit face: boundary points [k, dof], inward unit normals
+        [k, dof] and whether each lies on a limit face [k] (k <= m, shuffled). Every returned
+        point was checked free; an obstacle point whose clearance is 0 or whose clearance
+        gradient vanishes gives no normal and is dropped."""
+        start = as_points(start, self.dim, "ray starts")
+        m = len(start)
         low, high = self.bounds
-        start = self.sample_interior(m, rng)
         u = rng.normal(size=(m, self.dim))
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -138,7 +148,7 @@ class CSpaceDomain(Domain):
             coll = self.robot.collision.in_collision(q)
             hit[idx[coll]] = True
             hi[idx[coll]] = t[coll]
-            lo[idx[coll]] = np.maximum(0.0, t[coll] - self.march_step)
+            lo[idx[~coll]] = t[~coll]  # the last configuration checked free on the ray
             alive[idx[coll | at_face]] = False
             k += 1
         # joint-limit faces: the face point is free, the normal points back into the box
@@ -153,9 +163,12 @@ class CSpaceDomain(Domain):
             hi[idx[coll]] = mid[coll]
             lo[idx[~coll]] = mid[~coll]
         surf = start[hit] + lo[hit, None] * u[hit]
-        _, grad = self.robot.collision.clearance_gradient(surf) if len(surf) else (None, surf)
+        if len(surf):
+            dist, grad = self.robot.collision.clearance_gradient(surf)
+        else:
+            dist, grad = np.zeros(0), surf
         norm = np.linalg.norm(grad, axis=1)
-        good = np.isfinite(norm) & (norm > 1e-12)
+        good = (dist > 0) & np.isfinite(norm) & (norm > 1e-12)
         obs_n = grad[good] / norm[good, None]
         points = np.concatenate([face[~hit], surf[good]])
         normals = np.concatenate([lim_n[~hit], obs_n])

@@ -7,10 +7,11 @@ The optimal planner's queries can run in a process pool (its time is its budget 
 neural and RRTConnect run one after the other in this process, so their times compare.
 The hybrid reuses the raw descent of its query; the raw plans are also made once more with all
 starts in one batch, for the amortised time per query of batched planning (``batched``).
-Every path is certified by domains/certification.py: the neural and repaired ones at the
-planner's settings (``DescentConfig.certify_subdivision``, ``certify_proof``), the OMPL
-baselines' motions by OMPL's motion validator, which is that certification at the Domain's own
-resolution; a baseline succeeds when OMPL solved the query exactly.
+Every reported path, neural or OMPL, is certified by domains/certification.py with the same
+settings (``DescentConfig.certify_subdivision``, ``certify_proof``): a baseline succeeds when OMPL
+solved the query exactly and its simplified path passes that certification (OMPL's own motion
+checks are at the Domain's resolution only, and a shortcut can graze an obstacle between them);
+an exact OMPL path that fails it is counted as a failure, ``uncertified`` in its record.
 """
 
 from __future__ import annotations
@@ -24,10 +25,12 @@ import numpy as np
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
-from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, plan_task
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, OmplResult, plan_task
 
 METHODS = ("neural", "neural+repair", "RRTConnect", "optimal")
 
@@ -119,6 +122,11 @@ class Comparison:
                       f"batch: {b['seconds_per_query']:.4f} s per query (amortised); "
                       f"{b['same_plans']}/{self.config.queries} plans identical to the "
                       f"sequential ones."]
+        refused = {m: sum(bool(r.get("uncertified")) for r in self.records[m])
+                   for m in ("RRTConnect", "optimal")}
+        if any(refused.values()):
+            lines += ["", "Exact OMPL paths refused by the certification (counted as failures): "
+                      + ", ".join(f"{self.labels[m]} {n}" for m, n in refused.items())]
         if command:
             lines += ["", f"Re-run: `{command}`"]
         return "\n".join(lines) + "\n"
@@ -141,7 +149,8 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
     goal = field.goal
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 4]))
     starts = domain.sample_interior(config.queries, rng)
-    neural = NeuralPlanner(field, planner or DescentConfig())
+    descent = planner or DescentConfig()
+    neural = NeuralPlanner(field, descent)
     ompl = OmplPlanner(domain)
     records: dict[str, list[dict]] = {m: [] for m in METHODS}
     meta = domain.to_metadata()
@@ -153,8 +162,7 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
     for outcome in run_parallel(plan_task, tasks, workers, ray_address):
         if not outcome.ok:
             raise RuntimeError(f"OMPL worker failed:\n{outcome.error}")
-        r = outcome.value
-        optimal[outcome.task[0]] = {"success": r.exact, "length": r.length, "seconds": r.seconds}
+        optimal[outcome.task[0]] = baseline_record(domain, outcome.value, descent)
     for k, start in enumerate(starts):
         raw = neural.plan(start)
         records["neural"].append({"success": raw.success, "length": raw.length,
@@ -168,8 +176,7 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
         rc = ompl.plan(start, goal, OmplConfig(planner="RRTConnect", budget=config.connect_budget,
                                                simplify=config.simplify,
                                                seed=config.seed * 7919 + k))
-        records["RRTConnect"].append({"success": rc.exact, "length": rc.length,
-                                      "seconds": rc.seconds})
+        records["RRTConnect"].append(baseline_record(domain, rc, descent))
         records["optimal"].append(optimal[k])
         if progress:
             print(f"query {k + 1}/{len(starts)}: neural {'ok' if raw.success else raw.failure}",
@@ -188,6 +195,15 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
               "RRTConnect": "OMPL RRTConnect + simplify",
               "optimal": f"OMPL {config.optimal_planner} ({config.ompl_budget:g} s) + simplify"}
     return Comparison(config, domain.name, starts, records, rows, labels, batched)
+
+
+def baseline_record(domain: Domain, result: OmplResult, descent: DescentConfig) -> dict:
+    """An OMPL baseline's record: it succeeds when its path is exact and passes the neural
+    paths' certification (``uncertified``: exact, but refused by it)."""
+    certified = result.exact and first_invalid_segment(
+        domain, result.path, descent.certify_subdivision, descent.certify_proof) is None
+    return {"success": bool(certified), "length": result.length if certified else float("inf"),
+            "seconds": result.seconds, "uncertified": bool(result.exact and not certified)}
 
 
 def _summary(method: str, recs: list[dict], best: np.ndarray,

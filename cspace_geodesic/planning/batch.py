@@ -29,6 +29,7 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
     """Raw descent of every start [B, dim] toward ``goal``: waypoints [K_b, dim] and the
     failure (None: reached the goal) per start, as ``NeuralPlanner``'s descent."""
     c = config
+    low, high = field.domain.bounds
     n = len(starts)
     q = starts.copy()
     best, stall = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
@@ -62,6 +63,8 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
         h = np.minimum(h, np.maximum(gap, c.min_step))
         q = q.copy()
         q[active] = q[active] - h[:, None] * g / norm[:, None]
+        if c.project_limits:
+            q[active] = np.clip(q[active], low, high)
         steps[active] += 1
         trajectory.append(q)
     stacked = np.stack(trajectory)  # [T, B, dim]; a finished start keeps its last waypoint

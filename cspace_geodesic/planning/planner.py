@@ -1,13 +1,14 @@
 """Plan by gradient descent on a learned field, certify every segment, repair with OMPL if asked.
 
 Raw descent: from the start, step along −∇d/‖∇d‖ by h = clip(step_fraction · d(q), min_step,
-step) rad (so steps shrink near the goal) until within ``goal_tolerance`` of the goal, then join
-the goal with a straight segment. It stops at ``max_steps`` or when d has not decreased for
-``stall_steps`` steps (a local minimum). The path is then certified (domains/certification.py,
-at the Domain's resolution / ``certify_subdivision`` and, with ``certify_proof``, proven) and cut
-at its first invalid segment (a collision). Hybrid: when descent fails, OMPL plans from the last
-certified configuration to the goal, and its path passes the same certification;
-``PlanResult.repaired`` says so. Starts and goals are checked by domains/endpoints.py.
+step) rad (so steps shrink near the goal), projected onto the joint-limit box, until within
+``goal_tolerance`` of the goal, then join the goal with a straight segment. It stops at
+``max_steps`` or when d has not decreased for ``stall_steps`` steps (a local minimum). The path
+is then certified (domains/certification.py, at the Domain's resolution /
+``certify_subdivision`` and, with ``certify_proof``, proven) and cut at its first invalid
+segment (a collision). Hybrid: when descent fails, OMPL plans from the last certified
+configuration to the goal, and its path passes the same certification; ``PlanResult.repaired``
+says so. Starts and goals are checked by domains/endpoints.py.
 """
 
 from __future__ import annotations
@@ -98,6 +99,7 @@ class NeuralPlanner:
 
     def _descend(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, Failure | None]:
         c = self.config
+        low, high = self.domain.bounds
         q = start.copy()
         path = [q.copy()]
         best, stall = np.inf, 0
@@ -118,5 +120,7 @@ class NeuralPlanner:
             h = float(np.clip(c.step_fraction * d, c.min_step, c.step))
             h = min(h, max(np.linalg.norm(q - goal), c.min_step))
             q = q - h * g / norm
+            if c.project_limits:
+                q = np.clip(q, low, high)
             path.append(q.copy())
         return np.array(path), Failure.STEP_LIMIT

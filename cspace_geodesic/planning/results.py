@@ -40,6 +40,9 @@ class DescentConfig:
     """Within this Euclidean distance (rad) of the goal, connect straight to it."""
     max_steps: int = 2000
     """Give up after this many steps."""
+    project_limits: bool = True
+    """Project every step onto the domain's bounds (a robot's joint-limit box), so that joint
+    limits are enforced exactly rather than learned."""
     stall_steps: int = 30
     """A local minimum: d has not set a new low for this many steps."""
     repair_planner: str = "RRTConnect"

@@ -28,7 +28,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
 
 log = logging.getLogger(__name__)
-BANK_FORMAT = 1
+BANK_FORMAT = 2  # 2: obstacle points are the last checked-free ray point; clearance 0 dropped
 CHUNK = 256
 
 
@@ -60,29 +60,47 @@ def default_cache_dir() -> Path:
                                Path.home() / ".cache" / "cspace-geodesic"))
 
 
-def bank_key(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int) -> str:
-    """Hex digest identifying a bank's content."""
+FreeSampler = Callable[[int, np.random.Generator], np.ndarray]
+"""Draws k free configurations [k, dof] (the free samples, and the starts of boundary rays)."""
+
+
+def bank_key(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int,
+             region: dict | None = None) -> str:
+    """Hex digest identifying a bank's content (``region``: the sampler's parameters, None for
+    the uniform bank)."""
     h = hashlib.sha256()
-    h.update(json.dumps({"format": BANK_FORMAT, "domain": domain_hash(domain), "n_free": n_free,
-                         "n_boundary": n_boundary, "seed": seed}, sort_keys=True).encode())
+    key = {"format": BANK_FORMAT, "domain": domain_hash(domain), "n_free": n_free,
+           "n_boundary": n_boundary, "seed": seed}
+    if region is not None:
+        key["region"] = region
+    h.update(json.dumps(key, sort_keys=True).encode())
     return h.hexdigest()[:20]
 
 
 def load_or_create_bank(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int = 0,
-                        cache_dir: str | Path | None = None, progress: bool = True) -> SampleBank:
-    """The bank for these parameters: from the cache if present, else sampled and cached."""
+                        cache_dir: str | Path | None = None, progress: bool = True,
+                        sampler: FreeSampler | None = None, region: dict | None = None,
+                        label: str | None = None) -> SampleBank:
+    """The bank for these parameters: from the cache if present, else sampled and cached.
+
+    By default the free samples are uniform in the free space; ``sampler`` (with ``region``,
+    its parameters for the cache key, and a ``label`` for the progress bar) draws them from a
+    region instead, and the boundary rays start from its samples (samples/goal_region.py)."""
     for name, n in (("free", n_free), ("boundary", n_boundary)):
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise InputError(f"number of {name} samples must be an integer >= 0, got {n!r}")
+    if (sampler is None) != (region is None):
+        raise ValueError("a region bank needs both its sampler and its parameters")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed)}.npz"
+    path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed, region)}.npz"
     bank = _load_cached(path, n_free, n_boundary, domain.dim)
     if bank is not None:
         return bank
+    draw = sampler or domain.sample_interior
     with file_lock(path):  # another process may be building this very bank: wait for it
         bank = _load_cached(path, n_free, n_boundary, domain.dim)
         return bank if bank is not None else _build(domain, n_free, n_boundary, seed, path,
-                                                    progress)
+                                                    progress, draw, label or domain.name)
 
 
 def _load_cached(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
@@ -105,24 +123,34 @@ def _load_cached(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBa
 
 
 def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: Path,
-           progress: bool) -> SampleBank:
+           progress: bool, draw: FreeSampler, label: str) -> SampleBank:
     """Sample the bank and write it to ``path`` (atomically)."""
     rng = np.random.default_rng(seed)
-    free, t_free = _chunks(n_free, lambda k: domain.sample_interior(k, rng), domain.dim,
-                           f"{domain.name} free", progress)
+    free, t_free = _chunks(n_free, lambda k: draw(k, rng), domain.dim, f"{label} free",
+                           progress)
     parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     def boundary_chunk(k: int) -> np.ndarray:
-        p, nrm = domain.sample_boundary(k, rng)
-        parts.append((p, nrm, domain.last_boundary_on_limits.copy()))
-        return p
+        points: list[np.ndarray] = []
+        for _ in range(1000):  # a ray may yield no point (its hit has no normal): draw again
+            got = sum(len(p) for p in points)
+            if got >= k:
+                break
+            p, nrm, lim = domain.boundary_from(draw(k - got, rng), rng)
+            parts.append((p, nrm, lim))
+            points.append(p)
+        else:
+            raise RuntimeError(f"{label}: boundary rays found {got} of {k} points")
+        return np.concatenate(points)
 
-    _, t_bnd = _chunks(n_boundary, boundary_chunk, domain.dim, f"{domain.name} boundary",
-                       progress)
+    _, t_bnd = _chunks(n_boundary, boundary_chunk, domain.dim, f"{label} boundary", progress)
     dof = domain.dim
-    boundary = np.concatenate([p for p, _, _ in parts]) if parts else np.zeros((0, dof))
-    normals = np.concatenate([n for _, n, _ in parts]) if parts else np.zeros((0, dof))
-    on_limits = np.concatenate([o for _, _, o in parts]) if parts else np.zeros(0, bool)
+    boundary = np.concatenate([p for p, _, _ in parts])[:n_boundary] if parts else \
+        np.zeros((0, dof))
+    normals = np.concatenate([n for _, n, _ in parts])[:n_boundary] if parts else \
+        np.zeros((0, dof))
+    on_limits = np.concatenate([o for _, _, o in parts])[:n_boundary] if parts else \
+        np.zeros(0, bool)
 
     def _write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:

@@ -3,10 +3,12 @@
 Training asks for samples every iteration; drawing them from a bank (with replacement) keeps
 FCL out of the training loop. Everything else (membership, segments, bounds, metadata) is the
 wrapped domain's, so a field trained on this view saves and loads as the robot's domain.
+Region banks (samples/goal_region.py) may supply a fixed share of every batch.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -17,18 +19,30 @@ from cspace_geodesic.samples.bank import SampleBank
 
 
 class BankedDomain(Domain):
-    """``domain`` whose ``sample_interior`` / ``sample_boundary`` resample ``bank``."""
+    """``domain`` whose ``sample_interior`` / ``sample_boundary`` resample ``bank``, and each
+    of ``regions`` (bank, share) for ``share`` of every batch (shares sum below 1)."""
 
-    def __init__(self, domain: CSpaceDomain, bank: SampleBank) -> None:
-        if len(bank.free) == 0 or len(bank.boundary) == 0:
-            raise ValueError("a banked domain needs free and boundary samples in its bank")
-        if bank.free.shape[1] != domain.dim or bank.boundary.shape[1] != domain.dim:
-            raise ValueError(f"bank of dimension {bank.free.shape[1]} for a {domain.dim}-DOF "
-                             f"domain")
+    def __init__(self, domain: CSpaceDomain, bank: SampleBank,
+                 regions: Sequence[tuple[SampleBank, float]] = ()) -> None:
+        for b in (bank, *(r for r, _ in regions)):
+            if len(b.free) == 0 or len(b.boundary) == 0:
+                raise ValueError("a banked domain needs free and boundary samples in its banks")
+            if b.free.shape[1] != domain.dim or b.boundary.shape[1] != domain.dim:
+                raise ValueError(f"bank of dimension {b.free.shape[1]} for a {domain.dim}-DOF "
+                                 f"domain")
+        shares = [s for _, s in regions]
+        if any(not s > 0 for s in shares) or sum(shares) >= 1:
+            raise ValueError(f"region shares must be > 0 and sum below 1, got {shares}")
         self.inner = domain
         self.bank = bank
+        self.regions = list(regions)
         self.name = domain.name
         self._clearance: dict[bytes, float] = {}
+
+    def _split(self, n: int) -> list[tuple[SampleBank, int]]:
+        """How many of n samples each bank supplies: the uniform bank gets the remainder."""
+        counts = [(b, int(share * n)) for b, share in self.regions]
+        return [(self.bank, n - sum(k for _, k in counts)), *counts]
 
     @property
     def dim(self) -> int:
@@ -42,13 +56,18 @@ class BankedDomain(Domain):
         return self.inner.contains(x)
 
     def sample_interior(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """n free configurations [n, dof] drawn from the bank with replacement."""
-        return self.bank.free[rng.integers(0, len(self.bank.free), size=n)]
+        """n free configurations [n, dof] drawn from the banks with replacement."""
+        return np.concatenate([b.free[rng.integers(0, len(b.free), size=k)]
+                               for b, k in self._split(n)])
 
     def sample_boundary(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """n boundary points and inward normals [n, dof] drawn from the bank."""
-        idx = rng.integers(0, len(self.bank.boundary), size=n)
-        return self.bank.boundary[idx], self.bank.normals[idx]
+        """n boundary points and inward normals [n, dof] drawn from the banks."""
+        points, normals = [], []
+        for b, k in self._split(n):
+            idx = rng.integers(0, len(b.boundary), size=k)
+            points.append(b.boundary[idx])
+            normals.append(b.normals[idx])
+        return np.concatenate(points), np.concatenate(normals)
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.segment_valid(a, b)

@@ -19,7 +19,12 @@ import numpy as np
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import add_noise
-from cspace_geodesic.data.goal_paths import PathData, PathDataConfig, ompl_path_data
+from cspace_geodesic.data.goal_paths import (
+    PathData,
+    PathDataConfig,
+    merge_path_data,
+    ompl_path_data,
+)
 from cspace_geodesic.data.pair_paths import ompl_pair_data
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -28,6 +33,7 @@ from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import METADATA_FILE, Field
 from cspace_geodesic.samples.bank import SampleBank, load_or_create_bank
 from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.samples.goal_region import GoalRegionConfig, goal_region_banks
 from cspace_geodesic.training.trainer import TrainResult, train_field
 
 ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0)
@@ -52,6 +58,11 @@ class RobotDataConfig:
     """Noise level η of the data tuples (the paper's models)."""
     data: PathDataConfig = PathDataConfig()
     """OMPL paths for the data tuples."""
+    region: GoalRegionConfig | None = None
+    """Banks around the goal supplying a share of every batch (None: the uniform bank only)."""
+    shell: PathDataConfig | None = None
+    """Extra short OMPL paths from starts in a shell around the goal (its ``shell`` set), added
+    to the data tuples (None: none)."""
 
     def __post_init__(self) -> None:
         for name in ("n_free", "n_boundary"):
@@ -59,6 +70,8 @@ class RobotDataConfig:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not (np.isfinite(self.noise) and self.noise >= 0):
             raise InputError(f"noise must be a finite number >= 0, got {self.noise}")
+        if self.shell is not None and self.shell.shell is None:
+            raise InputError("the shell paths' PathDataConfig needs its 'shell' (inner, outer)")
 
 
 @dataclass(frozen=True)
@@ -111,15 +124,28 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     t0 = time.perf_counter()
     bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
                                cache_dir, progress=progress)
+    regions: list[tuple[SampleBank, float]] = []
+    if config.region is not None:
+        if train.all_pairs:
+            raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
+        share = config.region.share / len(config.region.radii)
+        regions = [(b, share) for b in goal_region_banks(domain, goal, config.region,
+                                                          config.bank_seed, cache_dir, progress)]
     t1 = time.perf_counter()
-    data = (ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
-            if train.all_pairs else
-            ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir))
+    if train.all_pairs:
+        data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
+    else:
+        parts = [ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir)]
+        if config.shell is not None:
+            parts.append(ompl_path_data(domain, goal, config.shell, workers, ray_address,
+                                        cache_dir))
+        data = merge_path_data(parts)
     t2 = time.perf_counter()
     noisy = add_noise(data.dataset, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
-    field, result = train_field(BankedDomain(domain, bank), goal, FixedData(noisy), train,
-                                progress=progress, checkpoint_dir=checkpoint_dir, resume=resume)
+    field, result = train_field(BankedDomain(domain, bank, regions), goal, FixedData(noisy),
+                                train, progress=progress, checkpoint_dir=checkpoint_dir,
+                                resume=resume)
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, bank, domain_hash(domain),

@@ -1,0 +1,248 @@
+"""Raw certified success of the pure descent per lever (issue 15), on the same held-out queries.
+
+Run (the committed tables; seed 0):
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py robots/planar2.toml
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py robots/ur5.toml \
+        --path-planner RRTConnect --path-budget 20
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py robots/panda.toml \
+        --path-planner RRTConnect --path-budget 20
+
+Levers (``--levers``, any subset, in this order of the table):
+- ``baseline``: the uniform banks and the K data paths, descent not projected on the limits;
+- ``project``: the descent projected onto the joint-limit box (planning/results.py);
+- ``region``: + goal-region banks (samples/goal_region.py) supplying a share of every batch;
+- ``shell``: + short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
+- ``region+shell``: both.
+
+Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
+K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
+batched descent, certified with the proof; hybrid (OMPL repair) on the failures; failure reasons
+and how far from the goal each failed path was cut; self-consistency (raw success from the
+starts of the field's own K data paths); median length over the best certified OMPL path
+(RRT-Connect + simplify, planned once per query set); planar2: mean |Δd| against FMM. One JSON
+per lever under OUT (default experiments/results/raw_success/<robot>/), written as it finishes
+and reused when its configuration is unchanged (resumable); then <robot>.md and <robot>.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+from cspace_geodesic.samples.goal_region import GoalRegionConfig
+from cspace_geodesic.training.robot import RobotDataConfig, train_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+LEVERS = ("baseline", "project", "region", "shell", "region+shell")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
+    p.add_argument("--levers", nargs="+", default=list(LEVERS), choices=LEVERS)
+    p.add_argument("--queries", type=int, default=100, help="held-out random starts")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--iterations", type=int, default=4000, help="training iterations (fixed)")
+    p.add_argument("--free", type=int, default=20_000, help="uniform free bank size")
+    p.add_argument("--boundary", type=int, default=10_000, help="uniform boundary bank size")
+    p.add_argument("--paths", type=int, default=10, help="data paths K")
+    p.add_argument("--path-planner", default="RRTstar", help="OMPL planner of the data paths")
+    p.add_argument("--path-budget", type=float, default=2.0, help="s per data path")
+    p.add_argument("--max-failures", type=int, default=20)
+    p.add_argument("--radii", type=float, nargs="+", default=[0.5, 1.5],
+                   help="goal-region radii (rad)")
+    p.add_argument("--region-share", type=float, default=0.5,
+                   help="share of every batch from the region banks")
+    p.add_argument("--region-free", type=int, default=2000, help="free samples per region")
+    p.add_argument("--region-boundary", type=int, default=1500,
+                   help="boundary samples per region")
+    p.add_argument("--shell", type=float, nargs=2, default=[0.3, 1.5],
+                   help="inner, outer radius of the shell path starts (rad)")
+    p.add_argument("--shell-paths", type=int, default=40, help="shell data paths")
+    p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
+    p.add_argument("--out", type=Path, default=None, help="results folder")
+    return p.parse_args(argv)
+
+
+def lever_configs(args: argparse.Namespace, lever: str
+                  ) -> tuple[RobotDataConfig, TrainConfig, DescentConfig]:
+    """The data, training and descent configuration of one lever."""
+    data = PathDataConfig(paths=args.paths, planner=args.path_planner, budget=args.path_budget,
+                          max_failures=args.max_failures, seed=args.seed)
+    config = RobotDataConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
+                             data=data)
+    if "region" in lever:
+        config = replace(config, region=GoalRegionConfig(
+            radii=tuple(args.radii), n_free=args.region_free, n_boundary=args.region_boundary,
+            share=args.region_share))
+    if "shell" in lever:
+        config = replace(config, shell=PathDataConfig(
+            paths=args.shell_paths, planner="RRTConnect", budget=2.0, simplify=0.2,
+            max_failures=args.shell_paths, seed=args.seed, shell=tuple(args.shell)))
+    train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
+                        max_iterations=args.iterations, weight_soner=100.0)
+    return config, train, DescentConfig(project_limits=lever != "baseline")
+
+
+def best_ompl(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, descent: DescentConfig,
+              seed: int) -> list[float]:
+    """The certified RRT-Connect + simplify length of each query (inf when none)."""
+    ompl = OmplPlanner(domain)
+    lengths = []
+    for k, s in enumerate(tqdm(starts, desc="OMPL reference", leave=False)):
+        r = ompl.plan(s, goal, OmplConfig(planner="RRTConnect", budget=5.0, simplify=0.5,
+                                          seed=seed * 7919 + k))
+        ok = r.exact and first_invalid_segment(domain, r.path, descent.certify_subdivision,
+                                               descent.certify_proof) is None
+        lengths.append(r.length if ok else float("inf"))
+    return lengths
+
+
+def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts: np.ndarray,
+             best: np.ndarray) -> dict:
+    """Train and measure one lever."""
+    config, train, descent = lever_configs(args, lever)
+    run = train_robot(domain, config, train, workers=args.workers, progress=True)
+    planner = NeuralPlanner(run.field, descent)
+    goal = run.field.goal
+    t0 = time.perf_counter()
+    raw = planner.plan_batch(starts)
+    plan_seconds = time.perf_counter() - t0
+    hybrid = [r if r.success else planner.plan_hybrid(s, raw=r)
+              for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
+    own = np.array([p[0] for p in run.data.paths[:config.data.paths]])
+    self_ok = [r.success for r in planner.plan_batch(own)]
+    failures: dict[str, int] = {}
+    cut = []
+    for r in raw:
+        if r.failure:
+            failures[r.failure.value] = failures.get(r.failure.value, 0) + 1
+            cut.append(float(np.linalg.norm(r.path[-1] - goal)))
+    ratios = [r.length / b for r, b in zip(raw, best, strict=True) if r.success and np.isfinite(b)]
+    row = {"lever": lever, "raw_success": float(np.mean([r.success for r in raw])),
+           "hybrid_success": float(np.mean([r.success for r in hybrid])),
+           "failures": failures, "failure_goal_distance_median": _median(cut),
+           "failure_goal_distances": cut,
+           "self_consistency": float(np.mean(self_ok)), "self_consistency_of": len(self_ok),
+           "median_length_ratio": _median(ratios),
+           "data_paths": run.data.n_paths, "data_points": run.data.n_points,
+           "seconds": run.seconds, "plan_seconds_per_query": plan_seconds / len(starts),
+           "iterations": run.result.iterations}
+    if domain.dim <= 2:
+        m = fmm_metrics(run.field)
+        row["mean_distance_relative"] = m.mean_distance_relative
+    return row
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def markdown(robot: str, rows: list[dict], command: str, queries: int) -> str:
+    fmm = any("mean_distance_relative" in r for r in rows)
+    head = ("| lever | raw | hybrid | failures | cut: median distance to goal (rad) | "
+            "self-consistency | median len / best OMPL | data + train (min) |"
+            + (" mean abs error vs FMM |" if fmm else ""))
+    lines = [f"# {robot}: raw certified success per lever ({queries} held-out queries)", "",
+             f"Re-run: `{command}`", "", head, "|---" * (8 + fmm) + "|"]
+    for r in rows:
+        minutes = (r["seconds"]["bank"] + r["seconds"]["data"] + r["seconds"]["train"]) / 60
+        cut = r["failure_goal_distance_median"]
+        ratio = r["median_length_ratio"]
+        lines.append(
+            f"| {r['lever']} | {100 * r['raw_success']:.0f}% | {100 * r['hybrid_success']:.0f}% "
+            f"| {r['failures'] or '–'} | {'–' if cut is None else f'{cut:.2f}'} | "
+            f"{100 * r['self_consistency']:.0f}% of {r['self_consistency_of']} | "
+            f"{'–' if ratio is None else f'{ratio:.3f}'} | {minutes:.1f} |"
+            + (f" {100 * r['mean_distance_relative']:.2f}% |" if fmm else ""))
+    return "\n".join(lines) + "\n"
+
+
+def figure(path: Path, robot: str, rows: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    x = np.arange(len(rows))
+    ax.bar(x - 0.2, [100 * r["raw_success"] for r in rows], 0.4, label="raw")
+    ax.bar(x + 0.2, [100 * r["self_consistency"] for r in rows], 0.4, label="self-consistency")
+    ax.axhline(95, color="k", lw=0.8, ls="--")
+    ax.set_xticks(x, [r["lever"] for r in rows])
+    ax.set_ylabel("certified success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"{robot}: pure descent per lever")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py " + " ".join(
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    domain = CSpaceDomain.from_toml(args.robot)
+    out = args.out or ROOT / "experiments" / "results" / "raw_success" / domain.name
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(np.random.SeedSequence([args.seed, 11]))
+    starts = domain.sample_interior(args.queries, rng)
+    goal = domain.robot.goal
+    ref_file = out / "ompl_reference.json"
+    ref = json.loads(ref_file.read_text()) if ref_file.is_file() else None
+    if ref is None or ref["starts"] != starts.tolist():
+        best = best_ompl(domain, starts, goal, DescentConfig(), args.seed)
+        write_json(ref_file, {"starts": starts.tolist(), "best_length": best})
+    else:
+        best = ref["best_length"]
+    best_arr = np.array(best, dtype=float)
+    rows = []
+    for lever in LEVERS:
+        if lever not in args.levers:
+            continue
+        config, train, descent = lever_configs(args, lever)
+        key = hashlib.sha256(json.dumps({
+            "data": asdict(config), "train": asdict(train), "descent": asdict(descent),
+            "queries": args.queries, "robot": domain.name}, sort_keys=True, default=str)
+            .encode()).hexdigest()[:16]
+        file = out / f"{lever}.json"
+        if file.is_file() and json.loads(file.read_text()).get("key") == key:
+            row = json.loads(file.read_text())
+        else:
+            print(f"[{domain.name}] lever {lever} ...", flush=True)
+            row = {**evaluate(args, lever, domain, starts, best_arr), "key": key,
+                   "command": command}
+            write_json(file, row)
+        print(f"[{domain.name}] {lever}: raw {100 * row['raw_success']:.0f}%, hybrid "
+              f"{100 * row['hybrid_success']:.0f}%, self-consistency "
+              f"{100 * row['self_consistency']:.0f}%", flush=True)
+        rows.append(row)
+    text = markdown(domain.name, rows, command, args.queries)
+    write_atomic(out / f"{domain.name}.md", lambda tmp: tmp.write_text(text))
+    figure(out / f"{domain.name}.png", domain.name, rows)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
