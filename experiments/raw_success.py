@@ -12,7 +12,9 @@ Levers (``--levers``, any subset, in this order of the table):
 - ``project``: the descent projected onto the joint-limit box (planning/results.py);
 - ``region``: + goal-region banks (samples/goal_region.py) supplying a share of every batch;
 - ``shell``: + short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
-- ``region+shell``: both.
+- ``region+shell``: both;
+- ``margin``: project + the free space shrunk by a workspace margin (samples/margin.py);
+- ``region+shell+margin``: all of them.
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
@@ -49,10 +51,12 @@ from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
+from cspace_geodesic.samples.margin import MarginConfig
 from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 
 ROOT = Path(__file__).resolve().parents[1]
-LEVERS = ("baseline", "project", "region", "shell", "region+shell")
+LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
+          "region+shell+margin")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -78,6 +82,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shell", type=float, nargs=2, default=[0.3, 1.5],
                    help="inner, outer radius of the shell path starts (rad)")
     p.add_argument("--shell-paths", type=int, default=40, help="shell data paths")
+    p.add_argument("--delta", type=float, default=0.03, help="workspace margin (m)")
+    p.add_argument("--taper", type=float, default=0.5,
+                   help="distance from the goal over which the margin tapers (rad)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
     p.add_argument("--out", type=Path, default=None, help="results folder")
     return p.parse_args(argv)
@@ -98,6 +105,8 @@ def lever_configs(args: argparse.Namespace, lever: str
         config = replace(config, shell=PathDataConfig(
             paths=args.shell_paths, planner="RRTConnect", budget=2.0, simplify=0.2,
             max_failures=args.shell_paths, seed=args.seed, shell=tuple(args.shell)))
+    if "margin" in lever:
+        config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
     train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0)
     return config, train, DescentConfig(project_limits=lever != "baseline")

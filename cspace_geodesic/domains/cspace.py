@@ -10,7 +10,7 @@ clearance gradient (robot/collision.py).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -19,6 +19,20 @@ from cspace_geodesic.domains.base import Domain, rejection_sample, sampled_segme
 from cspace_geodesic.robot.arm import Robot
 from cspace_geodesic.robot.description import load_robot_description, robot_description_from_mapping
 from cspace_geodesic.robot.segment_proof import prove_segments_free
+
+
+class BoundaryPoints(NamedTuple):
+    """Boundary points found by rays (``CSpaceDomain.boundary_from``), k of them."""
+
+    points: np.ndarray
+    """[k, dof], each checked free."""
+    normals: np.ndarray
+    """Inward unit normals [k, dof]."""
+    on_limits: np.ndarray
+    """bool [k]: on a joint-limit face (else next to an obstacle)."""
+    rates: np.ndarray
+    """[k]: |∇q clearance| (m per rad) at an obstacle point, the rate at which a step along
+    the normal gains clearance; 0 on a limit face."""
 
 
 class CSpaceDomain(Domain):
@@ -98,7 +112,7 @@ class CSpaceDomain(Domain):
         for _ in range(1000):
             if count >= n:
                 break
-            p, nrm, lim = self._boundary_batch(max(8, int(1.2 * (n - count)) + 1), rng)
+            p, nrm, lim, _ = self._boundary_batch(max(8, int(1.2 * (n - count)) + 1), rng)
             points.append(p)
             normals.append(nrm)
             on_limits.append(lim)
@@ -111,17 +125,14 @@ class CSpaceDomain(Domain):
             return np.zeros((0, self.dim)), np.zeros((0, self.dim))
         return np.concatenate(points)[:n], np.concatenate(normals)[:n]
 
-    def _boundary_batch(self, m: int, rng: np.random.Generator
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _boundary_batch(self, m: int, rng: np.random.Generator) -> BoundaryPoints:
         return self.boundary_from(self.sample_interior(m, rng), rng)
 
-    def boundary_from(self, start: np.ndarray, rng: np.random.Generator
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def boundary_from(self, start: np.ndarray, rng: np.random.Generator) -> BoundaryPoints:
         """One ray per free configuration of ``start`` [m, dof], in a random direction, to the
-        first collision or the joint-limit face: boundary points [k, dof], inward unit normals
-        [k, dof] and whether each lies on a limit face [k] (k <= m, shuffled). Every returned
-        point was checked free; an obstacle point whose clearance is 0 or whose clearance
-        gradient vanishes gives no normal and is dropped."""
+        first collision or the joint-limit face: k <= m boundary points, shuffled. Every
+        returned point was checked free; an obstacle point whose clearance is 0 or whose
+        clearance gradient vanishes gives no normal and is dropped."""
         start = as_points(start, self.dim, "ray starts")
         m = len(start)
         low, high = self.bounds
@@ -173,8 +184,9 @@ class CSpaceDomain(Domain):
         points = np.concatenate([face[~hit], surf[good]])
         normals = np.concatenate([lim_n[~hit], obs_n])
         on_limits = np.concatenate([np.ones((~hit).sum(), bool), np.zeros(good.sum(), bool)])
+        rates = np.concatenate([np.zeros((~hit).sum()), norm[good]])
         order = rng.permutation(len(points))
-        return points[order], normals[order], on_limits[order]
+        return BoundaryPoints(points[order], normals[order], on_limits[order], rates[order])
 
     def obstacle_distance(self, x: np.ndarray) -> np.ndarray:
         """Workspace clearance of the whole arm (m): its FCL minimum distance to the scene and

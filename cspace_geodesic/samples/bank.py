@@ -24,11 +24,12 @@ from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import file_lock, write_atomic
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.domains.cspace import BoundaryPoints, CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
 
 log = logging.getLogger(__name__)
-BANK_FORMAT = 2  # 2: obstacle points are the last checked-free ray point; clearance 0 dropped
+BANK_FORMAT = 3  # 3: obstacle points are the last checked-free ray point, clearance 0 dropped,
+#   clearance rates stored
 CHUNK = 256
 
 
@@ -44,6 +45,9 @@ class SampleBank:
     """Inward unit normals [M, dof]."""
     on_limits: np.ndarray
     """bool [M]: the boundary point lies on a joint-limit face (else next to an obstacle)."""
+    rates: np.ndarray
+    """[M]: |∇q clearance| at each obstacle point (m/rad), 0 on limit faces
+    (``BoundaryPoints.rates``)."""
     path: Path
     """The cache file."""
     from_cache: bool
@@ -93,33 +97,34 @@ def load_or_create_bank(domain: CSpaceDomain, n_free: int, n_boundary: int, seed
         raise ValueError("a region bank needs both its sampler and its parameters")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed, region)}.npz"
-    bank = _load_cached(path, n_free, n_boundary, domain.dim)
+    bank = load_bank(path, n_free, n_boundary, domain.dim)
     if bank is not None:
         return bank
     draw = sampler or domain.sample_interior
     with file_lock(path):  # another process may be building this very bank: wait for it
-        bank = _load_cached(path, n_free, n_boundary, domain.dim)
+        bank = load_bank(path, n_free, n_boundary, domain.dim)
         return bank if bank is not None else _build(domain, n_free, n_boundary, seed, path,
                                                     progress, draw, label or domain.name)
 
 
-def _load_cached(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
+def load_bank(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
     """The cached bank, or None when missing; a damaged file is reported and ignored."""
     if not path.is_file():
         return None
     try:
         with np.load(path, allow_pickle=False) as z:
             free, boundary = z["free"], z["boundary"]
-            normals, on_limits = z["normals"], z["on_limits"]
+            normals, on_limits, rates = z["normals"], z["on_limits"], z["rates"]
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         log.warning("%s: unreadable cache file (%s); sampling it again", path, exc)
         return None
-    shapes = (free.shape, boundary.shape, normals.shape, on_limits.shape, on_limits.dtype)
+    shapes = (free.shape, boundary.shape, normals.shape, on_limits.shape, on_limits.dtype,
+              rates.shape)
     if shapes != ((n_free, dim), (n_boundary, dim), (n_boundary, dim), (n_boundary,),
-                  np.dtype(bool)):
+                  np.dtype(bool), (n_boundary,)):
         log.warning("%s: cache file has the wrong shapes %s; sampling it again", path, shapes)
         return None
-    return SampleBank(free, boundary, normals, on_limits, path, True, 0.0, 0.0)
+    return SampleBank(free, boundary, normals, on_limits, rates, path, True, 0.0, 0.0)
 
 
 def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: Path,
@@ -128,7 +133,7 @@ def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: 
     rng = np.random.default_rng(seed)
     free, t_free = _chunks(n_free, lambda k: draw(k, rng), domain.dim, f"{label} free",
                            progress)
-    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    parts: list[BoundaryPoints] = []
 
     def boundary_chunk(k: int) -> np.ndarray:
         points: list[np.ndarray] = []
@@ -136,28 +141,34 @@ def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: 
             got = sum(len(p) for p in points)
             if got >= k:
                 break
-            p, nrm, lim = domain.boundary_from(draw(k - got, rng), rng)
-            parts.append((p, nrm, lim))
-            points.append(p)
+            found = domain.boundary_from(draw(k - got, rng), rng)
+            parts.append(found)
+            points.append(found.points)
         else:
             raise RuntimeError(f"{label}: boundary rays found {got} of {k} points")
         return np.concatenate(points)
 
     _, t_bnd = _chunks(n_boundary, boundary_chunk, domain.dim, f"{label} boundary", progress)
     dof = domain.dim
-    boundary = np.concatenate([p for p, _, _ in parts])[:n_boundary] if parts else \
-        np.zeros((0, dof))
-    normals = np.concatenate([n for _, n, _ in parts])[:n_boundary] if parts else \
-        np.zeros((0, dof))
-    on_limits = np.concatenate([o for _, _, o in parts])[:n_boundary] if parts else \
-        np.zeros(0, bool)
+    if not parts:
+        parts.append(BoundaryPoints(np.zeros((0, dof)), np.zeros((0, dof)), np.zeros(0, bool),
+                                    np.zeros(0)))
+    boundary, normals, on_limits, rates = (np.concatenate(column)[:n_boundary]
+                                           for column in zip(*parts, strict=True))
 
+    save_bank(path, free, boundary, normals, on_limits, rates)
+    return SampleBank(free, boundary, normals, on_limits, rates, path, False, t_free, t_bnd)
+
+
+def save_bank(path: Path, free: np.ndarray, boundary: np.ndarray, normals: np.ndarray,
+              on_limits: np.ndarray, rates: np.ndarray) -> None:
+    """Write a bank's arrays (shapes as ``SampleBank``) to ``path``, atomically."""
     def _write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez(fh, free=free, boundary=boundary, normals=normals, on_limits=on_limits)
+            np.savez(fh, free=free, boundary=boundary, normals=normals, on_limits=on_limits,
+                     rates=rates)
 
     write_atomic(path, _write)
-    return SampleBank(free, boundary, normals, on_limits, path, False, t_free, t_bnd)
 
 
 def _chunks(n: int, draw: Callable[[int], np.ndarray], dim: int, label: str,

@@ -25,6 +25,7 @@ from cspace_geodesic.data.goal_paths import (
     merge_path_data,
     ompl_path_data,
 )
+from cspace_geodesic.data.margin_data import drop_within_margin
 from cspace_geodesic.data.pair_paths import ompl_pair_data
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -34,6 +35,7 @@ from cspace_geodesic.field.field import METADATA_FILE, Field
 from cspace_geodesic.samples.bank import SampleBank, load_or_create_bank
 from cspace_geodesic.samples.banked_domain import BankedDomain
 from cspace_geodesic.samples.goal_region import GoalRegionConfig, goal_region_banks
+from cspace_geodesic.samples.margin import MarginConfig, shrink_bank
 from cspace_geodesic.training.trainer import TrainResult, train_field
 
 ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0)
@@ -63,6 +65,10 @@ class RobotDataConfig:
     shell: PathDataConfig | None = None
     """Extra short OMPL paths from starts in a shell around the goal (its ``shell`` set), added
     to the data tuples (None: none)."""
+    margin: MarginConfig | None = None
+    """Learn the geodesic of the free space shrunk by this workspace margin (samples/margin.py):
+    boundary points moved onto the shrunk boundary, data tuples inside the margin dropped
+    (None: the free space itself)."""
 
     def __post_init__(self) -> None:
         for name in ("n_free", "n_boundary"):
@@ -131,6 +137,13 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
         share = config.region.share / len(config.region.radii)
         regions = [(b, share) for b in goal_region_banks(domain, goal, config.region,
                                                           config.bank_seed, cache_dir, progress)]
+    if config.margin is not None:
+        if train.all_pairs:
+            raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
+                             "not all-pairs")
+        bank = shrink_bank(domain, bank, goal, config.margin, progress)
+        regions = [(shrink_bank(domain, b, goal, config.margin, progress), s)
+                   for b, s in regions]
     t1 = time.perf_counter()
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
@@ -140,8 +153,11 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
             parts.append(ompl_path_data(domain, goal, config.shell, workers, ray_address,
                                         cache_dir))
         data = merge_path_data(parts)
+    labelled = data.dataset
+    if config.margin is not None:
+        labelled = drop_within_margin(domain, labelled, goal, config.margin)
     t2 = time.perf_counter()
-    noisy = add_noise(data.dataset, config.noise,
+    noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
     field, result = train_field(BankedDomain(domain, bank, regions), goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,

@@ -168,7 +168,8 @@ def test_a_path_through_an_obstacle_is_refused(planar2) -> None:
 def test_banked_domain_certifies_as_its_robot(planar2) -> None:
     bank = SampleBank(free=planar2.sample_interior(4, np.random.default_rng(0)),
                       boundary=np.zeros((1, 2)), normals=np.ones((1, 2)),
-                      on_limits=np.zeros(1, bool), path=Path("unused.npz"), from_cache=False,
+                      on_limits=np.zeros(1, bool), rates=np.zeros(1), path=Path("unused.npz"),
+                      from_cache=False,
                       seconds_free=0.0, seconds_boundary=0.0)
     banked = BankedDomain(planar2, bank)
     assert banked.resolution == planar2.resolution

@@ -1,0 +1,27 @@
+"""Data tuples of the shrunk free space: those whose clearance is at least the margin δ(q).
+
+Tuples in the layer of clearance below δ(q) (samples/margin.py) lie outside the shrunk space
+whose geodesic the field learns with a margin; their labels would contradict its boundary.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.samples.margin import CHUNK, MarginConfig, margin_at
+
+
+def drop_within_margin(domain: CSpaceDomain, data: Dataset, goal: np.ndarray,
+                       config: MarginConfig) -> Dataset:
+    """The data tuples whose clearance is at least the margin δ(q) there."""
+    if len(data) == 0:
+        return data
+    goal = np.asarray(goal, dtype=np.float64)
+    goal_clearance = float(domain.obstacle_distance(goal[None])[0])
+    clearance = np.concatenate([domain.obstacle_distance(data.points[i:i + CHUNK])
+                                for i in range(0, len(data), CHUNK)])
+    ok = clearance >= margin_at(data.points, goal, config, goal_clearance)
+    return Dataset(data.points[ok], data.distance[ok], data.gradient[ok],
+                   None if data.goals is None else data.goals[ok])
