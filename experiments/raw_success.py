@@ -18,7 +18,8 @@ Levers (``--levers``, any subset, in this order of the table):
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
-batched descent, certified with the proof; hybrid (OMPL repair) on the failures; failure reasons
+batched descent, certified with the proof; hybrid (OMPL repair) on the failures; the sliding
+descent (planning/steps.py, its own mode, reported beside the pure one); failure reasons
 and how far from the goal each failed path was cut; self-consistency (raw success from the
 starts of the field's own K data paths); median length over the best certified OMPL path
 (RRT-Connect + simplify, planned once per query set); planar2: mean |Δd| against FMM. One JSON
@@ -138,6 +139,7 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     plan_seconds = time.perf_counter() - t0
     hybrid = [r if r.success else planner.plan_hybrid(s, raw=r)
               for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
+    slid = NeuralPlanner(run.field, replace(descent, slide=True)).plan_batch(starts)
     own = np.array([p[0] for p in run.data.paths[:config.data.paths]])
     self_ok = [r.success for r in planner.plan_batch(own)]
     failures: dict[str, int] = {}
@@ -149,6 +151,7 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     ratios = [r.length / b for r, b in zip(raw, best, strict=True) if r.success and np.isfinite(b)]
     row = {"lever": lever, "raw_success": float(np.mean([r.success for r in raw])),
            "hybrid_success": float(np.mean([r.success for r in hybrid])),
+           "slide_success": float(np.mean([r.success for r in slid])),
            "failures": failures, "failure_goal_distance_median": _median(cut),
            "failure_goal_distances": cut,
            "self_consistency": float(np.mean(self_ok)), "self_consistency_of": len(self_ok),
@@ -168,18 +171,19 @@ def _median(values: list[float]) -> float | None:
 
 def markdown(robot: str, rows: list[dict], command: str, queries: int) -> str:
     fmm = any("mean_distance_relative" in r for r in rows)
-    head = ("| lever | raw | hybrid | failures | cut: median distance to goal (rad) | "
+    head = ("| lever | raw | hybrid | sliding | failures | cut: median distance to goal (rad) | "
             "self-consistency | median len / best OMPL | data + train (min) |"
             + (" mean abs error vs FMM |" if fmm else ""))
     lines = [f"# {robot}: raw certified success per lever ({queries} held-out queries)", "",
-             f"Re-run: `{command}`", "", head, "|---" * (8 + fmm) + "|"]
+             f"Re-run: `{command}`", "", head, "|---" * (9 + fmm) + "|"]
     for r in rows:
         minutes = (r["seconds"]["bank"] + r["seconds"]["data"] + r["seconds"]["train"]) / 60
         cut = r["failure_goal_distance_median"]
         ratio = r["median_length_ratio"]
         lines.append(
             f"| {r['lever']} | {100 * r['raw_success']:.0f}% | {100 * r['hybrid_success']:.0f}% "
-            f"| {r['failures'] or '–'} | {'–' if cut is None else f'{cut:.2f}'} | "
+            f"| {100 * r['slide_success']:.0f}% | {r['failures'] or '–'} | "
+            f"{'–' if cut is None else f'{cut:.2f}'} | "
             f"{100 * r['self_consistency']:.0f}% of {r['self_consistency_of']} | "
             f"{'–' if ratio is None else f'{ratio:.3f}'} | {minutes:.1f} |"
             + (f" {100 * r['mean_distance_relative']:.2f}% |" if fmm else ""))

@@ -21,6 +21,7 @@ from cspace_geodesic.domains.certification import first_invalid_segments
 from cspace_geodesic.domains.endpoints import check_endpoints
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
+from cspace_geodesic.planning.steps import next_step
 from cspace_geodesic.reference.ompl import path_length
 
 
@@ -62,9 +63,8 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
         h = np.clip(c.step_fraction * d, c.min_step, c.step)
         h = np.minimum(h, np.maximum(gap, c.min_step))
         q = q.copy()
-        q[active] = q[active] - h[:, None] * g / norm[:, None]
-        if c.project_limits:
-            q[active] = np.clip(q[active], low, high)
+        q[active] = next_step(field.domain, q[active], q[active] - h[:, None] * g / norm[:, None],
+                              c, low, high)
         steps[active] += 1
         trajectory.append(q)
     stacked = np.stack(trajectory)  # [T, B, dim]; a finished start keeps its last waypoint

@@ -23,6 +23,7 @@ from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import plan_batch
 from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
+from cspace_geodesic.planning.steps import next_step
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
 
 
@@ -119,8 +120,6 @@ class NeuralPlanner:
                 return np.array(path), Failure.LOCAL_MINIMUM
             h = float(np.clip(c.step_fraction * d, c.min_step, c.step))
             h = min(h, max(np.linalg.norm(q - goal), c.min_step))
-            q = q - h * g / norm
-            if c.project_limits:
-                q = np.clip(q, low, high)
+            q = next_step(self.domain, q[None], (q - h * g / norm)[None], c, low, high)[0]
             path.append(q.copy())
         return np.array(path), Failure.STEP_LIMIT

@@ -43,6 +43,9 @@ class DescentConfig:
     project_limits: bool = True
     """Project every step onto the domain's bounds (a robot's joint-limit box), so that joint
     limits are enforced exactly rather than learned."""
+    slide: bool = False
+    """The sliding descent (planning/steps.py, robots only): a step that would end in an
+    obstacle slides along its tangent plane. Off: the pure descent, which measures the field."""
     stall_steps: int = 30
     """A local minimum: d has not set a new low for this many steps."""
     repair_planner: str = "RRTConnect"

@@ -1,0 +1,60 @@
+"""The margin lever: boundary points moved onto the shrunk boundary, data inside it dropped."""
+
+import numpy as np
+import pytest
+from robot_fixtures import CACHE_DIR, robot_domain
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.data.margin_data import drop_within_margin
+from cspace_geodesic.samples.bank import load_or_create_bank
+from cspace_geodesic.samples.margin import MarginConfig, margin_at, shrink_bank
+
+
+def test_margin_tapers_to_half_the_goal_clearance():
+    goal = np.zeros(2)
+    config = MarginConfig(delta=0.04, taper=0.5)
+    q = np.array([[0.0, 0.0], [0.25, 0.0], [0.5, 0.0], [2.0, 0.0]])
+    np.testing.assert_allclose(margin_at(q, goal, config, goal_clearance=0.02),
+                               [0.01, 0.025, 0.04, 0.04])
+    np.testing.assert_allclose(margin_at(q, goal, config, goal_clearance=1.0), 0.04)
+    with pytest.raises(InputError, match="delta"):
+        MarginConfig(delta=0.0)
+
+
+def test_shrunk_bank_points_have_the_margin():
+    dom = robot_domain("planar2")
+    goal = dom.robot.goal
+    bank = load_or_create_bank(dom, 300, 400, cache_dir=CACHE_DIR, progress=False)
+    config = MarginConfig(delta=0.05)
+    shrunk = shrink_bank(dom, bank, goal, config, progress=False)
+    obstacle = ~shrunk.on_limits
+    assert obstacle.sum() > 50
+    want = margin_at(shrunk.boundary[obstacle], goal, config,
+                     float(dom.obstacle_distance(goal[None])[0]))
+    have = dom.obstacle_distance(shrunk.boundary[obstacle])
+    before = dom.obstacle_distance(bank.boundary[~bank.on_limits])
+    assert np.median(before) < 1e-3  # the bank's own points touch the obstacles
+    assert np.all(have >= 0.5 * want - 1e-9)
+    assert np.median(np.abs(have - want) / want) < 0.2  # first order is close on planar2
+    np.testing.assert_allclose(np.linalg.norm(shrunk.normals, axis=1), 1.0)
+    limits = bank.on_limits  # joint limits are exact: their points do not move
+    np.testing.assert_array_equal(shrunk.boundary[limits], bank.boundary[limits])
+    again = shrink_bank(dom, bank, goal, config, progress=False)
+    assert again.from_cache and np.array_equal(again.boundary, shrunk.boundary)
+
+
+def test_data_inside_the_margin_is_dropped():
+    dom = robot_domain("planar2")
+    goal = dom.robot.goal
+    bank = load_or_create_bank(dom, 300, 400, cache_dir=CACHE_DIR, progress=False)
+    points = np.concatenate([bank.free[:100], bank.boundary[~bank.on_limits][:100]])
+    data = Dataset(points, np.ones(len(points)), np.tile([1.0, 0.0], (len(points), 1)))
+    config = MarginConfig(delta=0.05)
+    kept = drop_within_margin(dom, data, goal, config)
+    clearance = dom.obstacle_distance(points)
+    want = margin_at(points, goal, config, float(dom.obstacle_distance(goal[None])[0]))
+    assert len(kept) == int((clearance >= want).sum())
+    assert 0 < len(kept) < len(points)
+    assert np.all(dom.obstacle_distance(kept.points) >= margin_at(
+        kept.points, goal, config, float(dom.obstacle_distance(goal[None])[0])))
