@@ -7,14 +7,15 @@ Run (the committed tables; seed 0):
     OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py robots/panda.toml \
         --path-planner RRTConnect --path-budget 20
 
-Levers (``--levers``, any subset, in this order of the table):
-- ``baseline``: the uniform banks and the K data paths, descent not projected on the limits;
-- ``project``: the descent projected onto the joint-limit box (planning/results.py);
-- ``region``: + goal-region banks (samples/goal_region.py) supplying a share of every batch;
-- ``shell``: + short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
-- ``region+shell``: both;
-- ``margin``: project + the free space shrunk by a workspace margin (samples/margin.py);
-- ``region+shell+margin``: all of them.
+Levers (``--levers``; default the seven below, in this order): ``baseline`` is the uniform banks
+and the K data paths with the descent not projected on the limits; every other lever is a
+``+``-joined set of
+- ``project``: the descent projected onto the joint-limit box (planning/steps.py), implied by
+  all the others;
+- ``region``: goal-region banks (samples/goal_region.py) supplying a share of every batch;
+- ``shell``: short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
+- ``margin``: the free space shrunk by a workspace margin (samples/margin.py);
+- ``nolimits``: Soner points of obstacles only, none on the joint-limit faces.
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
@@ -35,7 +36,7 @@ import json
 import shlex
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import MISSING, fields, is_dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -58,12 +59,25 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
+PARTS = ("project", "region", "shell", "margin", "nolimits")
+
+
+def lever_parts(lever: str) -> set[str]:
+    """The parts of a lever name (``baseline``: none), or argparse's error for a bad one."""
+    if lever == "baseline":
+        return set()
+    parts = set(lever.split("+"))
+    if not parts <= set(PARTS):
+        raise argparse.ArgumentTypeError(f"lever {lever!r}: expected 'baseline' or a '+'-joined "
+                                         f"set of {', '.join(PARTS)}")
+    return parts | {"project"}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
-    p.add_argument("--levers", nargs="+", default=list(LEVERS), choices=LEVERS)
+    p.add_argument("--levers", nargs="+", default=list(LEVERS),
+                   help="levers to measure (see the module docstring)")
     p.add_argument("--queries", type=int, default=100, help="held-out random starts")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--iterations", type=int, default=4000, help="training iterations (fixed)")
@@ -88,7 +102,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="distance from the goal over which the margin tapers (rad)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
     p.add_argument("--out", type=Path, default=None, help="results folder")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    for lever in args.levers:
+        try:
+            lever_parts(lever)
+        except argparse.ArgumentTypeError as exc:
+            p.error(str(exc))
+    return args
 
 
 def lever_configs(args: argparse.Namespace, lever: str
@@ -98,19 +118,43 @@ def lever_configs(args: argparse.Namespace, lever: str
                           max_failures=args.max_failures, seed=args.seed)
     config = RobotDataConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
                              data=data)
-    if "region" in lever:
+    parts = lever_parts(lever)
+    if "region" in parts:
         config = replace(config, region=GoalRegionConfig(
             radii=tuple(args.radii), n_free=args.region_free, n_boundary=args.region_boundary,
             share=args.region_share))
-    if "shell" in lever:
+    if "shell" in parts:
         config = replace(config, shell=PathDataConfig(
             paths=args.shell_paths, planner="RRTConnect", budget=2.0, simplify=0.2,
             max_failures=args.shell_paths, seed=args.seed, shell=tuple(args.shell)))
-    if "margin" in lever:
+    if "margin" in parts:
         config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
+    if "nolimits" in parts:
+        config = replace(config, limit_soner=False)
     train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0)
-    return config, train, DescentConfig(project_limits=lever != "baseline")
+    return config, train, DescentConfig(project_limits="project" in parts)
+
+
+def _non_default(value: object) -> object:
+    """A dataclass as a dict of its fields that differ from their defaults (recursively), so
+    that an option added later with a default leaves the keys of earlier rows valid."""
+    if is_dataclass(value) and not isinstance(value, type):
+        out = {}
+        for f in fields(value):
+            v = getattr(value, f.name)
+            if f.default is MISSING or v != f.default:
+                out[f.name] = _non_default(v)
+        return out
+    if isinstance(value, dict):
+        return {k: _non_default(v) for k, v in value.items()}
+    return value
+
+
+def row_key(configs: dict) -> str:
+    """The key of a lever's row: a hash of its configuration."""
+    text = json.dumps(_non_default(configs), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def best_ompl(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, descent: DescentConfig,
@@ -231,14 +275,10 @@ def main(argv: list[str] | None = None) -> None:
         best = ref["best_length"]
     best_arr = np.array(best, dtype=float)
     rows = []
-    for lever in LEVERS:
-        if lever not in args.levers:
-            continue
+    for lever in args.levers:
         config, train, descent = lever_configs(args, lever)
-        key = hashlib.sha256(json.dumps({
-            "data": asdict(config), "train": asdict(train), "descent": asdict(descent),
-            "queries": args.queries, "robot": domain.name}, sort_keys=True, default=str)
-            .encode()).hexdigest()[:16]
+        key = row_key({"data": config, "train": train, "descent": descent,
+                       "queries": args.queries, "robot": domain.name})
         file = out / f"{lever}.json"
         if file.is_file() and json.loads(file.read_text()).get("key") == key:
             row = json.loads(file.read_text())

@@ -9,6 +9,7 @@ Region banks (samples/goal_region.py) may supply a fixed share of every batch.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -20,10 +21,15 @@ from cspace_geodesic.samples.bank import SampleBank
 
 class BankedDomain(Domain):
     """``domain`` whose ``sample_interior`` / ``sample_boundary`` resample ``bank``, and each
-    of ``regions`` (bank, share) for ``share`` of every batch (shares sum below 1)."""
+    of ``regions`` (bank, share) for ``share`` of every batch (shares sum below 1);
+    ``obstacles_only``: boundary points on joint-limit faces are left out."""
 
     def __init__(self, domain: CSpaceDomain, bank: SampleBank,
-                 regions: Sequence[tuple[SampleBank, float]] = ()) -> None:
+                 regions: Sequence[tuple[SampleBank, float]] = (),
+                 obstacles_only: bool = False) -> None:
+        if obstacles_only:  # the Soner points of obstacles only: the limits are projected
+            bank = _obstacle_rows(bank)
+            regions = [(_obstacle_rows(b), s) for b, s in regions]
         for b in (bank, *(r for r, _ in regions)):
             if len(b.free) == 0 or len(b.boundary) == 0:
                 raise ValueError("a banked domain needs free and boundary samples in its banks")
@@ -97,3 +103,10 @@ class BankedDomain(Domain):
 
     def to_metadata(self) -> dict[str, Any]:
         return self.inner.to_metadata()
+
+
+def _obstacle_rows(bank: SampleBank) -> SampleBank:
+    """``bank`` without its joint-limit boundary points."""
+    keep = ~bank.on_limits
+    return replace(bank, boundary=bank.boundary[keep], normals=bank.normals[keep],
+                   on_limits=bank.on_limits[keep], rates=bank.rates[keep])

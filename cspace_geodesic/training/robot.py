@@ -65,6 +65,9 @@ class RobotDataConfig:
     shell: PathDataConfig | None = None
     """Extra short OMPL paths from starts in a shell around the goal (its ``shell`` set), added
     to the data tuples (None: none)."""
+    limit_soner: bool = True
+    """Soner points on the joint-limit faces too (half or more of the boundary bank); False:
+    only obstacle points, the limits being enforced by the descent's projection."""
     margin: MarginConfig | None = None
     """Learn the geodesic of the free space shrunk by this workspace margin (samples/margin.py):
     boundary points moved onto the shrunk boundary, data tuples inside the margin dropped
@@ -159,7 +162,8 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     t2 = time.perf_counter()
     noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
-    field, result = train_field(BankedDomain(domain, bank, regions), goal, FixedData(noisy),
+    banked = BankedDomain(domain, bank, regions, obstacles_only=not config.limit_soner)
+    field, result = train_field(banked, goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,
                                 resume=resume)
     t3 = time.perf_counter()
