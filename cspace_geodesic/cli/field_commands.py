@@ -141,9 +141,9 @@ def command_train(args: argparse.Namespace) -> None:
 
 def command_query(args: argparse.Namespace) -> None:
     """``cspace-geodesic query DIR POINTS.npy``."""
-    from cspace_geodesic.field.field import Field
+    from cspace_geodesic.training.robot import load_field
 
-    field = Field.load(args.directory, device=args.device)
+    field = load_field(args.directory, device=args.device)  # a robot's identity checked
     points = load_points(args.points, field.dim)
     dist, grad = field(points)
     out = args.out or args.points.with_suffix(".out.npz")

@@ -75,7 +75,6 @@ class ViewPlan:
 
 def command_view(args: argparse.Namespace) -> int:
     """Run ``view``: see the module docstring."""
-    from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.training.robot import load_robot_field
 
     if not 0 < args.port < 65536:
@@ -83,11 +82,11 @@ def command_view(args: argparse.Namespace) -> int:
     for flag, out in (("--html", args.html), ("--figure", args.figure)):
         if out is not None and out.is_dir():
             raise InputError(f"{flag}: {out} is a directory; expected a file name")
-    field = Field.load(args.directory)
-    is_robot = isinstance(field.domain, CSpaceDomain)
-    if is_robot:
-        field = load_robot_field(args.directory, args.robot)
-    elif args.robot is not None:
+    domain_meta = Field.load_metadata(args.directory).get("domain")
+    is_robot = isinstance(domain_meta, dict) and domain_meta.get("kind") == "robot"
+    field = load_robot_field(args.directory, args.robot) if is_robot else \
+        Field.load(args.directory)
+    if not is_robot and args.robot is not None:
         raise InputError(f"--robot: {args.directory} holds a field on the 2D domain "
                          f"{field.domain.name!r}, not a robot's")
     if not is_robot and (args.figure is None or args.html is not None):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,8 +71,10 @@ class Domain(ABC):
         raise InputError(f"domain {self.name!r} cannot measure distances to its obstacles")
 
     @abstractmethod
-    def to_metadata(self) -> dict[str, Any]:
-        """A JSON-serialisable description; ``domain_from_metadata`` rebuilds from it."""
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
+        """A JSON-serialisable description; ``domain_from_metadata`` rebuilds from it.
+        ``folder``: where it is written, so that file references can be stored relative to
+        it."""
 
 
 def rejection_sample(

@@ -9,6 +9,7 @@ clearance gradient (robot/collision.py).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.domains.base import Domain, rejection_sample, sampled_segment_valid
 from cspace_geodesic.robot.arm import Robot
 from cspace_geodesic.robot.description import load_robot_description, robot_description_from_mapping
+from cspace_geodesic.robot.resources import ERD_PREFIX
 from cspace_geodesic.robot.segment_proof import prove_segments_free
 
 
@@ -47,19 +49,33 @@ class CSpaceDomain(Domain):
                    **kwargs)
 
     @classmethod
-    def from_metadata(cls, meta: dict[str, Any]) -> CSpaceDomain:
-        """Rebuild from ``to_metadata()`` output (the config is stored inline)."""
+    def from_metadata(cls, meta: dict[str, Any], folder: Path | None = None) -> CSpaceDomain:
+        """Rebuild from ``to_metadata(folder)`` output: the config is inline, its files are
+        referred to as the config did and resolved again here, relative references from the
+        config's folder as stored (relative to ``folder``, where the metadata lies), else from
+        where that folder was when the metadata was written."""
         try:
-            config = robot_description_from_mapping(meta["config"], Path("/"),
-                                               f"checkpoint metadata of {meta['name']!r}")
+            where = f"checkpoint metadata of {meta['name']!r}"
+            base = _config_dir(meta, folder, where)
+            config = robot_description_from_mapping(meta["config"], base, where)
+            config_file = meta["config_file"]
+            config_path = None if config_file is None else base / config_file
             return cls(Robot(config), tolerance=float(meta["tolerance"]),
-                       resolution=float(meta["resolution"]),
-                       march_step=float(meta["march_step"]), config_path=meta.get("config_path"))
+                       resolution=float(meta["resolution"]), march_step=float(meta["march_step"]),
+                       config_path=str(config_path) if config_path and config_path.is_file()
+                       else None)
         except (KeyError, TypeError) as exc:
             raise InputError(f"checkpoint metadata: robot domain is incomplete ({exc})") from None
 
-    def to_metadata(self) -> dict[str, Any]:
-        return {"kind": "robot", "name": self.name, "config_path": self.config_path,
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
+        """The inline config with file references as the config gave them, and the config's
+        folder (``config_dir``) relative to ``folder`` when given (where the metadata is
+        written: a copied or moved checkout still finds the files), plus its absolute form."""
+        base = self.robot.config.base_dir.resolve()
+        rel = str(base) if folder is None else os.path.relpath(base, Path(folder).resolve())
+        config_file = None if self.config_path is None else Path(self.config_path).name
+        return {"kind": "robot", "name": self.name, "config_dir": rel,
+                "config_dir_absolute": str(base), "config_file": config_file,
                 "config": self.robot.config.to_mapping(), "tolerance": self.tolerance,
                 "resolution": self.resolution, "march_step": self.march_step}
 
@@ -183,3 +199,27 @@ class CSpaceDomain(Domain):
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
         return sampled_segment_valid(self, a, b, self.resolution)
+
+
+def _config_dir(meta: dict[str, Any], folder: Path | None, where: str) -> Path:
+    """The folder a robot's relative file references are resolved from: ``config_dir`` (from
+    ``folder`` when it is relative), else ``config_dir_absolute``; InputError naming both when
+    neither holds the files."""
+    config = meta["config"]
+    if not isinstance(config, dict):
+        raise InputError(f"{where}: field 'config' must be a table, got {config!r}")
+    stored = Path(meta["config_dir"])
+    candidates = [stored if stored.is_absolute() or folder is None else Path(folder) / stored,
+                  Path(meta["config_dir_absolute"])]
+    scene = config.get("scene", {})
+    obstacles = scene.get("obstacles", []) if isinstance(scene, dict) else []
+    refs = [config.get("urdf"), config.get("srdf"),
+            *(o.get("file") for o in obstacles if isinstance(o, dict))]
+    local = [r for r in refs if isinstance(r, str) and not r.startswith(ERD_PREFIX)
+             and not Path(r).is_absolute()]
+    for base in candidates:
+        if all((base / r).is_file() for r in local):
+            return base.resolve()
+    raise InputError(f"{where}: the robot's files {local} are in neither {candidates[0]} nor "
+                     f"{candidates[1]}; copy the robot config's folder beside the field as it "
+                     f"was, or pass the robot config (--robot ROBOT.toml)")

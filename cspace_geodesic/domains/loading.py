@@ -30,14 +30,15 @@ def load_domain(spec: str | Path) -> Domain:
                      f".toml")
 
 
-def domain_from_metadata(meta: dict[str, Any]) -> Domain:
-    """Rebuild a Domain saved by ``Domain.to_metadata()``."""
+def domain_from_metadata(meta: dict[str, Any], folder: Path | None = None) -> Domain:
+    """Rebuild a Domain saved by ``Domain.to_metadata(folder)`` (``folder``: where the metadata
+    lies now)."""
     kind = meta.get("kind") if isinstance(meta, dict) else None
     if kind == "polygon":
         return PolygonDomain.from_metadata(meta)
     if kind == "robot":
         from cspace_geodesic.domains.cspace import CSpaceDomain
 
-        return CSpaceDomain.from_metadata(meta)
+        return CSpaceDomain.from_metadata(meta, folder)
     raise InputError(f"checkpoint metadata: unknown domain kind {kind!r}; expected 'polygon' or "
                      f"'robot'")

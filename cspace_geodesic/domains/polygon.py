@@ -57,7 +57,7 @@ class PolygonDomain(Domain):
         """Rebuild from ``to_metadata()`` output."""
         return cls(polygon_from_geojson(meta["geometry"], "checkpoint metadata"), meta["name"])
 
-    def to_metadata(self) -> dict[str, Any]:
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
         return {"kind": "polygon", "name": self.name, "geometry": mapping(self.polygon)}
 
     # --- Domain interface ---------------------------------------------------------------

@@ -89,15 +89,18 @@ class Field:
         return self(x)[1]
 
     # --- persistence ---------------------------------------------------------------------
-    def save(self, directory: str | Path, extra: dict[str, Any] | None = None) -> None:
-        """Write ``model.pt`` (weights only) and ``model.json`` (metadata), each atomically."""
+    def save(self, directory: str | Path, extra: dict[str, Any] | None = None,
+             final: str | Path | None = None) -> None:
+        """Write ``model.pt`` (weights only) and ``model.json`` (metadata), each atomically.
+        ``final``: the folder ``directory`` is moved to afterwards (a staging folder), which the
+        metadata's file references are relative to; default ``directory``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         state = {k: v.detach().cpu() for k, v in self.model.state_dict().items()}
         write_atomic(directory / WEIGHTS_FILE, lambda tmp: torch.save(state, tmp))
         meta = {
             "format_version": FORMAT_VERSION,
-            "domain": self.domain.to_metadata(),
+            "domain": self.domain.to_metadata(Path(final or directory)),
             "goal": self.goal.tolist(),
             "all_pairs": self.all_pairs,
             "bounds": self.domain.bounds.tolist(),
@@ -109,21 +112,41 @@ class Field:
         }
         write_json(directory / METADATA_FILE, meta)
 
-    @classmethod
-    def load(cls, directory: str | Path, device: str = "cpu") -> Field:
-        """Load a field written by ``save`` (weights with ``weights_only=True``)."""
-        from cspace_geodesic.domains.loading import domain_from_metadata
-
+    @staticmethod
+    def load_metadata(directory: str | Path) -> dict[str, Any]:
+        """The parsed ``model.json`` of a field folder; InputError when it is missing or not a
+        JSON object."""
         directory = Path(directory)
         if not directory.is_dir():
             raise InputError(f"{directory}: not a directory with a trained field")
-        weights, meta_path = directory / WEIGHTS_FILE, directory / METADATA_FILE
-        for needed in (weights, meta_path):
-            if not needed.exists():
-                raise InputError(f"{directory}: no {needed.name}; train a field there first "
-                                 f"(cspace-geodesic train ... --out {directory})")
+        meta_path = directory / METADATA_FILE
+        if not meta_path.exists():
+            raise InputError(f"{directory}: no {METADATA_FILE}; train a field there first "
+                             f"(cspace-geodesic train ... --out {directory})")
         try:
             meta = json.loads(meta_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+            raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
+                             f"{exc})") from None
+        if not isinstance(meta, dict):
+            raise InputError(f"{meta_path}: corrupted metadata (expected a JSON object)")
+        return meta
+
+    @classmethod
+    def load(cls, directory: str | Path, device: str = "cpu",
+             domain: Domain | None = None) -> Field:
+        """Load a field written by ``save`` (weights with ``weights_only=True``); ``domain``
+        replaces the one rebuilt from the metadata (the caller checks that it is the same
+        free space, e.g. by its ``domain_hash``)."""
+        from cspace_geodesic.domains.loading import domain_from_metadata
+
+        directory = Path(directory)
+        weights, meta_path = directory / WEIGHTS_FILE, directory / METADATA_FILE
+        if directory.is_dir() and not weights.exists():
+            raise InputError(f"{directory}: no {weights.name}; train a field there first "
+                             f"(cspace-geodesic train ... --out {directory})")
+        meta = cls.load_metadata(directory)
+        try:
             arch = meta["architecture"]
             width, layers = arch["width"], arch["layers"]
             if not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 4096
@@ -131,7 +154,8 @@ class Field:
                 raise TypeError(f"architecture width and layers must be integers in [1, 4096], "
                                 f"got {width!r}, {layers!r}")
             config = dataclass_from_mapping(TrainConfig, meta["config"], str(meta_path))
-            domain = domain_from_metadata(meta["domain"])
+            if domain is None:
+                domain = domain_from_metadata(meta["domain"], directory)
             goal = check_endpoint(domain, meta["goal"], "field 'goal'")
         except InputError as exc:
             if str(meta_path) in str(exc):

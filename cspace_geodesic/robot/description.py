@@ -54,6 +54,13 @@ class RobotDescription:
     """Resolved URDF file."""
     srdf: Path | None
     """Resolved SRDF file whose disabled collision pairs are skipped, or None."""
+    urdf_ref: str
+    """The URDF as the config names it (``example-robot-data:...`` or a path relative to
+    ``base_dir``): what metadata stores, resolved again at load."""
+    srdf_ref: str | None
+    """The SRDF as the config names it, or None."""
+    base_dir: Path
+    """The folder relative references are relative to (the config file's)."""
     joints: tuple[str, ...]
     """Active joints, in the order of a configuration vector."""
     fixed: tuple[tuple[str, float], ...]
@@ -83,17 +90,18 @@ class RobotDescription:
         return table[name]
 
     def to_mapping(self) -> dict[str, Any]:
-        """A TOML-shaped mapping that ``robot_description_from_mapping`` reads back (absolute paths,
-        inline scene), used in checkpoint metadata and cache keys."""
+        """A TOML-shaped mapping that ``robot_description_from_mapping`` reads back with the
+        same ``base_dir``: files referred to as the config did (``example-robot-data:...`` or
+        relative to ``base_dir``), the scene inline. Stored in checkpoint metadata."""
         out: dict[str, Any] = {
-            "name": self.name, "urdf": str(self.urdf), "joints": list(self.joints),
+            "name": self.name, "urdf": self.urdf_ref, "joints": list(self.joints),
             "goal": list(self.goal), "fixed": dict(self.fixed),
             "limits": {j: [lo, hi] for j, lo, hi in self.limits},
             "configurations": {k: list(v) for k, v in self.configurations},
             "scene": {"obstacles": [o.to_mapping() for o in self.obstacles]},
         }
-        if self.srdf is not None:
-            out["srdf"] = str(self.srdf)
+        if self.srdf_ref is not None:
+            out["srdf"] = self.srdf_ref
         return out
 
 
@@ -107,12 +115,14 @@ def load_robot_description(path: str | Path) -> RobotDescription:
 
 def robot_description_from_mapping(raw: dict[str, Any], base_dir: Path,
                                    source: str) -> RobotDescription:
-    """Validate a parsed robot TOML (see the module docstring)."""
+    """Validate a parsed robot TOML (see the module docstring); relative file references are
+    relative to ``base_dir``."""
     check_keys(raw, _KEYS, source)
     name = get_str(raw, "name", source)
-    urdf = resolve_resource(get_str(raw, "urdf", source), base_dir, f"{source}: urdf")
-    srdf = (resolve_resource(get_str(raw, "srdf", source), base_dir, f"{source}: srdf")
-            if "srdf" in raw else None)
+    urdf_ref = get_str(raw, "urdf", source)
+    srdf_ref = get_str(raw, "srdf", source) if "srdf" in raw else None
+    urdf = resolve_resource(urdf_ref, base_dir, f"{source}: urdf")
+    srdf = None if srdf_ref is None else resolve_resource(srdf_ref, base_dir, f"{source}: srdf")
     joints = raw.get("joints")
     if not isinstance(joints, list) or not joints or not all(
             isinstance(j, str) and j for j in joints):
@@ -148,6 +158,7 @@ def robot_description_from_mapping(raw: dict[str, Any], base_dir: Path,
     else:
         goal = as_vector(goal_raw, dof, f"{source}: goal (one value per joint in 'joints')")
     obstacles = parse_scene(get_table(raw, "scene", source), base_dir, f"{source}: scene")
-    return RobotDescription(name=name, urdf=urdf, srdf=srdf, joints=tuple(joints), fixed=fixed,
-                       limits=tuple(limits), goal=goal, configurations=configurations,
-                       obstacles=obstacles, source=source)
+    return RobotDescription(name=name, urdf=urdf, srdf=srdf, urdf_ref=urdf_ref,
+                            srdf_ref=srdf_ref, base_dir=base_dir, joints=tuple(joints),
+                            fixed=fixed, limits=tuple(limits), goal=goal,
+                            configurations=configurations, obstacles=obstacles, source=source)

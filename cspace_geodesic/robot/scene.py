@@ -16,6 +16,7 @@ cosmetic and not part of the free space (``domain_hash`` ignores it).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +49,9 @@ class Obstacle:
     """Orientation as (x, y, z, w)."""
     mesh_file: str | None = None
     """Absolute path of the mesh file, for ``shape == 'mesh'``."""
+    mesh_ref: str | None = None
+    """The mesh file as the robot config refers to it (relative to the config's folder, or
+    absolute when the config gave an absolute path), for ``shape == 'mesh'``."""
     color: tuple[float, float, float, float] | None = None
     """RGBA in [0, 1] for the viewers, or None (they pick one)."""
 
@@ -59,7 +63,8 @@ class Obstacle:
         return pose
 
     def to_mapping(self) -> dict[str, Any]:
-        """The TOML table this obstacle reads back from (absolute mesh path)."""
+        """The TOML table this obstacle reads back from, relative to the robot config's folder
+        (the mesh as ``mesh_ref``)."""
         out: dict[str, Any] = {"name": self.name, "type": self.shape,
                                "position": list(self.position),
                                "quaternion": list(self.quaternion)}
@@ -70,14 +75,15 @@ class Obstacle:
         elif self.shape == "cylinder":
             out["radius"], out["length"] = self.params
         else:
-            out["file"], out["scale"] = self.mesh_file, list(self.params)
+            out["file"], out["scale"] = self.mesh_ref, list(self.params)
         if self.color is not None:
             out["color"] = list(self.color)
         return out
 
 
-def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
-    """Validate one obstacle table; mesh paths are relative to ``base_dir``."""
+def parse_obstacle(table: Any, base_dir: Path, where: str, prefix: str = "") -> Obstacle:
+    """Validate one obstacle table; mesh paths are relative to ``base_dir``, which is the folder
+    ``prefix`` (relative) inside the robot config's folder."""
     if not isinstance(table, dict):
         raise InputError(f"{where}: expected a table, got {table!r}")
     check_keys(table, _KEYS, where)
@@ -95,7 +101,7 @@ def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
         raise InputError(f"{where}: a {shape} needs field(s) {missing}")
     if extra:
         raise InputError(f"{where}: field(s) {extra} do not apply to a {shape}")
-    mesh_file = None
+    mesh_file = mesh_ref = None
     if shape == "box":
         params = as_vector(table["size"], 3, f"{where}: size")
     elif shape == "sphere":
@@ -112,6 +118,7 @@ def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
         if not path.is_file():
             raise InputError(f"{where}: mesh file not found: {path}")
         mesh_file = str(path.resolve())
+        mesh_ref = str(file) if file.is_absolute() else os.path.normpath(Path(prefix) / file)
     if any(p <= 0 for p in params):
         label = "scale" if shape == "mesh" else "size"
         raise InputError(f"{where}: every {label} value must be > 0, got {list(params)}")
@@ -130,7 +137,7 @@ def parse_obstacle(table: Any, base_dir: Path, where: str) -> Obstacle:
     return Obstacle(name=name, shape=shape, params=tuple(params),
                     position=position,  # type: ignore[arg-type]
                     quaternion=tuple(float(v) for v in quat),  # type: ignore[arg-type]
-                    mesh_file=mesh_file, color=_color(table, where))
+                    mesh_file=mesh_file, mesh_ref=mesh_ref, color=_color(table, where))
 
 
 def _color(table: dict[str, Any], where: str) -> tuple[float, float, float, float] | None:
@@ -154,14 +161,15 @@ def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obst
     check_keys(scene, {"file", "obstacles"}, where)
     obstacles: list[Obstacle] = []
     if "file" in scene:
-        path = Path(get_str(scene, "file", where)).expanduser()
-        path = path if path.is_absolute() else base_dir / path
+        spec = Path(get_str(scene, "file", where)).expanduser()
+        path = spec if spec.is_absolute() else base_dir / spec
         if not path.is_file():
             raise InputError(f"{where}: field 'file': scene file not found: {path}")
         raw = read_toml(path)
         check_keys(raw, {"obstacles"}, str(path))
-        obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path))
-    obstacles += _obstacle_list(scene.get("obstacles", []), base_dir, where)
+        obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path),
+                                    str(spec.parent))
+    obstacles += _obstacle_list(scene.get("obstacles", []), base_dir, where, "")
     names = [o.name for o in obstacles]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
@@ -169,10 +177,11 @@ def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obst
     return tuple(obstacles)
 
 
-def _obstacle_list(items: Any, base_dir: Path, where: str) -> list[Obstacle]:
+def _obstacle_list(items: Any, base_dir: Path, where: str, prefix: str) -> list[Obstacle]:
     if not isinstance(items, list):
         raise InputError(f"{where}: 'obstacles' must be an array of tables")
-    return [parse_obstacle(t, base_dir, f"{where}: obstacles[{i}]") for i, t in enumerate(items)]
+    return [parse_obstacle(t, base_dir, f"{where}: obstacles[{i}]", prefix)
+            for i, t in enumerate(items)]
 
 
 def fcl_geometry(shape: str, params: tuple[float, ...], mesh: Any = None) -> fcl.CollisionGeometry:

@@ -7,6 +7,7 @@ wrapped domain's, so a field trained on this view saves and loads as the robot's
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -76,5 +77,5 @@ class BankedDomain(Domain):
                 self._clearance[k] = float(c)
         return np.array([self._clearance[k] for k in keys])
 
-    def to_metadata(self) -> dict[str, Any]:
-        return self.inner.to_metadata()
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
+        return self.inner.to_metadata(folder)

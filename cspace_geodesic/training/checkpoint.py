@@ -25,9 +25,10 @@ import torch
 
 from cspace_geodesic.core.atomic_io import file_lock, write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.data.sources import DataSource
+from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.training.adaptive_sampling import ResidualResampler
 
 log = logging.getLogger(__name__)
 
@@ -57,9 +58,10 @@ def run_identity(domain: Domain, goal: np.ndarray, data: DataSource,
                  config: TrainConfig) -> dict[str, Any]:
     """What defines a run (JSON): a checkpoint resumes only the same run."""
     from cspace_geodesic.domains.hashing import domain_hash
+    from cspace_geodesic.samples.banked_domain import BankedDomain
 
-    inner = getattr(domain, "inner", domain)  # BankedDomain: the robot's domain and its bank
-    bank = getattr(domain, "bank", None)
+    banked = isinstance(domain, BankedDomain)  # the robot's domain and its bank
+    inner, bank = (domain.inner, domain.bank) if banked else (domain, None)
     cfg = {k: v for k, v in asdict(config).items() if k not in _NOT_RUN_DEFINING}
     if not cfg["all_pairs"]:  # goal runs keep the identity they had before all-pairs mode
         del cfg["all_pairs"]
@@ -70,11 +72,12 @@ def run_identity(domain: Domain, goal: np.ndarray, data: DataSource,
 
 
 def _data_digest(data: DataSource) -> str:
-    dataset = getattr(data, "data", None)
-    if dataset is None:
+    """A fixed dataset by its content; any other source (fresh samples) by its type."""
+    if not isinstance(data, FixedData):
         return type(data).__name__
+    dataset = data.data
     h = hashlib.sha256()
-    goals = getattr(dataset, "goals", None)
+    goals = dataset.goals
     for arr in (dataset.points, dataset.distance, dataset.gradient,
                 *(() if goals is None else (goals,))):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
@@ -90,7 +93,7 @@ class Checkpointer:
         self.file = self.directory / CHECKPOINT_FILE
 
     def save(self, state: LoopState, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
-             rng: np.random.Generator, resampler: Any = None) -> Path:
+             rng: np.random.Generator, resampler: ResidualResampler | None = None) -> Path:
         """Write the state of iteration ``state.iteration``; returns the JSON file."""
         tensors: dict[str, Any] = {
             "model": _cpu(model.state_dict()), "optimizer": _cpu(optimizer.state_dict()),
@@ -99,9 +102,9 @@ class Checkpointer:
             "terms": {k: torch.tensor(v, dtype=torch.float64) for k, v in state.terms.items()},
             "torch_rng": torch.get_rng_state(),
         }
-        pool = getattr(resampler, "_pool", None)
-        if pool is not None:
-            tensors["resampler_pool"] = torch.from_numpy(np.asarray(pool, dtype=np.float64))
+        if resampler is not None and resampler._pool is not None:
+            tensors["resampler_pool"] = torch.from_numpy(
+                np.asarray(resampler._pool, dtype=np.float64))
             tensors["resampler_prob"] = torch.from_numpy(
                 np.asarray(resampler._prob, dtype=np.float64))
         name = f"state-{state.iteration:07d}.pt"
@@ -119,7 +122,8 @@ class Checkpointer:
         return self.file
 
     def load(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
-             rng: np.random.Generator, resampler: Any = None) -> LoopState | None:
+             rng: np.random.Generator,
+             resampler: ResidualResampler | None = None) -> LoopState | None:
         """Restore the last checkpoint into ``model``, ``optimizer``, ``rng`` and
         ``resampler``; None when there is none. InputError when it is corrupt or belongs to
         another run."""

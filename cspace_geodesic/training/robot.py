@@ -7,7 +7,6 @@ carries the domain hash, so it is refused for another robot config.
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from collections.abc import Callable
@@ -86,7 +85,7 @@ class RobotRun:
                    "seconds": self.seconds}
         with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
             staging = Path(tmp)
-            self.field.save(staging, extra=summary)
+            self.field.save(staging, extra=summary, final=out)
             self.data.dataset.save(staging / "data.npz")
             counts = np.array([len(p) for p in self.data.paths], dtype=np.int64)
             with open(staging / "paths.npz", "wb") as fh:
@@ -128,25 +127,53 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
 
 def load_robot_field(directory: str | Path, robot: str | Path | None = None,
                      device: str = "cpu") -> Field:
-    """Load a robot field, refusing it when its robot (or ``robot``, a TOML) has changed."""
-    field = Field.load(directory, device=device)
+    """Load a robot field, refusing it when its robot's free space is no longer the one it was
+    trained for (``robot_hash`` in its metadata; see domains/hashing.py). The robot is rebuilt
+    from the metadata (its files found again from the field's folder), or from ``robot`` (a
+    TOML), which must then describe the same free space."""
+    directory = Path(directory)
+    domain = None
+    if robot is not None:
+        meta = Field.load_metadata(directory)["domain"]
+        if not isinstance(meta, dict) or meta.get("kind") != "robot":
+            raise InputError(f"{directory}: this field was not trained on a robot "
+                             f"configuration space; --robot does not apply")
+        try:
+            params = {k: float(meta[k]) for k in ("tolerance", "resolution", "march_step")}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{directory}/{METADATA_FILE}: robot domain is incomplete "
+                             f"({exc})") from None
+        domain = CSpaceDomain.from_toml(robot, **params)
+    field = Field.load(directory, device=device, domain=domain)
     if not isinstance(field.domain, CSpaceDomain):
         raise InputError(f"{directory}: this field was trained on {field.domain.name!r}, not a "
                          f"robot configuration space")
-    meta = json.loads((Path(directory) / METADATA_FILE).read_text())
-    stored = meta.get("robot_hash")
-    if stored is None:
+    _check_robot_identity(directory, field.domain, robot)
+    return field
+
+
+def load_field(directory: str | Path, device: str = "cpu") -> Field:
+    """Load any field; a robot field with ``load_robot_field``'s identity check."""
+    field = Field.load(directory, device=device)
+    if isinstance(field.domain, CSpaceDomain):
+        _check_robot_identity(Path(directory), field.domain, None)
+    return field
+
+
+def _check_robot_identity(directory: Path, domain: CSpaceDomain,
+                          robot: str | Path | None) -> None:
+    """InputError unless ``domain`` hashes to the field's stored ``robot_hash`` (``robot``: the
+    TOML the domain was built from, for the message)."""
+    stored = Field.load_metadata(directory).get("robot_hash")
+    if not isinstance(stored, str):
         raise InputError(f"{directory}/{METADATA_FILE}: no 'robot_hash'; retrain with "
                          f"'cspace-geodesic train ROBOT.toml'")
-    now = domain_hash(field.domain)
-    if now != stored:
-        raise InputError(f"{directory}: checkpoint was trained for robot hash {stored}, but its "
-                         f"robot files now hash to {now} (URDF, SRDF or meshes changed); retrain")
+    now = domain_hash(domain)
+    if now == stored:
+        return
     if robot is not None:
-        other = CSpaceDomain.from_toml(robot)
-        theirs = domain_hash(other)
-        if theirs != stored:
-            raise InputError(f"{directory}: checkpoint was trained for robot "
-                             f"{field.domain.name!r} (hash {stored}), not for {robot} "
-                             f"(hash {theirs})")
-    return field
+        raise InputError(f"{directory}: checkpoint was trained for robot {domain.name!r} (hash "
+                         f"{stored}), not for {robot} (hash {now}): its URDF, SRDF, meshes, "
+                         f"joints, limits, held joint values or scene differ")
+    raise InputError(f"{directory}: checkpoint was trained for robot hash {stored}, but its "
+                     f"robot now hashes to {now} (URDF, SRDF or meshes changed); retrain")
