@@ -18,7 +18,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -57,13 +57,18 @@ class TrainResult:
     iterations_per_second: float
     rollbacks: int
     """Divergence rollbacks (NaN or loss jump) taken."""
+    losses: tuple[float, ...] = field(default=(), repr=False)
+    """Total loss of each iteration of the kept weights (the convergence rule's history; a
+    rollback drops the iterations it undoes). Not in ``to_json``."""
     learning_rate: float = float("nan")
     """Final Adam learning rate (halved by each rollback)."""
     resumed_from: int = 0
     """Iteration the run resumed from (0: a fresh start)."""
 
     def to_json(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        del out["losses"]
+        return out
 
 
 class ConvergenceRule:
@@ -182,7 +187,9 @@ def loss_terms(model: GeodesicModel, batch: TrainingBatch, config: TrainConfig
 class RollbackGuard:
     """Divergence rollback: keeps the (model, optimizer) state of the last window boundary;
     a non-finite loss, or one far above the recent mean, restores it with the learning rate
-    halved, at most ``config.max_rollbacks`` times."""
+    halved, at most ``config.max_rollbacks`` times. The loop goes back to that boundary's
+    iteration: the losses of the steps taken after it are dropped from the histories (they
+    belong to the discarded weights), so the convergence rule judges only the weights kept."""
 
     def __init__(self, model: GeodesicModel, optimizer: torch.optim.Optimizer,
                  config: TrainConfig) -> None:
@@ -204,6 +211,12 @@ class RollbackGuard:
         floor = 1e-2  # small losses fluctuate by large factors; only jumps above 100 × 1e-2 count
         return len(rule.losses) >= rule.window and value > self.config.divergence_factor * max(
             rule.recent_mean(), floor)
+
+    @staticmethod
+    def good_iteration(it: int, window: int) -> int:
+        """The iteration of the state kept at iteration ``it``: the last window boundary
+        (``remember`` runs after every ``window``-th step, and a rollback returns to it)."""
+        return it - it % window
 
     def roll_back(self, it: int, value: float) -> None:
         """Restore the good state and halve the learning rate; RuntimeError past the limit."""
@@ -229,6 +242,11 @@ class TermLog:
     def add(self, terms: dict[str, torch.Tensor]) -> None:
         for name in self.values:
             self.values[name].append(float(terms[name].detach()) if name in terms else 0.0)
+
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` iterations (a rollback discards the rest)."""
+        for values in self.values.values():
+            del values[n:]
 
     def final(self, window: int) -> dict[str, float]:
         """Mean of each term over the last ``window`` iterations."""
@@ -303,6 +321,10 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         value = float(loss.detach())
         if guard.diverged(value, rule):
             guard.roll_back(it, value)
+            it = guard.good_iteration(it, config.window)
+            del rule.losses[it:]
+            terms_log.truncate(it)
+            bar.n = it
             continue
         loss.backward()
         optimizer.step()
@@ -324,6 +346,6 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         final_terms=terms_log.final(config.window), seconds=prior_seconds + session,
         iterations_per_second=(it - resumed_from) / session if session > 0 else float("nan"),
         rollbacks=guard.rollbacks, learning_rate=float(optimizer.param_groups[0]["lr"]),
-        resumed_from=resumed_from)
+        resumed_from=resumed_from, losses=tuple(rule.losses))
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result

@@ -66,6 +66,22 @@ def test_nan_loss_rolls_back_and_lowers_the_learning_rate(domains, caplog):
     assert "rolled back" in caplog.text
 
 
+def test_rollback_drops_the_losses_of_the_discarded_steps(domains):
+    """The NaN batch comes at step 15; the state kept is that of step 10 (window 10): steps
+    11-14 are undone, so their losses leave the convergence history, which then holds exactly
+    the losses of the weights the field has."""
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    config = cg.TrainConfig(seed=0, max_iterations=30, min_iterations=30, window=10)
+    _, clean = cg.train_field(d, GOAL, FixedData(data), config, progress=False)
+    _, rolled = cg.train_field(d, GOAL, NanOnce(data, at=15), config, progress=False)
+    assert rolled.rollbacks == 1 and rolled.iterations == len(rolled.losses) == 30
+    assert rolled.losses[:10] == clean.losses[:10]  # the same steps up to the kept state
+    undone = set(clean.losses[10:14])  # what steps 11-14 measured before the rollback undid them
+    assert not undone & set(rolled.losses), "losses of undone steps are still in the history"
+    assert "losses" not in rolled.to_json()
+
+
 def test_same_seed_same_numbers(domains):
     config = cg.TrainConfig(seed=3, max_iterations=20, min_iterations=20)
     a = cg.train_polygon(domains["non_convex"], GOAL, 10, 0.1, config, progress=False)
