@@ -41,6 +41,14 @@ class Robot:
                 lim = self.model.joint_limits(joint)
                 fixed[joint] = 0.0 if lim is None else float(np.clip(0.0, *lim))
         mimics = {j.name: j.mimic.joint for j in self.model.urdf.robot.joints if j.mimic}
+        followers = sorted(j for j, src in mimics.items()
+                           if src in config.joints and j not in config.joints)
+        if followers:  # FK would hold them still while the motion bound moves them
+            raise InputError(f"{config.source}: joint(s) {followers} of {config.urdf.name} "
+                             f"mimic an active joint ({[mimics[j] for j in followers]}); "
+                             f"forward kinematics here does not follow <mimic>, so such a "
+                             f"robot is refused: hold the followed joint in [fixed], or remove "
+                             f"the <mimic> from the URDF")
         for joint, source in mimics.items():  # pytorch-kinematics does not follow <mimic>
             if source in fixed and joint not in config.joints:
                 m = self.model.urdf.joint_map[joint].mimic

@@ -137,3 +137,29 @@ def test_cli_bad_input_writes_nothing(tmp_path, capsys):
                  str(cache)]) == 2
     assert "--free" in capsys.readouterr().err
     assert not cache.exists()
+
+
+def test_a_mimic_of_an_active_joint_is_refused(tmp_path):
+    """FK holds a <mimic> joint still while the motion bound moves it with its source: a robot
+    whose mimic follows an active joint is refused; one following a held joint is built."""
+    urdf = (ROBOTS_DIR / "planar2.urdf").read_text().replace(
+        '  <link name="tool"/>',
+        '  <link name="tool"/>\n  <joint name="finger" type="revolute">\n'
+        '    <parent link="tool"/><child link="finger_link"/>\n'
+        '    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>\n'
+        '    <limit lower="-1" upper="1" effort="1" velocity="1"/>\n'
+        '    <mimic joint="joint2" multiplier="0.5" offset="0"/>\n  </joint>\n'
+        '  <link name="finger_link"><collision><origin xyz="0.1 0 0" rpy="0 0 0"/>\n'
+        '    <geometry><box size="0.2 0.04 0.04"/></geometry></collision></link>')
+    (tmp_path / "planar2.urdf").write_text(urdf)
+    text = (ROBOTS_DIR / "planar2.toml").read_text()
+    (tmp_path / "active.toml").write_text(text)
+    with pytest.raises(InputError, match=r"\['finger'\].*mimic an active joint"):
+        CSpaceDomain.from_toml(tmp_path / "active.toml")
+    held = text.replace('joints = ["joint1", "joint2"]', 'joints = ["joint1"]').replace(
+        "[configurations]", "[fixed]\njoint2 = 0.0\n\n[configurations]").replace(
+        "reach_left = [2.4, -0.6]", "reach_left = [2.4]").replace(
+        "straight_right = [0.0, 0.0]", "straight_right = [0.0]").replace(
+        "folded_down = [-1.5, 2.0]", "folded_down = [-1.5]")
+    (tmp_path / "held.toml").write_text(held)
+    assert CSpaceDomain.from_toml(tmp_path / "held.toml").dim == 1
