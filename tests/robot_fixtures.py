@@ -13,7 +13,12 @@ import torch
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.field.config import TrainConfig
-from cspace_geodesic.training.robot import RobotDataConfig, RobotRun, train_robot
+from cspace_geodesic.training.robot import (
+    ROBOT_TRAIN_CONFIG,
+    RobotDataConfig,
+    RobotRun,
+    train_robot,
+)
 
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
 ROBOT_NAMES = ("planar2", "panda", "ur5")
@@ -41,3 +46,13 @@ def planar2_run(iterations: int = 600) -> RobotRun:
     return train_robot(robot_domain("planar2"), SMALL_RUN,
                        TrainConfig(seed=0, min_iterations=iterations, max_iterations=iterations),
                        cache_dir=CACHE_DIR, progress=False)
+
+
+@cache
+def planar2_default_run(iterations: int = 600) -> RobotRun:
+    """``planar2_run`` with the robot training defaults (``ROBOT_TRAIN_CONFIG``: Soner weight
+    100), what ``train ROBOT.toml`` uses."""
+    config = ROBOT_TRAIN_CONFIG.replace(seed=0, min_iterations=iterations,
+                                        max_iterations=iterations)
+    return train_robot(robot_domain("planar2"), SMALL_RUN, config, cache_dir=CACHE_DIR,
+                       progress=False)

@@ -53,19 +53,25 @@ def test_planar_normals_agree_with_finite_differences(planar_boundary):
     assert np.mean(cos > 0.99) >= 0.95, np.sort(cos)[:10]
 
 
-@pytest.mark.parametrize("name", ["panda", "ur5"])
-def test_arm_boundary_samples_and_normals(name):
+@pytest.mark.parametrize("name, agree", [("panda", 12 / 12), ("ur5", 12 / 14)])
+def test_arm_boundary_samples_and_normals(name, agree):
+    """Obstacle-side normals against central finite differences of the FCL clearance, on these
+    40 seeded samples: measured cos > 0.99 for 12 of 12 (panda) and 12 of 14 (ur5, the other two
+    at 0.95, where the closest pair of features changes within the difference step); the
+    benchmark's larger sample (docs/robots-and-scenes.md) has 100 % and 99 %. Allowed: one
+    point fewer than measured, and none below cos 0.9."""
     dom = robot_domain(name)
-    p, n = dom.sample_boundary(12, np.random.default_rng(6))
-    assert p.shape == n.shape == (12, dom.dim)
+    p, n = dom.sample_boundary(40, np.random.default_rng(6))
+    assert p.shape == n.shape == (40, dom.dim)
     assert dom.contains(p).all()
     obs = ~dom.last_boundary_on_limits
-    assert obs.any()
+    assert obs.sum() >= 10
     assert not dom.contains(p[obs] - 1e-3 * n[obs]).any()
-    cos = [fd_clearance_gradient(dom.robot.collision, q) @ m
-           / np.linalg.norm(fd_clearance_gradient(dom.robot.collision, q))
-           for q, m in zip(p[obs], n[obs], strict=True)]
-    assert np.mean(np.array(cos) > 0.99) >= 0.75
+    cos = np.array([fd_clearance_gradient(dom.robot.collision, q) @ m
+                    / np.linalg.norm(fd_clearance_gradient(dom.robot.collision, q))
+                    for q, m in zip(p[obs], n[obs], strict=True)])
+    assert np.mean(cos > 0.99) >= agree - 1 / len(cos) - 1e-9, np.sort(cos)
+    assert cos.min() > 0.9, np.sort(cos)
 
 
 def test_segment_validity():

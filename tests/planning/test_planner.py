@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
-from robot_fixtures import planar2_run, robot_domain
+from robot_fixtures import planar2_default_run, planar2_run, robot_domain
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.field import Field
@@ -32,25 +33,29 @@ def test_short_training_cuts_the_error_against_fmm(run, fmm):
     assert 0 < after.mean_distance_relative < 0.1
 
 
-def test_successful_plans_are_collision_free_at_4x_finer_resolution(run):
-    domain = run.field.domain
-    planner = NeuralPlanner(run.field)
-    certified = domain.resolution / planner.config.certify_subdivision
-    fine = CSpaceDomain(domain.robot, resolution=certified / 4)
+def test_plans_succeed_and_every_segment_is_certified():
+    """With the robot defaults (Soner weight 100), 600 iterations and 6 data paths, raw descent
+    reaches the goal from 10 of these 12 starts (measured; 33 of 36 over seeds 3-5; the README's
+    full planar2 run: 90 %): at least 9 must. Every segment of every path, failed ones
+    included (descent stops before a segment it cannot certify), passes the planner's own
+    certification and a check 4x finer than it."""
+    field = planar2_default_run().field
+    domain = field.domain
+    planner = NeuralPlanner(field)
+    sub = planner.config.certify_subdivision
+    fine = CSpaceDomain(domain.robot, resolution=domain.resolution / sub / 4)
     starts = domain.sample_interior(12, np.random.default_rng(3))
     results = [planner.plan(s) for s in starts]
     wins = [r for r in results if r.success]
-    assert len(wins) >= 3, [r.failure for r in results]
+    assert len(wins) >= 9, [r.failure for r in results]
     for r in wins:
-        assert fine.segment_valid(r.path[:-1], r.path[1:]).all()
-        np.testing.assert_allclose(r.path[-1], run.field.goal)
+        np.testing.assert_allclose(r.path[-1], field.goal)
         assert r.failure is None and not r.repaired
     for r, s in zip(results, starts, strict=True):
         np.testing.assert_allclose(r.path[0], s)
-        if not r.success:  # failed plans still only hold certified segments
-            assert isinstance(r.failure, Failure)
-            assert fine.segment_valid(r.path[:-1], r.path[1:]).all() or r.failure == \
-                Failure.COLLISION
+        assert r.success or isinstance(r.failure, Failure)
+        assert first_invalid_segment(domain, r.path, sub, prove=True) is None, r.failure
+        assert fine.segment_valid(r.path[:-1], r.path[1:]).all(), r.failure
 
 
 def test_plan_near_the_goal_and_json(run):

@@ -27,7 +27,10 @@ def test_path_is_valid_and_not_shorter_than_fmm(planar, planner):
     cell = np.max(np.ptp(domain.bounds, axis=0)) / 127
     d_fmm = float(fmm(start[None])[0])
     assert r.length >= d_fmm - 2 * cell, (r.length, d_fmm)
-    assert r.length < 2.0 * d_fmm  # and a sensible path, not a wild detour
+    # and a sensible path: RRTConnect is not optimal and takes either way round the obstacles,
+    # simplified; measured over seeds 0-39: 0.98-1.07 x FMM one way, 1.36-1.42 x the other.
+    # RRT* (asymptotically optimal, 2 s): 0.98-1.04 x over seeds 0-5. Below 1 is FMM's grid.
+    assert r.length < {"RRTConnect": 1.5, "RRTstar": 1.2}[planner] * d_fmm, (r.length, d_fmm)
     assert set(r.to_json()) >= {"exact", "approximate", "path", "length", "seconds", "status"}
 
 
