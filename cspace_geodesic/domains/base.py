@@ -47,17 +47,18 @@ class Domain(ABC):
         """
 
     @property
+    @abstractmethod
     def resolution(self) -> float | None:
         """Largest gap between the points at which ``segment_valid`` checks a segment; None
-        (the default) when it checks segments exactly (polygons)."""
-        return None
+        when it checks segments exactly (polygons). Abstract, like ``prove_segments``: a
+        domain (or a view wrapping one) that does not say what it can certify is an error,
+        not a silent exact or unproven certification."""
 
+    @abstractmethod
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Which segments a[i]→b[i] ([N, dim] each, already accepted by the point checks) are
-        proven free between the points, bool [N]. Default: all of them, nothing to prove (an
-        exact domain's ``segment_valid`` has decided; a domain without a proof keeps its
-        sampled answer). Robots override it (robot/segment_proof.py)."""
-        return np.ones(len(a), dtype=bool)
+        proven free between the points, bool [N]. An exact domain has nothing to prove (its
+        ``segment_valid`` has decided: all True); robots prove (robot/segment_proof.py)."""
 
     def why_not_free(self, q: np.ndarray) -> str | None:
         """None when the point q [dim] is in the domain, else why not (robots name the joint

@@ -66,6 +66,15 @@ class PolygonDomain(Domain):
         return 2
 
     @property
+    def resolution(self) -> None:
+        """None: ``segment_valid`` is exact (shapely)."""
+        return None
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """All True: the exact ``segment_valid`` has decided, there is nothing to prove."""
+        return np.ones(len(a), dtype=bool)
+
+    @property
     def bounds(self) -> np.ndarray:
         return self._bounds.copy()
 

@@ -91,7 +91,14 @@ class Walled(Domain):
     def sample_boundary(self, n: int, rng: np.random.Generator):
         raise NotImplementedError
 
-    def to_metadata(self) -> dict:
+    @property
+    def resolution(self) -> float | None:
+        return None  # segment_valid is exact
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.ones(len(a), dtype=bool)  # nothing to prove after an exact check
+
+    def to_metadata(self, folder=None) -> dict:
         return {"kind": "walled"}
 
 
@@ -178,3 +185,18 @@ def test_banked_domain_certifies_as_its_robot(planar2) -> None:
     np.testing.assert_array_equal(certify_segments(banked, a, b, 4, True),
                                   certify_segments(planar2, a, b, 4, True))
     assert banked.why_not_free([0.8, 0.2]) == planar2.why_not_free([0.8, 0.2])
+
+
+def test_a_domain_that_does_not_say_what_it_certifies_cannot_be_built() -> None:
+    """A view that forgets to forward ``resolution`` or ``prove_segments`` would be certified
+    exactly (1x point checks) or unproven without a word; it is a TypeError instead."""
+
+    class NoResolution(Walled):
+        resolution = Domain.resolution
+
+    class NoProof(Walled):
+        prove_segments = Domain.prove_segments
+
+    for cls in (NoResolution, NoProof):
+        with pytest.raises(TypeError, match="abstract"):
+            cls()
