@@ -50,13 +50,23 @@ def test_plan_round_trip(trained, tmp_path, capsys):
         assert bool(z["success"]) and z["path"].shape[1] == 2
         np.testing.assert_allclose(z["path"][0], [2.3, -0.5])
         np.testing.assert_allclose(z["path"][-1], [2.4, -0.6])
-    # a far start with the OMPL repair: always a path, and the repair is reported if used
+    # a far start: this short training's descent fails there (exit code 1) ...
+    raw = tmp_path / "raw.npz"
+    rc = main(["plan", str(trained), "--start", "straight_right", "--out", str(raw)])
+    text = capsys.readouterr().out
+    assert rc == 1 and "failed (" in text, text
+    with np.load(raw) as z:
+        failure = str(z["failure"])
+        assert not bool(z["success"]) and not bool(z["repaired"]) and failure
+    # ... and --hybrid repairs it with OMPL, which the output and the file report
     rc = main(["plan", str(trained), "--start", "straight_right", "--hybrid",
                "--goal", "reach_left"])
     text = capsys.readouterr().out
-    assert rc == 0 and (trained / "path.npz").is_file()
+    assert rc == 0 and f"OMPL repair used after descent failed ({failure})" in text, text
     with np.load(trained / "path.npz") as z:
-        assert bool(z["success"]) == ("OMPL repair used" in text or z["failure"] == "")
+        assert bool(z["success"]) and bool(z["repaired"]) and str(z["failure"]) == ""
+        np.testing.assert_allclose(z["path"][0], [0.0, 0.0])
+        np.testing.assert_allclose(z["path"][-1], [2.4, -0.6])
 
 
 def test_compare_writes_table(trained, tmp_path, capsys):
