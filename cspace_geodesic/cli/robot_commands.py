@@ -46,7 +46,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     pl.add_argument("--hybrid", action="store_true",
                     help="repair a failed descent with OMPL RRTConnect (reported)")
     pl.add_argument("--robot", type=Path, default=None,
-                    help="refuse the field unless it was trained for this robot config")
+                    help="build the robot from this config (refused unless it is the free space "
+                         "the field was trained for)")
     pl.add_argument("--out", type=Path, default=None, help="output .npz (default DIR/path.npz)")
 
 
@@ -62,7 +63,8 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
     co.add_argument("--workers", type=int, default=1,
                     help="parallel workers for the optimal planner's queries (default 1)")
     co.add_argument("--robot", type=Path, default=None,
-                    help="refuse the field unless it was trained for this robot config")
+                    help="build the robot from this config (refused unless it is the free space "
+                         "the field was trained for)")
     co.add_argument("--out", type=Path, default=None,
                     help="folder for compare.json and compare.md (default DIR)")
     co.add_argument("--quiet", action="store_true", help="no per-query progress")
