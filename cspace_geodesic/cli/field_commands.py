@@ -29,12 +29,13 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--goal", default=None, help="goal point, e.g. -0.5,0.5 (required for a "
                                                  "polygon; a robot's default is its config goal, "
                                                  "or give a configuration name)")
-    tr.add_argument("--data", default="0", help="polygon: number of exact data points, or 'inf'")
+    tr.add_argument("--data", default=None,
+                    help="polygon: number of exact data points (default 0), or 'inf'")
     tr.add_argument("--paths", type=int, default=None,
                     help="robot: number of OMPL shortest paths for the data (default 10)")
     tr.add_argument("--path-budget", type=float, default=None,
                     help="robot: OMPL RRT* time per path in s (default 2)")
-    tr.add_argument("--path-planner", default="RRTstar",
+    tr.add_argument("--path-planner", default=None,
                     help="robot: OMPL planner of the data paths (default RRTstar)")
     tr.add_argument("--first-solution", action="store_true",
                     help="robot: stop each OMPL data path at its first solution, then simplify")
@@ -42,13 +43,15 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                     help="robot: free configurations in the bank (default 20000)")
     tr.add_argument("--boundary", type=int, default=None,
                     help="robot: boundary points in the bank (default 10000)")
-    tr.add_argument("--workers", type=int, default=1,
+    tr.add_argument("--workers", type=int, default=None,
                     help="robot: parallel OMPL workers for the data (default 1)")
     tr.add_argument("--ray", default=None, metavar="ADDRESS",
                     help="robot: run OMPL data on Ray ('local', 'auto' or an address)")
     tr.add_argument("--cache-dir", type=Path, default=None,
                     help="robot: cache of banks and OMPL paths (default $CSPACE_GEODESIC_CACHE)")
-    tr.add_argument("--noise", type=float, default=0.0, help="noise level η of the data")
+    tr.add_argument("--noise", type=float, default=None,
+                    help="noise level η of the data (default 0; a polygon needs --data N > 0, "
+                         "a robot --paths K > 0)")
     tr.add_argument("--seed", type=int, default=None, help="seed (default: config's, 0)")
     tr.add_argument("--out", type=Path, default=None, help="output folder (default runs/NAME)")
     tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
@@ -93,7 +96,11 @@ def command_train(args: argparse.Namespace) -> None:
 
         return train_robot_command(args, train_config_from_args(args, ROBOT_TRAIN_CONFIG))
     for flag, value in (("--paths", args.paths), ("--path-budget", args.path_budget),
+                        ("--path-planner", args.path_planner),
+                        ("--first-solution", args.first_solution or None),
                         ("--free", args.free), ("--boundary", args.boundary),
+                        ("--workers", args.workers), ("--ray", args.ray),
+                        ("--cache-dir", args.cache_dir),
                         ("--all-pairs", args.all_pairs or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")
@@ -109,22 +116,30 @@ def command_train(args: argparse.Namespace) -> None:
     goal = parse_point(args.goal, "--goal")
     if goal.shape != (domain.dim,):
         raise InputError(f"--goal: expected {domain.dim} numbers, got {len(goal)}")
-    data_size = parse_data_size(args.data)
+    data_size = parse_data_size("0" if args.data is None else args.data)
+    if args.noise is not None and data_size is None:
+        raise InputError("--noise: --data inf trains on fresh exact distances, there is no data "
+                         "to corrupt; give --data N or drop --noise")
+    if args.noise is not None and data_size == 0:
+        raise InputError("--noise: --data 0 has no data points to corrupt; give --data N > 0 or "
+                         "drop --noise")
+    noise = 0.0 if args.noise is None else args.noise
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"
-    run = train_polygon(domain, goal, data_size, args.noise, config, progress=not args.quiet,
+    run = train_polygon(domain, goal, data_size, noise, config, progress=not args.quiet,
                         checkpoint_dir=checkpoints, resume=args.resume)
     # write everything into a fresh folder beside OUT, then move the files in: never half-written
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
         staging = Path(tmp)
-        run.field.save(staging, extra={"data": {"size": data_size, "noise": args.noise},
+        run.field.save(staging, extra={"data": {"size": data_size, "noise": noise},
                                        "train_result": run.result.to_json()})
         write_json(staging / "metrics.json", {"metrics": run.metrics.to_json(),
                                               "train": run.result.to_json()})
         if run.dataset is not None:
             run.dataset.save(staging / "data.npz")
-        title = (f"{domain.name}, data={args.data}, η={args.noise}, seed={config.seed}: "
+        size = "inf" if data_size is None else data_size
+        title = (f"{domain.name}, data={size}, η={noise}, seed={config.seed}: "
                  f"e_distance={run.metrics.e_distance:.3f}")
         save_field_figure(staging / "field.png", run.field, run.dataset, run.reference, title)
         for item in staging.iterdir():

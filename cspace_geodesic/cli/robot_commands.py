@@ -84,21 +84,34 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
     from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 
-    if args.data != "0":
+    if args.data is not None:
         raise InputError("--data is for polygon domains; a robot's data are OMPL paths: --paths K")
-    if args.workers < 1:
-        raise InputError(f"--workers: expected a count >= 1, got {args.workers}")
+    for flag, n in (("--free", args.free), ("--boundary", args.boundary),
+                    ("--workers", args.workers)):
+        if n is not None and n < 1:  # 0 is not "the default": leave the flag out for that
+            raise InputError(f"{flag}: expected a count >= 1, got {n}")
+    if args.paths == 0:
+        for flag, value in (("--path-planner", args.path_planner),
+                            ("--first-solution", args.first_solution or None),
+                            ("--path-budget", args.path_budget), ("--workers", args.workers),
+                            ("--ray", args.ray), ("--noise", args.noise)):
+            if value is not None:
+                raise InputError(f"{flag}: --paths 0 plans no OMPL paths, so {flag} would do "
+                                 f"nothing; give --paths K > 0 or drop {flag}")
     domain = CSpaceDomain.from_toml(args.domain)
     goal = _robot_goal(domain, args.goal)
     data = PathDataConfig(paths=10 if args.paths is None else args.paths,
                           budget=2.0 if args.path_budget is None else args.path_budget,
-                          planner=args.path_planner, first_solution=args.first_solution,
+                          planner=args.path_planner or "RRTstar",
+                          first_solution=args.first_solution,
                           seed=train.seed)
-    config = RobotDataConfig(n_free=args.free or 20_000, n_boundary=args.boundary or 10_000,
-                              bank_seed=train.seed, noise=args.noise, data=data)
+    config = RobotDataConfig(n_free=20_000 if args.free is None else args.free,
+                              n_boundary=10_000 if args.boundary is None else args.boundary,
+                              bank_seed=train.seed,
+                              noise=0.0 if args.noise is None else args.noise, data=data)
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"
-    run = train_robot(domain, config, train, goal, args.workers, args.ray, args.cache_dir,
+    run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,
                       progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume)
     metrics = fmm_metrics(run.field) if domain.dim <= 2 else None
     figure = None
@@ -167,9 +180,13 @@ def command_compare(args: argparse.Namespace) -> int:
                  else None)
     result = compare(field, config, reference=reference, workers=args.workers,
                      progress=not args.quiet)
-    command = (f"cspace-geodesic compare {shlex.quote(str(args.directory))} --queries "
-               f"{args.queries} --ompl-budget {args.ompl_budget:g} --optimal-planner "
-               f"{args.optimal_planner} --seed {args.seed}")
+    words = ["cspace-geodesic", "compare", str(args.directory), "--queries", str(args.queries),
+             "--ompl-budget", repr(args.ompl_budget), "--optimal-planner", args.optimal_planner,
+             "--seed", str(args.seed), "--workers", str(args.workers)]
+    for flag, path in (("--robot", args.robot), ("--out", args.out)):
+        if path is not None:
+            words += [flag, str(path)]
+    command = shlex.join(words)  # every flag that decides the result or where it goes
     js, md = result.save(args.out or args.directory, command)
     print(result.markdown())
     print(f"-> {js}, {md}")

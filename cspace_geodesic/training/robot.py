@@ -89,7 +89,8 @@ class RobotRun:
             self.data.dataset.save(staging / "data.npz")
             counts = np.array([len(p) for p in self.data.paths], dtype=np.int64)
             with open(staging / "paths.npz", "wb") as fh:
-                np.savez(fh, vertices=np.concatenate(self.data.paths), counts=counts)
+                np.savez(fh, vertices=np.concatenate(self.data.paths) if self.data.paths else
+                         np.zeros((0, self.field.dim)), counts=counts)
             write_json(staging / "train.json", summary)
             if metrics is not None:
                 write_json(staging / "metrics.json", metrics)

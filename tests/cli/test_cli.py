@@ -110,3 +110,31 @@ def test_corrupted_checkpoint(trained, tmp_path, capsys):
     (broken / "model.pt").write_bytes((trained / "model.pt").read_bytes())
     (broken / "model.json").write_text("{ half")
     run_fails(["query", str(broken), str(tmp_path / "p.npy")], capsys, "corrupted metadata")
+
+
+@pytest.mark.parametrize("extra, flag", [
+    (["--path-planner", "RRTConnect"], "--path-planner"),
+    (["--first-solution"], "--first-solution"),
+    (["--workers", "2"], "--workers"),
+    (["--workers", "1"], "--workers"),
+    (["--ray", "local"], "--ray"),
+    (["--cache-dir", "cache"], "--cache-dir"),
+])
+def test_robot_only_flags_are_refused_on_a_polygon(tmp_path, capsys, extra, flag):
+    out = tmp_path / "out"
+    run_fails(["train", "non_convex", "--goal", "-0.5,0.5", "--data", "5", *extra, "--out",
+               str(out), "--max-iterations", "2", "--quiet"], capsys,
+              f"{flag} is for robot configs (ROBOT.toml), not non_convex")
+    assert not out.exists() and not (tmp_path / "cache").exists()
+
+
+@pytest.mark.parametrize("data, why", [
+    ("inf", "--data inf trains on fresh exact distances"),
+    ("0", "--data 0 has no data points"),
+])
+def test_noise_without_data_points_is_refused(tmp_path, capsys, data, why):
+    out = tmp_path / "out"
+    run_fails(["train", "non_convex", "--goal", "-0.5,0.5", "--data", data, "--noise", "0.1",
+               "--out", str(out), "--max-iterations", "2", "--quiet"], capsys,
+              f"--noise: {why}")
+    assert not out.exists()

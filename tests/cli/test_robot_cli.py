@@ -1,6 +1,7 @@
 """The robot pipeline on the command line: train ROBOT.toml, plan, compare, and bad input."""
 
 import json
+import shlex
 import shutil
 
 import numpy as np
@@ -153,3 +154,60 @@ def test_train_bad_input_writes_nothing(tmp_path, capsys, extra, message):
 def test_paths_flag_is_for_robots(tmp_path, capsys):
     run_fails(["train", "convex", "--goal", "0,0", "--paths", "3", "--out", str(tmp_path / "o")],
               capsys, "robot configs")
+
+
+@pytest.mark.parametrize("flag", ["--free", "--boundary"])
+def test_zero_bank_size_is_refused_not_the_default(tmp_path, capsys, flag):
+    out = tmp_path / "out"
+    argv = ["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--out", str(out)]
+    argv[argv.index(flag) + 1] = "0"
+    run_fails(argv, capsys, f"{flag}: expected a count >= 1, got 0")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("extra", [
+    ["--path-planner", "RRTConnect"], ["--first-solution"], ["--path-budget", "1"],
+    ["--workers", "2"], ["--ray", "local"], ["--noise", "0.1"],
+])
+def test_path_flags_with_no_paths_are_refused(tmp_path, capsys, extra):
+    out = tmp_path / "out"
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), "--paths", "0", *extra, "--free",
+               "2000", "--boundary", "1000", "--max-iterations", "2", "--cache-dir",
+               str(CACHE_DIR), "--quiet", "--out", str(out)], capsys,
+              f"{extra[0]}: --paths 0 plans no OMPL paths")
+    assert not out.exists()
+
+
+def test_data_is_refused_on_a_robot_even_when_zero(tmp_path, capsys):
+    out = tmp_path / "out"
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--data", "0", "--out",
+               str(out)], capsys, "--data is for polygon domains")
+    assert not out.exists()
+
+
+def test_compare_rerun_command_keeps_every_flag(trained, tmp_path, capsys):
+    from cspace_geodesic.cli.app import build_parser
+
+    same = tmp_path / "same.toml"
+    same.write_text((ROBOTS_DIR / "planar2.toml").read_text().replace(
+        'urdf = "planar2.urdf"', f'urdf = "{ROBOTS_DIR / "planar2.urdf"}"'))
+    out = tmp_path / "my results"
+    argv = ["compare", str(trained), "--queries", "1", "--ompl-budget", "0.1", "--seed", "3",
+            "--workers", "2", "--robot", str(same), "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    command = json.loads((out / "compare.json").read_text())["command"]
+    assert f"Re-run: `{command}`" in (out / "compare.md").read_text()
+    words = shlex.split(command)
+    assert words[0] == "cspace-geodesic"
+    again, asked = build_parser().parse_args(words[1:]), build_parser().parse_args(argv)
+    assert {k: v for k, v in vars(again).items() if k != "quiet"} == \
+        {k: v for k, v in vars(asked).items() if k != "quiet"}
+
+
+def test_train_with_no_paths_saves_an_empty_paths_file(tmp_path):
+    out = tmp_path / "out"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), "--paths", "0", "--free", "2000",
+                 "--boundary", "1000", "--max-iterations", "2", "--cache-dir", str(CACHE_DIR),
+                 "--quiet", "--out", str(out)]) == 0
+    with np.load(out / "paths.npz") as z:
+        assert z["vertices"].shape == (0, 2) and len(z["counts"]) == 0
