@@ -38,25 +38,26 @@ def add_view_parser(sub: argparse._SubParsersAction) -> None:
                     help="with --start: repair a failed descent with OMPL (reported)")
     vw.add_argument("--compare-ompl", action="store_true",
                     help="also plan with OMPL from the same start: a translucent ghost robot")
-    vw.add_argument("--ompl-planner", default="RRTConnect",
+    vw.add_argument("--ompl-planner", default=None,
                     help="OMPL planner of --compare-ompl (default RRTConnect)")
-    vw.add_argument("--ompl-budget", type=float, default=5.0,
+    vw.add_argument("--ompl-budget", type=float, default=None,
                     help="its time budget in s (default 5)")
     vw.add_argument("--html", type=Path, default=None,
                     help="write a self-contained static HTML replay instead of serving it")
     vw.add_argument("--figure", type=Path, default=None,
                     help="write the 2D figure (polygon domains, 2-joint robots) as a PNG")
-    vw.add_argument("--port", type=int, default=7000,
+    vw.add_argument("--port", type=int, default=None,
                     help="live mode: web port (default 7000; the next free one if taken)")
-    vw.add_argument("--speed", type=float, default=1.0,
+    vw.add_argument("--speed", type=float, default=None,
                     help="replay speed in rad/s of joint motion (default 1)")
-    vw.add_argument("--geometry", default="visual",
+    vw.add_argument("--geometry", default=None,
                     help="robot drawn with its 'visual' meshes (default) or 'collision' shapes")
     vw.add_argument("--ee-link", default=None,
                     help="link whose trace is drawn (default: the tip after the last joint)")
     vw.add_argument("--robot", type=Path, default=None,
                     help="refuse the field unless it was trained for this robot config")
-    vw.add_argument("--seed", type=int, default=0, help="seed of OMPL and the figure's samples")
+    vw.add_argument("--seed", type=int, default=None,
+                    help="seed of --compare-ompl and of --figure's samples (default 0)")
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def command_view(args: argparse.Namespace) -> int:
     """Run ``view``: see the module docstring."""
     from cspace_geodesic.training.robot import load_robot_field
 
-    if not 0 < args.port < 65536:
+    if args.port is not None and not 0 < args.port < 65536:
         raise InputError(f"--port: expected a port in 1..65535, got {args.port}")
     for flag, out in (("--html", args.html), ("--figure", args.figure)):
         if out is not None and out.is_dir():
@@ -97,6 +98,7 @@ def command_view(args: argparse.Namespace) -> int:
                          f"{field.domain.name!r} has {field.dim}")
     if args.hybrid and args.path is not None:
         raise InputError("--hybrid plans from --start; a --path file is replayed as it is")
+    refuse_unused_view_flags(args, is_robot)
     config = None
     if is_robot:
         from cspace_geodesic.viz.replay import ReplayConfig
@@ -127,6 +129,38 @@ def command_view(args: argparse.Namespace) -> int:
     if args.figure is not None:
         return 0
     return serve_live(args, robot, field, plan, config)
+
+
+VIEW_DEFAULTS = {"ompl_planner": "RRTConnect", "ompl_budget": 5.0, "port": 7000, "speed": 1.0,
+                 "geometry": "visual", "seed": 0}
+"""What the flags left out (None) mean; a flag given where it does nothing is refused."""
+
+
+def refuse_unused_view_flags(args: argparse.Namespace, is_robot: bool) -> None:
+    """An InputError for a flag that this view would ignore; then fill in the defaults."""
+    replay = is_robot and (args.html is not None or args.figure is None)
+    live = replay and args.html is None
+    if not args.compare_ompl:
+        for flag, value in (("--ompl-planner", args.ompl_planner),
+                            ("--ompl-budget", args.ompl_budget)):
+            if value is not None:
+                raise InputError(f"{flag}: only --compare-ompl plans with OMPL; add "
+                                 f"--compare-ompl or drop {flag}")
+    if args.port is not None and not live:
+        raise InputError("--port: only the live meshcat server (a robot field, no --html, no "
+                         "--figure) uses a port; drop --port")
+    if not replay:
+        for flag, value in (("--speed", args.speed), ("--geometry", args.geometry),
+                            ("--ee-link", args.ee_link)):
+            if value is not None:
+                raise InputError(f"{flag}: only a meshcat replay of a robot (--html, or live) "
+                                 f"uses it; a --figure alone has none, drop {flag}")
+    if args.seed is not None and not (args.compare_ompl or args.figure is not None):
+        raise InputError("--seed: only --compare-ompl and --figure draw random numbers; "
+                         "drop --seed")
+    for name, value in VIEW_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
 
 
 def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:

@@ -157,3 +157,31 @@ def test_live_mode_serves_on_the_next_free_port_until_ctrl_c():
     assert proc.returncode == 0 and "stopped" in rest.decode()
     with pytest.raises(OSError):
         urllib.request.urlopen(url, timeout=2)  # the server went with it
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--ompl-planner", "RRTstar"], "--ompl-planner: only --compare-ompl plans with OMPL"),
+    (["--ompl-budget", "1"], "--ompl-budget: only --compare-ompl plans with OMPL"),
+    (["--port", "7001"], "--port: only the live meshcat server"),
+    (["--seed", "3"], "--seed: only --compare-ompl and --figure draw random numbers"),
+])
+def test_robot_flags_that_would_do_nothing_are_refused(tmp_path, capsys, extra, message):
+    html = tmp_path / "x.html"
+    fails(["view", str(panda_dir()), "--start", "ready", "--html", str(html), *extra], capsys,
+          message)
+    assert not html.exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--speed", "2"], "--speed: only a meshcat replay"),
+    (["--geometry", "collision"], "--geometry: only a meshcat replay"),
+    (["--ee-link", "link2"], "--ee-link: only a meshcat replay"),
+    (["--port", "7001"], "--port: only the live meshcat server"),
+])
+def test_figure_only_flags_that_would_do_nothing_are_refused(tmp_path, capsys, extra, message):
+    for directory in (planar2_dir(), polygon_dir()):
+        png = tmp_path / "f.png"
+        start = "straight_right" if directory == planar2_dir() else "0.5,-0.5"
+        fails(["view", str(directory), "--start", start, "--figure", str(png), *extra], capsys,
+              message)
+        assert not png.exists()
