@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,17 +47,18 @@ class Domain(ABC):
         """
 
     @property
+    @abstractmethod
     def resolution(self) -> float | None:
         """Largest gap between the points at which ``segment_valid`` checks a segment; None
-        (the default) when it checks segments exactly (polygons)."""
-        return None
+        when it checks segments exactly (polygons). Abstract, like ``prove_segments``: a
+        domain (or a view wrapping one) that does not say what it can certify is an error,
+        not a silent exact or unproven certification."""
 
+    @abstractmethod
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Which segments a[i]→b[i] ([N, dim] each, already accepted by the point checks) are
-        proven free between the points, bool [N]. Default: all of them, nothing to prove (an
-        exact domain's ``segment_valid`` has decided; a domain without a proof keeps its
-        sampled answer). Robots override it (robot/segment_proof.py)."""
-        return np.ones(len(a), dtype=bool)
+        proven free between the points, bool [N]. An exact domain has nothing to prove (its
+        ``segment_valid`` has decided: all True); robots prove (robot/segment_proof.py)."""
 
     def why_not_free(self, q: np.ndarray) -> str | None:
         """None when the point q [dim] is in the domain, else why not (robots name the joint
@@ -70,8 +72,10 @@ class Domain(ABC):
         raise InputError(f"domain {self.name!r} cannot measure distances to its obstacles")
 
     @abstractmethod
-    def to_metadata(self) -> dict[str, Any]:
-        """A JSON-serialisable description; ``domain_from_metadata`` rebuilds from it."""
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
+        """A JSON-serialisable description; ``domain_from_metadata`` rebuilds from it.
+        ``folder``: where it is written, so that file references can be stored relative to
+        it."""
 
 
 def rejection_sample(

@@ -57,13 +57,22 @@ class PolygonDomain(Domain):
         """Rebuild from ``to_metadata()`` output."""
         return cls(polygon_from_geojson(meta["geometry"], "checkpoint metadata"), meta["name"])
 
-    def to_metadata(self) -> dict[str, Any]:
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
         return {"kind": "polygon", "name": self.name, "geometry": mapping(self.polygon)}
 
     # --- Domain interface ---------------------------------------------------------------
     @property
     def dim(self) -> int:
         return 2
+
+    @property
+    def resolution(self) -> None:
+        """None: ``segment_valid`` is exact (shapely)."""
+        return None
+
+    def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """All True: the exact ``segment_valid`` has decided, there is nothing to prove."""
+        return np.ones(len(a), dtype=bool)
 
     @property
     def bounds(self) -> np.ndarray:

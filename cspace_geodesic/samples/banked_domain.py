@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -101,8 +102,8 @@ class BankedDomain(Domain):
                 self._clearance[k] = float(c)
         return np.array([self._clearance[k] for k in keys])
 
-    def to_metadata(self) -> dict[str, Any]:
-        return self.inner.to_metadata()
+    def to_metadata(self, folder: Path | None = None) -> dict[str, Any]:
+        return self.inner.to_metadata(folder)
 
 
 def _obstacle_rows(bank: SampleBank) -> SampleBank:
