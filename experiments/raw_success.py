@@ -100,6 +100,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--delta", type=float, default=0.03, help="workspace margin (m)")
     p.add_argument("--taper", type=float, default=0.5,
                    help="distance from the goal over which the margin tapers (rad)")
+    p.add_argument("--no-hybrid", action="store_true",
+                   help="skip the OMPL repair of failed descents (the slowest part of a lever)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
     p.add_argument("--out", type=Path, default=None, help="results folder")
     args = p.parse_args(argv)
@@ -181,8 +183,9 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     t0 = time.perf_counter()
     raw = planner.plan_batch(starts)
     plan_seconds = time.perf_counter() - t0
-    hybrid = [r if r.success else planner.plan_hybrid(s, raw=r)
-              for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
+    hybrid = None if args.no_hybrid else [
+        r if r.success else planner.plan_hybrid(s, raw=r)
+        for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
     slid = NeuralPlanner(run.field, replace(descent, slide=True)).plan_batch(starts)
     own = np.array([p[0] for p in run.data.paths[:config.data.paths]])
     self_ok = [r.success for r in planner.plan_batch(own)]
@@ -194,7 +197,8 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
             cut.append(float(np.linalg.norm(r.path[-1] - goal)))
     ratios = [r.length / b for r, b in zip(raw, best, strict=True) if r.success and np.isfinite(b)]
     row = {"lever": lever, "raw_success": float(np.mean([r.success for r in raw])),
-           "hybrid_success": float(np.mean([r.success for r in hybrid])),
+           "hybrid_success": None if hybrid is None else float(np.mean([r.success
+                                                                         for r in hybrid])),
            "slide_success": float(np.mean([r.success for r in slid])),
            "failures": failures, "failure_goal_distance_median": _median(cut),
            "failure_goal_distances": cut,
@@ -207,6 +211,10 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
         m = fmm_metrics(run.field)
         row["mean_distance_relative"] = m.mean_distance_relative
     return row
+
+
+def _percent(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:.0f}%"
 
 
 def _median(values: list[float]) -> float | None:
@@ -225,7 +233,7 @@ def markdown(robot: str, rows: list[dict], command: str, queries: int) -> str:
         cut = r["failure_goal_distance_median"]
         ratio = r["median_length_ratio"]
         lines.append(
-            f"| {r['lever']} | {100 * r['raw_success']:.0f}% | {100 * r['hybrid_success']:.0f}% "
+            f"| {r['lever']} | {100 * r['raw_success']:.0f}% | {_percent(r['hybrid_success'])} "
             f"| {100 * r['slide_success']:.0f}% | {r['failures'] or '–'} | "
             f"{'–' if cut is None else f'{cut:.2f}'} | "
             f"{100 * r['self_consistency']:.0f}% of {r['self_consistency_of']} | "
@@ -280,15 +288,16 @@ def main(argv: list[str] | None = None) -> None:
         key = row_key({"data": config, "train": train, "descent": descent,
                        "queries": args.queries, "robot": domain.name})
         file = out / f"{lever}.json"
-        if file.is_file() and json.loads(file.read_text()).get("key") == key:
-            row = json.loads(file.read_text())
+        stored = json.loads(file.read_text()) if file.is_file() else {}
+        if stored.get("key") == key and (args.no_hybrid or stored["hybrid_success"] is not None):
+            row = stored
         else:
             print(f"[{domain.name}] lever {lever} ...", flush=True)
             row = {**evaluate(args, lever, domain, starts, best_arr), "key": key,
                    "command": command}
             write_json(file, row)
         print(f"[{domain.name}] {lever}: raw {100 * row['raw_success']:.0f}%, hybrid "
-              f"{100 * row['hybrid_success']:.0f}%, self-consistency "
+              f"{_percent(row['hybrid_success'])}, self-consistency "
               f"{100 * row['self_consistency']:.0f}%", flush=True)
         rows.append(row)
     text = markdown(domain.name, rows, command, args.queries)
