@@ -43,6 +43,15 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                     help="robot: free configurations in the bank (default 20000)")
     tr.add_argument("--boundary", type=int, default=None,
                     help="robot: boundary points in the bank (default 10000)")
+    tr.add_argument("--goal-region", default=None, metavar="RADII",
+                    help="robot: radii (rad) of the sample banks around the goal, e.g. 0.5,1.5, "
+                         "or 'none' (default: RobotDataConfig's)")
+    tr.add_argument("--shell-paths", type=int, default=None, metavar="K",
+                    help="robot: short data paths from 0.3-1.5 rad around the goal (0: none; "
+                         "default: RobotDataConfig's)")
+    tr.add_argument("--margin", type=float, default=None, metavar="METRES",
+                    help="robot: learn the free space shrunk by this workspace clearance (0: "
+                         "none; default: RobotDataConfig's)")
     tr.add_argument("--workers", type=int, default=None,
                     help="robot: parallel OMPL workers for the data (default 1)")
     tr.add_argument("--ray", default=None, metavar="ADDRESS",
@@ -100,7 +109,8 @@ def command_train(args: argparse.Namespace) -> None:
                         ("--first-solution", args.first_solution or None),
                         ("--free", args.free), ("--boundary", args.boundary),
                         ("--workers", args.workers), ("--ray", args.ray),
-                        ("--cache-dir", args.cache_dir),
+                        ("--cache-dir", args.cache_dir), ("--goal-region", args.goal_region),
+                        ("--shell-paths", args.shell_paths), ("--margin", args.margin),
                         ("--all-pairs", args.all_pairs or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")

@@ -77,6 +77,44 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
     return check_endpoint(domain, parse_configuration(text, domain.robot, "--goal"), "--goal")
 
 
+def with_lever_flags(config, args: argparse.Namespace):
+    """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths`` and ``--margin``
+    applied where given."""
+    from dataclasses import replace
+
+    from cspace_geodesic.data.goal_paths import PathDataConfig
+    from cspace_geodesic.samples.goal_region import GoalRegionConfig
+    from cspace_geodesic.samples.margin import MarginConfig
+
+    if args.goal_region is not None:
+        text = args.goal_region.strip().lower()
+        if text == "none":
+            config = replace(config, region=None)
+        else:
+            try:
+                radii = tuple(float(r) for r in text.split(","))
+            except ValueError:
+                raise InputError(f"--goal-region: expected radii in rad separated by commas "
+                                 f"(e.g. 0.5,1.5) or 'none', got {args.goal_region!r}") from None
+            config = replace(config, region=replace(config.region or GoalRegionConfig(),
+                                                    radii=radii))
+    if args.shell_paths is not None:
+        if args.shell_paths < 0:
+            raise InputError(f"--shell-paths: expected a count >= 0, got {args.shell_paths}")
+        shell = config.shell or PathDataConfig(planner="RRTConnect", budget=2.0, simplify=0.2,
+                                               shell=(0.3, 1.5), seed=config.data.seed)
+        config = replace(config, shell=replace(shell, paths=args.shell_paths,
+                                               max_failures=max(args.shell_paths, 1))
+                         if args.shell_paths else None)
+    if args.margin is not None:
+        if args.margin < 0:
+            raise InputError(f"--margin: expected a workspace clearance >= 0 (m), got "
+                             f"{args.margin}")
+        config = replace(config, margin=replace(config.margin or MarginConfig(),
+                                                delta=args.margin) if args.margin else None)
+    return config
+
+
 def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     """``cspace-geodesic train ROBOT.toml [--paths K] [--seed S] [--out DIR]``."""
     from cspace_geodesic.data.goal_paths import PathDataConfig
@@ -109,6 +147,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
                               n_boundary=10_000 if args.boundary is None else args.boundary,
                               bank_seed=train.seed,
                               noise=0.0 if args.noise is None else args.noise, data=data)
+    config = with_lever_flags(config, args)
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"
     run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,

@@ -211,3 +211,39 @@ def test_train_with_no_paths_saves_an_empty_paths_file(tmp_path):
                  "--quiet", "--out", str(out)]) == 0
     with np.load(out / "paths.npz") as z:
         assert z["vertices"].shape == (0, 2) and len(z["counts"]) == 0
+
+
+def test_train_lever_flags_reach_the_run(tmp_path):
+    out = tmp_path / "out"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "0.3,0.8",
+                 "--shell-paths", "2", "--margin", "0.02", "--out", str(out)]) == 0
+    config = json.loads((out / "train.json").read_text())["robot_config"]
+    assert config["region"]["radii"] == [0.3, 0.8]
+    assert config["shell"]["paths"] == 2 and config["shell"]["shell"] == [0.3, 1.5]
+    assert config["margin"]["delta"] == 0.02
+    with np.load(out / "paths.npz") as z:
+        assert len(z["counts"]) == 3 + 2  # the K data paths and the shell paths
+    off = tmp_path / "off"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "none",
+                 "--shell-paths", "0", "--margin", "0", "--out", str(off)]) == 0
+    config = json.loads((off / "train.json").read_text())["robot_config"]
+    assert config["region"] is None and config["shell"] is None and config["margin"] is None
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--goal-region", "0.5,x"], "--goal-region: expected radii"),
+    (["--goal-region", "-1"], "goal region radii"),
+    (["--shell-paths", "-2"], "--shell-paths: expected a count"),
+    (["--margin", "-0.1"], "--margin: expected a workspace clearance"),
+])
+def test_bad_lever_flags_write_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "out"
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, *extra, "--out", str(out)],
+              capsys, message)
+    assert not out.exists()
+
+
+def test_lever_flags_are_for_robots(tmp_path, capsys):
+    for extra in (["--goal-region", "0.5"], ["--shell-paths", "3"], ["--margin", "0.02"]):
+        run_fails(["train", "convex", "--goal", "0,0", *extra, "--out", str(tmp_path / "o")],
+                  capsys, "robot configs")
