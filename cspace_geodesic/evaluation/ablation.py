@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 
 from cspace_geodesic.core.atomic_io import file_lock, write_json
 from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.core.provenance import config_hash, provenance
 from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.training.polygon import train_polygon
@@ -47,10 +48,18 @@ class Trial:
     min_iterations: int = 1000
 
     @property
-    def id(self) -> str:
+    def name(self) -> str:
+        """The readable part of the id (what ids held before the configuration hash)."""
         size = "inf" if self.data_size is None else str(self.data_size)
         return (f"{self.domain}-n{size}-eta{self.noise:g}-s{self.seed}-{self.variant}"
                 f"-it{self.min_iterations}-{self.max_iterations}")
+
+    @property
+    def id(self) -> str:
+        """``name`` and the hash of ``trial_config``: a trial whose training configuration
+        changed (a TrainConfig default, a variant's options) gets a new id, so a sweep runs
+        it again instead of re-tabulating the old record."""
+        return f"{self.name}-c{config_hash(trial_config(self))}"
 
 
 def sample_goal(domain_name: str, seed: int) -> np.ndarray:
@@ -82,6 +91,13 @@ IMPROVED: dict[str, Any] = {"data_placement": "farthest"}
 farthest-point placement instead of uniformly (it changes nothing without data)."""
 
 
+def trial_config(trial: Trial) -> dict[str, Any]:
+    """Everything that decides a trial's numbers besides the code: the trial's fields, the
+    goal region and the full training configuration."""
+    return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(),
+            "train": asdict(variant_config(trial))}
+
+
 def run_trial(trial: Trial) -> dict[str, Any]:
     """Train and evaluate one trial; a JSON-ready record."""
     start = time.perf_counter()
@@ -90,7 +106,8 @@ def run_trial(trial: Trial) -> dict[str, Any]:
                         variant_config(trial), progress=False)
     return {"id": trial.id, "status": "ok", "trial": asdict(trial), "goal": goal.tolist(),
             "metrics": run.metrics.to_json(), "train": run.result.to_json(),
-            "seconds": time.perf_counter() - start}
+            "seconds": time.perf_counter() - start,
+            "provenance": provenance(trial_config(trial))}
 
 
 def trial_path(out_dir: Path, trial: Trial) -> Path:
@@ -133,7 +150,7 @@ def run_sweep(trials: Iterable[Trial], out_dir: str | Path, workers: int = 1,
     todo = []
     for t in trials:
         rec = load_record(trial_path(out_dir, t))
-        if rec is None:
+        if rec is None or _recorded_hash(rec) not in (None, config_hash(trial_config(t))):
             todo.append(t)
         else:
             records[t.id] = rec
@@ -152,6 +169,10 @@ def run_sweep(trials: Iterable[Trial], out_dir: str | Path, workers: int = 1,
         bar.set_postfix(failed=failed)
     bar.close()
     return [records[t.id] for t in trials]
+
+
+def _recorded_hash(record: dict[str, Any]) -> str | None:
+    return (record.get("provenance") or {}).get("config_hash")
 
 
 def statistics(values: Iterable[float]) -> dict[str, float]:

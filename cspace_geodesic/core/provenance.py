@@ -1,0 +1,100 @@
+"""What produced a result: package version, git commit (and which tracked files were dirty),
+the command line and a hash of the configuration.
+
+Every results JSON of ``experiments/`` and every ablation trial carries ``provenance(config)``
+under the key ``"provenance"``; ``experiments/check_results.py`` reads it back to tell whether
+the current code would reproduce the result. The git state is read once per process (at the
+first call, or at ``capture()``, which a script calls when it starts so that files edited while
+it runs do not count).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+"""The checkout the package runs from (where ``git`` is asked)."""
+MAX_DIRTY_FILES = 50
+"""At most this many dirty tracked files are listed (the flag counts them all)."""
+
+
+def canonical(obj: Any) -> Any:
+    """``obj`` as plain JSON values: dataclasses as dicts, paths and other objects as strings,
+    tuples as lists, dict keys as strings (sorted when dumped)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): canonical(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [canonical(v) for v in obj]
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    if hasattr(obj, "tolist"):  # numpy arrays and scalars
+        return canonical(obj.tolist())
+    return str(obj)
+
+
+def config_hash(config: Any) -> str:
+    """12 hex digits of the SHA-256 of the configuration's canonical JSON (sorted keys)."""
+    text = json.dumps(canonical(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _git(*args: str) -> str | None:
+    try:
+        done = subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True,
+                              timeout=30, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return done.stdout if done.returncode == 0 else None
+
+
+@functools.lru_cache(maxsize=1)
+def git_state() -> dict[str, Any]:
+    """{"git_commit": HEAD or None outside a checkout, "git_dirty": bool,
+    "git_dirty_files": tracked files that differ from HEAD (at most ``MAX_DIRTY_FILES``)}."""
+    head = _git("rev-parse", "HEAD")
+    if head is None:
+        return {"git_commit": None, "git_dirty": None, "git_dirty_files": []}
+    status = _git("status", "--porcelain", "--untracked-files=no") or ""
+    dirty = sorted(line[3:].strip() for line in status.splitlines() if line.strip())
+    return {"git_commit": head.strip(), "git_dirty": bool(dirty),
+            "git_dirty_files": dirty[:MAX_DIRTY_FILES]}
+
+
+def capture() -> dict[str, Any]:
+    """Read the git state now (once per process); later ``provenance`` calls reuse it."""
+    return git_state()
+
+
+def package_version() -> str:
+    from cspace_geodesic import __version__
+
+    return __version__
+
+
+def command_line() -> list[str]:
+    """The command that runs: the script (relative to the checkout when inside it) and its
+    arguments."""
+    argv = list(sys.argv)
+    if argv:
+        path = Path(argv[0]).resolve()
+        if path.is_relative_to(REPO):
+            argv[0] = str(path.relative_to(REPO))
+    return argv
+
+
+def provenance(config: Any = None, command: list[str] | None = None) -> dict[str, Any]:
+    """The provenance block of a result: package version, git commit / dirty state, command
+    (default: this process's ``sys.argv``), the configuration and its hash."""
+    cfg = canonical(config)
+    return {"package_version": package_version(), **git_state(),
+            "command": command if command is not None else command_line(),
+            "config_hash": config_hash(cfg), "config": cfg}
