@@ -7,13 +7,20 @@ from typing import Any
 
 import numpy as np
 
+from cspace_geodesic.core.chunking import check_chunk, weighted_groups
 from cspace_geodesic.core.errors import InputError, as_points
+
+SEGMENT_POINTS = 65_536
+"""Default number of sampled points a segment check hands ``contains`` at once."""
 
 
 class Domain(ABC):
     """A compact free space in R^dim with a sampleable boundary and inward unit normals."""
 
     name: str
+    chunk_size: int = SEGMENT_POINTS
+    """Points per chunk of ``contains`` and of the points ``segment_valid`` samples: the
+    memory of a query is bounded whatever the batch."""
 
     @property
     @abstractmethod
@@ -99,16 +106,30 @@ def rejection_sample(
 def sampled_segment_valid(domain: Domain, a: np.ndarray, b: np.ndarray,
                           spacing: float) -> np.ndarray:
     """Whether each segment a[i] → b[i] ([N, dim] each) is in ``domain`` at points at most
-    ``spacing`` apart, both ends included (``domain.contains``); bool [N]."""
+    ``spacing`` apart, both ends included (``domain.contains``); bool [N]. The segments go to
+    ``contains`` in groups of at most ``domain.chunk_size`` points (a longer segment alone)."""
     a = as_points(a, domain.dim, "segment starts")
     b = as_points(b, domain.dim, "segment ends")
     if a.shape != b.shape:
         raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
     if len(a) == 0:
         return np.ones(0, dtype=bool)
-    steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / spacing)).astype(int)
-    seg = np.repeat(np.arange(len(a)), steps + 1)
-    frac = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in steps])
+    steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / spacing)).astype(np.int64)
+    out = np.empty(len(a), dtype=bool)
+    for g in weighted_groups(steps + 1, check_chunk(domain.chunk_size)):
+        out[g] = _segments_free_at_points(domain, a[g], b[g], steps[g])
+    return out
+
+
+def _segments_free_at_points(domain: Domain, a: np.ndarray, b: np.ndarray,
+                             steps: np.ndarray) -> np.ndarray:
+    """Segment i checked at the steps[i] + 1 points i·(1/steps[i]) of the way, the last
+    exactly at b (``np.linspace``'s points); bool [N]."""
+    counts = steps + 1
+    seg = np.repeat(np.arange(len(a)), counts)
+    local = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts)
+    frac = local * (1.0 / steps[seg])
+    frac[np.cumsum(counts) - 1] = 1.0
     pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
     free = domain.contains(pts)
     return np.bincount(seg[~free], minlength=len(a)) == 0

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from cspace_geodesic.core.chunking import check_chunk, map_rows
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.domains.base import Domain, rejection_sample, sampled_segment_valid
 from cspace_geodesic.robot.arm import Robot
@@ -78,7 +79,11 @@ class CSpaceDomain(Domain):
         return self._resolution
 
     def contains(self, x: np.ndarray) -> np.ndarray:
-        x = as_points(x, self.dim)
+        """Within the joint limits and free of collisions; ``chunk_size`` points at a time
+        (and the collision check ``robot.collision.chunk_size`` at a time)."""
+        return map_rows(self._contains, check_chunk(self.chunk_size), as_points(x, self.dim))
+
+    def _contains(self, x: np.ndarray) -> np.ndarray:
         inside = self.robot.within_limits(x)
         if inside.any():
             inside[inside] = ~self.robot.collision.in_collision(x[inside])
@@ -173,7 +178,9 @@ class CSpaceDomain(Domain):
         """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
         clearance and the arm's motion bound (robot/segment_proof.py); bool [N]."""
         a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
-        return prove_segments_free(self.robot.collision, a, b).free
+        collision = self.robot.collision
+        return map_rows(lambda s, e: prove_segments_free(collision, s, e).free,
+                        max(1, check_chunk(collision.chunk_size) // 2), a, b)
 
     def why_not_free(self, q: np.ndarray) -> str | None:
         """None when q [dof] is free, else the joint outside its limits or the colliding

@@ -12,6 +12,7 @@ from shapely.geometry import Polygon, mapping, shape
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
+from cspace_geodesic.core.chunking import check_chunk, map_rows
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.core.toml_fields import read_document
 from cspace_geodesic.domains.base import Domain, rejection_sample
@@ -75,8 +76,9 @@ class PolygonDomain(Domain):
         return float(self._cum_length[-1])
 
     def contains(self, x: np.ndarray) -> np.ndarray:
-        x = as_points(x, 2)
-        return shapely.intersects_xy(self.polygon, x[:, 0], x[:, 1])
+        """``chunk_size`` points at a time."""
+        return map_rows(lambda p: shapely.intersects_xy(self.polygon, p[:, 0], p[:, 1]),
+                        check_chunk(self.chunk_size), as_points(x, 2))
 
     def sample_interior(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return rejection_sample(self, n, rng)
@@ -97,12 +99,15 @@ class PolygonDomain(Domain):
         a, b = as_points(a, 2, "segment starts"), as_points(b, 2, "segment ends")
         if a.shape != b.shape:
             raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
-        lines = shapely.linestrings(np.stack([a, b], axis=1))
-        valid = shapely.covers(self.polygon, lines)
+        valid = map_rows(self._covers, check_chunk(self.chunk_size), a, b)
         degenerate = np.all(a == b, axis=1)  # zero-length: a point
         if degenerate.any():
             valid[degenerate] = self.contains(a[degenerate])
         return valid
+
+    def _covers(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether the polygon covers each segment a[i] → b[i] (shapely line strings), [N]."""
+        return shapely.covers(self.polygon, shapely.linestrings(np.stack([a, b], axis=1)))
 
     def vertices(self) -> np.ndarray:
         """All ring vertices (no repeated closing vertex), shape [V, 2]."""

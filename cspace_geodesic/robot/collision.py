@@ -9,11 +9,12 @@ every query uses a fresh ``DistanceResult`` (a reused one keeps its old minimum)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import fcl
 import numpy as np
 
+from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
 from cspace_geodesic.robot.broad_phase import SphereFilter, bounding_box, bounding_sphere
 from cspace_geodesic.robot.kinematics import Kinematics
 from cspace_geodesic.robot.motion_bound import object_motion_radii
@@ -37,6 +38,11 @@ class Clearance:
     """[N] name of the obstacle or link it is closest to."""
     other_is_link: np.ndarray
     """[N] bool: the closest pair is a self-collision pair."""
+
+    @classmethod
+    def concatenate(cls, parts: list[Clearance]) -> Clearance:
+        """The clearances of consecutive chunks as one."""
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)))
 
 
 class _Best:
@@ -83,6 +89,9 @@ class RobotCollision:
         """``travel``: the largest |value| of each prismatic joint in forward kinematics (for
         the motion bound, robot/motion_bound.py)."""
         self.kinematics = kinematics
+        self.chunk_size = DEFAULT_CHUNK
+        """Configurations per chunk of ``in_collision``, ``clearance`` and
+        ``clearance_gradient``: their memory is bounded whatever the batch."""
         moving = _moving_links(model, set(kinematics.active))
         self.static_links = tuple(k for k in model.collision_links if k not in moving)
         """Links no active joint moves (e.g. the base): checked once, at construction."""
@@ -189,9 +198,12 @@ class RobotCollision:
     def in_collision(self, q: np.ndarray) -> np.ndarray:
         """Whether each configuration collides with the scene or itself. q: [N, dof] -> [N].
 
-        One FK call for the batch; bounding spheres and boxes, tested in numpy for the whole
-        batch, pick the pairs that can touch; FCL decides those (the same answer as testing
-        every pair, experiments/collision_reference.py)."""
+        Per chunk of ``chunk_size`` configurations: one FK call; bounding spheres and boxes,
+        tested in numpy for the whole chunk, pick the pairs that can touch; FCL decides those
+        (the same answer as testing every pair, experiments/collision_reference.py)."""
+        return map_rows(self._in_collision, check_chunk(self.chunk_size), np.asarray(q))
+
+    def _in_collision(self, q: np.ndarray) -> np.ndarray:
         poses = self.object_poses(q)
         cand = self._filter.candidates(poses)
         out = np.zeros(len(poses), dtype=bool)
@@ -277,7 +289,15 @@ class RobotCollision:
         return list(dict.fromkeys(pairs))
 
     def clearance(self, q: np.ndarray) -> Clearance:
-        """Minimum distance with witness points and the pair it belongs to. q: [N, dof]."""
+        """Minimum distance with witness points and the pair it belongs to. q: [N, dof]
+        (``chunk_size`` configurations at a time)."""
+        q = np.asarray(q)
+        chunk = check_chunk(self.chunk_size)
+        if q.ndim != 2 or len(q) <= chunk:
+            return self._clearance(q)
+        return Clearance.concatenate([self._clearance(q[s]) for s in chunk_slices(len(q), chunk)])
+
+    def _clearance(self, q: np.ndarray) -> Clearance:
         poses = self.object_poses(q)
         n_cfg = len(poses)
         dist = np.full(n_cfg, np.inf)
@@ -310,10 +330,17 @@ class RobotCollision:
 
         ∇_q d = J_a(p_a)ᵀ n − J_b(p_b)ᵀ n with n = (p_a − p_b) / |p_a − p_b|, J the Jacobians of
         the witness points on their links (J_b = 0 for an obstacle). Rows where the distance is
-        0 (contact) or unbounded have NaN gradients.
+        0 (contact) or unbounded have NaN gradients. ``chunk_size`` configurations at a time.
         """
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        c = self.clearance(q)
+        chunk = check_chunk(self.chunk_size)
+        if len(q) <= chunk:
+            return self._clearance_gradient(q)
+        parts = [self._clearance_gradient(q[s]) for s in chunk_slices(len(q), chunk)]
+        return (np.concatenate([d for d, _ in parts]), np.concatenate([g for _, g in parts]))
+
+    def _clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self._clearance(q)
         grad = np.full(q.shape, np.nan)
         diff = c.point_link - c.point_other
         norm = np.linalg.norm(diff, axis=1)

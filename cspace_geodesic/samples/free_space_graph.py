@@ -12,7 +12,11 @@ from cspace_geodesic.domains.base import Domain
 
 
 class FreeSpaceGraph:
-    """Nodes: the goal (node 0) and ``pool_size`` uniform free points; weights: edge lengths."""
+    """Nodes: the goal (node 0) and ``pool_size`` uniform free points; weights: edge lengths.
+
+    Each undirected k-NN edge is checked once (mutual neighbours share one segment check), in
+    ``domain.segment_valid``, which works in chunks of bounded memory: a 20 000-node roadmap
+    needs no more memory than its edge list (experiments/bench_memory.py)."""
 
     def __init__(self, domain: Domain, goal: np.ndarray, rng: np.random.Generator,
                  pool_size: int = 2048, neighbours: int = 12) -> None:
@@ -21,10 +25,15 @@ class FreeSpaceGraph:
                                      domain.sample_interior(pool_size, rng)])
         self._tree = cKDTree(self.nodes)
         dist, idx = self._tree.query(self.nodes, k=neighbours + 1)
-        i = np.repeat(np.arange(len(self.nodes)), neighbours)
-        j, w = idx[:, 1:].ravel(), dist[:, 1:].ravel()
-        ok = domain.segment_valid(self.nodes[i], self.nodes[j])
         n = len(self.nodes)
+        i = np.repeat(np.arange(n), neighbours)
+        j, w = idx[:, 1:].ravel(), dist[:, 1:].ravel()
+        keep = j < n  # cKDTree pads missing neighbours with index n (fewer points than k)
+        i, j, w = i[keep], j[keep], w[keep]
+        lo, hi = np.minimum(i, j), np.maximum(i, j)
+        _, first = np.unique(lo * n + hi, return_index=True)  # one entry per undirected edge
+        i, j, w = lo[first], hi[first], w[first]
+        ok = domain.segment_valid(self.nodes[i], self.nodes[j])
         self._graph = csr_matrix((w[ok], (i[ok], j[ok])), shape=(n, n))
 
     def distance_from(self, sources: list[int] | np.ndarray) -> np.ndarray:

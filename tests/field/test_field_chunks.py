@@ -1,0 +1,24 @@
+"""The field's queries in chunks: ``batch`` rows at a time, the same answer as one batch."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from cspace_geodesic import load_domain
+from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.field import Field
+from cspace_geodesic.field.methods import field_method
+
+
+def test_field_queries_chunked_equal_whole() -> None:
+    torch.manual_seed(0)
+    domain = load_domain("non_convex")
+    model = field_method("soner").model_class(domain.bounds, 16, 2)
+    field = Field(model=model, domain=domain, goal=np.array([-0.5, 0.5]), config=TrainConfig())
+    x = np.random.default_rng(0).uniform(-1, 1, size=(1000, 2))
+    d, g = field(x, batch=len(x), float64=True)
+    dc, gc = field(x, batch=7, float64=True)
+    np.testing.assert_allclose(dc, d, rtol=0, atol=1e-12)  # float64: rounding only
+    np.testing.assert_allclose(gc, g, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(field(x, batch=7)[0], d, rtol=1e-5, atol=1e-5)
