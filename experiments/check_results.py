@@ -1,0 +1,485 @@
+"""List every committed result under experiments/results/ and say whether the current code
+would reproduce it.
+
+A result is **current** when its provenance (core/provenance.py) names a commit, no code it
+depends on has changed since that commit (the modules its script imports, followed through
+the package, the robot and domain files they read; a change that only touches docstrings or
+comments does not count), none of those files was dirty when it ran, and (ablation trials) its
+recorded configuration hash is the one today's code gives the trial. It is **stale** otherwise,
+with the reason. A result without provenance is reported as such, with the commit that last
+wrote it (``git log``) and whether its code changed since; ``--mark`` records that commit in
+such JSON files (``"provenance": {"git_commit": ..., "recorded_after_the_fact": true}``).
+A .md or .png result takes the provenance of the .json beside it (same stem, else the
+folder's train.json). "quoted" names the READMEs that cite the result's file.
+
+Report (CI; always exit 0):  .venv/bin/python experiments/check_results.py
+Strict (exit 1 when a result is not current; ``--quoted`` only those the READMEs quote):
+                             .venv/bin/python experiments/check_results.py --strict
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import fnmatch
+import functools
+import json
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.provenance import config_hash
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = "experiments/results"
+READMES = ("README.md", "experiments/README.md")
+PRODUCERS: list[tuple[str, str]] = [
+    ("trials/*.json", "cspace_geodesic/evaluation/ablation.py"),
+    ("quantity_*", "experiments/ablation_quantity.py"),
+    ("noise_faithful.*", "experiments/ablation_noise.py"),
+    ("one_point_matters.png", "experiments/ablation_figures.py"),
+    ("noise_robustness.png", "experiments/ablation_figures.py"),
+    ("ablation_recheck.*", "experiments/ablation_recheck.py"),
+    ("physics_only_options.json", "experiments/physics_only_options.py"),
+    ("bench_collision.*", "experiments/bench_collision.py"),
+    ("bench_train.*", "experiments/bench_train.py"),
+    ("bench_planning.*", "experiments/bench_planning.py"),
+    ("bench_memory.*", "experiments/bench_memory.py"),
+    ("validation_*", "experiments/validation_square.py"),
+    ("*/speed_vs_soner.*", "experiments/speed_vs_soner_robots.py"),
+    ("soak/*", "experiments/soak_panda.py"),
+    ("planar2/soner_weight.json", "experiments/soner_weight_planar2.py"),
+    ("planar2/all_pairs.*", "experiments/all_pairs_planar2.py"),
+    ("cost_growth.*", "experiments/cost_growth.py"),
+    ("foundation_metrics.json", "experiments/foundation_metrics.py"),
+    ("import_time.md", "experiments/import_time.py"),
+    ("*/*", "experiments/robot_pipeline.py"),
+]
+"""Result (relative to experiments/results, first match wins) -> the script that writes it,
+for results without provenance."""
+DATA_FILES = {
+    "cspace_geodesic/domains/builtin.py": ["cspace_geodesic/domains/geojson"],
+    "cspace_geodesic/robot/description.py": ["robots"],
+}
+"""A module in a result's dependencies -> the data folders it reads."""
+
+
+def git(*args: str) -> str:
+    done = subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True,
+                          check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"git {' '.join(args)}: {done.stderr.strip()}")
+    return done.stdout
+
+
+# --- what a script depends on -----------------------------------------------------------
+def module_file(name: str, experiments: bool) -> Path | None:
+    """The file of module ``name`` in this checkout (package or experiments/), or None."""
+    parts = name.split(".")
+    if parts[0] == "cspace_geodesic":
+        base = ROOT.joinpath(*parts)
+        for cand in (base.with_suffix(".py"), base / "__init__.py"):
+            if cand.is_file():
+                return cand
+        if parts[:2] == ["cspace_geodesic", "viz"]:
+            return module_file(".".join(["viz", *parts[2:]]), False)
+        return None
+    if parts[0] == "viz":
+        base = ROOT.joinpath(*parts)
+        for cand in (base.with_suffix(".py"), base / "__init__.py"):
+            if cand.is_file():
+                return cand
+    if experiments and len(parts) == 1 and (ROOT / "experiments" / f"{name}.py").is_file():
+        return ROOT / "experiments" / f"{name}.py"
+    return None
+
+
+def lazy_map(init: Path) -> dict[str, str]:
+    """The ``lazy_exports`` table of a package ``__init__.py``: public name -> module."""
+    tree = ast.parse(init.read_text())
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_exports"
+                and len(node.args) == 2 and isinstance(node.args[1], ast.Dict)):
+            return {k.value: v.value for k, v in zip(node.args[1].keys, node.args[1].values,
+                                                     strict=True)
+                    if isinstance(k, ast.Constant) and isinstance(v, ast.Constant)}
+    return {}
+
+
+def package_of(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+    return ".".join(["cspace_geodesic", *parts[1:]] if parts[0] == "viz" else parts)
+
+
+def imports_of(path: Path) -> set[Path]:
+    """Files the module at ``path`` imports (anywhere in it, function bodies included),
+    with the lazily exported modules of the names it takes from a package."""
+    tree = ast.parse(path.read_text())
+    experiments = path.parent.name == "experiments"
+    found: set[Path] = set()
+    aliases: dict[str, Path] = {}
+
+    def add(name: str, names: list[str] = ()) -> None:
+        parts = name.split(".")
+        for k in range(1, len(parts) + 1):  # parent packages run their __init__
+            f = module_file(".".join(parts[:k]), experiments)
+            if f is not None:
+                found.add(f)
+        f = module_file(name, experiments)
+        if f is None or f.name != "__init__.py":
+            return
+        table = lazy_map(f)
+        for n in names:
+            sub = module_file(f"{name}.{n}", experiments)
+            if sub is not None:
+                found.add(sub)
+            elif n in table:
+                add(f"{name}.{table[n]}")
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                add(a.name)
+                f = module_file(a.name, experiments)
+                if f is not None and a.asname:
+                    aliases[a.asname] = f
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            add(node.module, [a.name for a in node.names])
+    for node in ast.walk(tree):  # cg.name on an imported package: its lazy export
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in aliases and aliases[node.value.id].name == "__init__.py"):
+            init = aliases[node.value.id]
+            target = lazy_map(init).get(node.attr)
+            if target:
+                add(f"{package_of(init)}.{target}")
+    return found
+
+
+@functools.cache
+def dependencies(script: str) -> frozenset[str]:
+    """Repository paths (files and data folders) the script depends on, itself included."""
+    todo, seen = [ROOT / script], set()
+    while todo:
+        f = todo.pop()
+        if f in seen or not f.is_file():
+            continue
+        seen.add(f)
+        todo.extend(imports_of(f) - seen)
+    paths = {str(f.relative_to(ROOT)) for f in seen}
+    for module, folders in DATA_FILES.items():
+        if module in paths:
+            paths.update(folders)
+    return frozenset(paths)
+
+
+# --- what changed since a commit --------------------------------------------------------
+def code_of(text: str | None, path: str) -> str | None:
+    """The file's code without docstrings and comments (its AST), for Python; else the
+    text itself."""
+    if text is None or not path.endswith(".py"):
+        return text
+    try:
+        tree = ast.parse(text)
+    except SyntaxError:
+        return text
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+        if isinstance(node, ast.stmt | ast.Module):
+            for field in ("body", "orelse", "finalbody"):  # attribute docstrings
+                stmts = getattr(node, field, None)
+                if isinstance(stmts, list):
+                    setattr(node, field, [s for s in stmts if not (
+                        isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant)
+                        and isinstance(s.value.value, str))] or [ast.Pass()])
+    return ast.dump(tree)
+
+
+@functools.cache
+def touched_since(commit: str) -> frozenset[str]:
+    """Tracked files whose content differs between ``commit`` and the working tree."""
+    return frozenset(line for line in git("diff", "--name-only", commit).splitlines() if line)
+
+
+class Blobs:
+    """Reads many ``COMMIT:PATH`` blobs through one ``git cat-file --batch`` process."""
+
+    def __init__(self) -> None:
+        self._proc: subprocess.Popen[bytes] | None = None
+
+    def read(self, commit: str, path: str) -> str | None:
+        if self._proc is None:
+            self._proc = subprocess.Popen(["git", "-C", str(ROOT), "cat-file", "--batch"],
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        self._proc.stdin.write(f"{commit}:{path}\n".encode())
+        self._proc.stdin.flush()
+        header = self._proc.stdout.readline().decode().split()
+        if len(header) != 3:  # "<spec> missing"
+            return None
+        data = self._proc.stdout.read(int(header[2]))
+        self._proc.stdout.read(1)  # the newline after the blob
+        return data.decode(errors="replace")
+
+
+BLOBS = Blobs()
+
+
+def now_text(path: str) -> str | None:
+    f = ROOT / path
+    return f.read_text(errors="replace") if f.is_file() else None
+
+
+@functools.cache
+def now_code(path: str) -> str | None:
+    return code_of(now_text(path), path)
+
+
+@functools.cache
+def code_changed(commit: str, path: str) -> bool:
+    return code_of(BLOBS.read(commit, path), path) != now_code(path)
+
+
+def reset(root: Path) -> None:
+    """Check another checkout (tests): a new root, cleared caches."""
+    global ROOT, BLOBS
+    ROOT, BLOBS = root, Blobs()
+    for f in (dependencies, touched_since, now_code, code_changed, last_commits):
+        f.cache_clear()
+
+
+def changed_dependencies(commit: str, deps: frozenset[str]) -> list[str]:
+    """The dependencies whose code differs between ``commit`` and the working tree."""
+    touched = touched_since(commit)
+    out = set()
+    for path in touched:
+        if (any(path == d or path.startswith(d.rstrip("/") + "/") for d in deps)
+                and code_changed(commit, path)):
+            out.add(path)
+    return sorted(out, key=lambda p: (p.endswith("__init__.py"), p))
+
+
+# --- results ----------------------------------------------------------------------------
+@dataclass
+class Report:
+    path: str
+    status: str
+    """'current', 'stale', 'no provenance' (never recorded) or 'no producer'."""
+    commit: str | None
+    reason: str
+    quoted: list[str]
+    """READMEs that quote it without naming its commit."""
+    labelled: list[str]
+    """READMEs that quote it as of its commit."""
+
+
+def producer(rel: str) -> str | None:
+    for pattern, script in PRODUCERS:
+        if fnmatch.fnmatch(rel, pattern):
+            return script
+    return None
+
+
+def read_json(path: str) -> dict[str, Any] | None:
+    try:
+        obj = json.loads((ROOT / path).read_text())
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+def provenance_of(path: str, tracked: set[str]) -> tuple[dict[str, Any] | None, str]:
+    """The provenance that covers ``path`` and the file it was read from."""
+    p = Path(path)
+    cands = [p] if p.suffix == ".json" else [p.with_suffix(".json"), p.parent / "train.json"]
+    for c in cands:
+        if str(c) in tracked or (ROOT / c).is_file():
+            obj = read_json(str(c))
+            if obj is not None and isinstance(obj.get("provenance"), dict):
+                return obj["provenance"], str(c)
+    return None, path
+
+
+@functools.cache
+def last_commits() -> dict[str, str]:
+    """The last commit that wrote each file under experiments/results (one ``git log``)."""
+    out: dict[str, str] = {}
+    commit = None
+    for line in git("log", "--format=commit %H", "--name-only", "--", RESULTS).splitlines():
+        if line.startswith("commit "):
+            commit = line.split()[1]
+        elif line and commit:
+            out.setdefault(line, commit)
+    return out
+
+
+def last_commit(path: str) -> str | None:
+    return last_commits().get(path)
+
+
+def trial_config_differs(record: dict[str, Any], prov: dict[str, Any]) -> bool:
+    """An ablation trial whose recorded configuration hash is not today's for that trial."""
+    from cspace_geodesic.evaluation.ablation import Trial, trial_config
+
+    try:
+        trial = Trial(**record["trial"])
+    except (KeyError, TypeError):
+        return True
+    return prov.get("config_hash") != config_hash(trial_config(trial))
+
+
+def check(path: str, tracked: set[str], readme_text: dict[str, str]) -> Report:
+    report = judge(path, tracked)
+    rel = path[len(RESULTS) + 1:]
+    for name, text in readme_text.items():
+        state = quote_state(text, rel, report.commit)
+        if state == "quoted":
+            report.quoted.append(name)
+        elif state == "labelled":
+            report.labelled.append(name)
+    return report
+
+
+def judge(path: str, tracked: set[str]) -> Report:
+    """The status of one result (without the README quotes)."""
+    rel = path[len(RESULTS) + 1:]
+    quoted: list[str] = []
+    prov, source = provenance_of(path, tracked)
+    script = None
+    if prov and prov.get("command"):
+        script = prov["command"][0]
+    script = script if script and (ROOT / script).is_file() else producer(rel)
+    if script is None:
+        return Report(path, "no producer", last_commit(path), "no script is known to write it",
+                      quoted, [])
+    deps = dependencies(script)
+    if rel.startswith("trials/"):
+        deps = deps | dependencies("cspace_geodesic/evaluation/ablation.py")
+    if prov is None or not prov.get("git_commit"):
+        commit = last_commit(path)
+        changed = changed_dependencies(commit, deps) if commit else []
+        why = (f"code changed since: {', '.join(changed[:4])}"
+               + (f" (+{len(changed) - 4})" if len(changed) > 4 else "") if changed
+               else "its code is unchanged since")
+        return Report(path, "no provenance", commit, f"last written by {script} here; {why}",
+                      quoted, [])
+    commit = prov["git_commit"]
+    reasons = []
+    changed = changed_dependencies(commit, deps)
+    if changed:
+        reasons.append(f"code changed since: {', '.join(changed[:4])}"
+                       + (f" (+{len(changed) - 4})" if len(changed) > 4 else ""))
+    dirty = sorted(set(prov.get("git_dirty_files") or []) & set(deps))
+    if dirty:
+        reasons.append(f"ran with uncommitted changes to {', '.join(dirty[:4])}")
+    record = read_json(source) or {}
+    if rel.startswith("trials/") and "trial" in record and trial_config_differs(record, prov):
+        reasons.append("its configuration differs from today's for this trial")
+    after = " (provenance recorded after the fact)" if prov.get("recorded_after_the_fact") else ""
+    if reasons:
+        return Report(path, "stale", commit, "; ".join(reasons) + after, quoted, [])
+    return Report(path, "current", commit, f"produced by {script}{after}", quoted, [])
+
+
+def blocks(text: str) -> list[str]:
+    """A README cut into table rows and paragraphs (blank-line separated)."""
+    out, para = [], []
+    for line in text.splitlines():
+        if line.lstrip().startswith("|"):
+            out.append(line)
+        elif line.strip():
+            para.append(line)
+            continue
+        if para:
+            out.append("\n".join(para))
+            para = []
+    if para:
+        out.append("\n".join(para))
+    return out
+
+
+def cites(block: str, rel: str) -> bool:
+    """Whether the text cites the result file (by its path under results/)."""
+    return f"results/{rel}" in block or f"results/{Path(rel).with_suffix('')}." in block
+
+
+def quote_state(text: str, rel: str, commit: str | None) -> str | None:
+    """None when the README does not cite the result; 'labelled' when every paragraph or
+    table row that cites it names the commit it came from (its first 7 hex digits), which is
+    how a README quotes a result as of that commit; else 'quoted'."""
+    citing = [b for b in blocks(text) if cites(b, rel)]
+    if not citing:
+        return None
+    return "labelled" if commit and all(commit[:7] in b for b in citing) else "quoted"
+
+
+def mark(reports: list[Report]) -> int:
+    """Record the commit that last wrote each JSON result without provenance; count."""
+    n = 0
+    for r in reports:
+        if r.status != "no provenance" or not r.path.endswith(".json") or r.commit is None:
+            continue
+        obj = read_json(r.path)
+        if obj is None:
+            continue
+        obj["provenance"] = {"git_commit": r.commit, "recorded_after_the_fact": True,
+                             "source": "git log: the last commit that wrote this file",
+                             "package_version": None, "command": None, "config_hash": None}
+        write_json(ROOT / r.path, obj)
+        n += 1
+    return n
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when a result is not current (default: report, exit 0)")
+    p.add_argument("--quoted", action="store_true",
+                   help="with --strict: only the results the READMEs quote count")
+    p.add_argument("--mark", action="store_true",
+                   help="write the last commit into JSON results without provenance")
+    p.add_argument("--json", action="store_true", help="print the reports as JSON")
+    p.add_argument("--only", default=None, metavar="GLOB",
+                   help="only results matching GLOB (relative to experiments/results)")
+    args = p.parse_args(argv)
+    try:
+        tracked = set(git("ls-files", RESULTS).split())
+    except (RuntimeError, OSError) as exc:
+        print(f"check_results: no git checkout here ({exc}); nothing to check")
+        return 0
+    files = sorted(t for t in tracked if not args.only
+                   or fnmatch.fnmatch(t[len(RESULTS) + 1:], args.only))
+    readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
+    reports = [check(f, tracked, readme_text) for f in files]
+    if args.mark:
+        print(f"marked {mark(reports)} JSON results with the commit that last wrote them")
+        reports = [check(f, tracked, readme_text) for f in files]
+    if args.json:
+        print(json.dumps([r.__dict__ for r in reports], indent=1))
+    else:
+        for r in reports:
+            q = (f" [quoted: {', '.join(r.quoted)}]" if r.quoted else "") + (
+                f" [quoted as of its commit: {', '.join(r.labelled)}]" if r.labelled else "")
+            print(f"{r.status:14s} {r.path[len(RESULTS) + 1:]}  "
+                  f"{(r.commit or '-')[:10]}  {r.reason}{q}")
+    counts: dict[str, int] = {}
+    for r in reports:
+        counts[r.status] = counts.get(r.status, 0) + 1
+    bad_quoted = [r for r in reports if r.quoted and r.status != "current"]
+    print(f"{len(reports)} results: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+          + f"; quoted by the READMEs and not current: {len(bad_quoted)}")
+    if args.strict:
+        failing = bad_quoted if args.quoted else [r for r in reports if r.status != "current"]
+        return 1 if failing else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

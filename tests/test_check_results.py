@@ -1,0 +1,124 @@
+"""experiments/check_results.py: every committed result is listed (CI runs the report mode),
+and a result is stale exactly when code it depends on changed, when it ran on uncommitted
+changes to it, or when its configuration differs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+import check_results  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def git(root: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(root), *args], check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
+@pytest.fixture
+def checkout(tmp_path):
+    """A tiny checkout: a script importing a package module, one result of the script."""
+    root = tmp_path / "repo"
+    (root / "cspace_geodesic").mkdir(parents=True)
+    (root / "experiments" / "results").mkdir(parents=True)
+    (root / "cspace_geodesic" / "__init__.py").write_text("")
+    (root / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 1\n')
+    (root / "cspace_geodesic" / "other.py").write_text("X = 1\n")
+    (root / "experiments" / "s.py").write_text("def main():\n    from cspace_geodesic.m import f"
+                                               "\n    return f()\n")
+    git(tmp_path, "init", "-q", str(root))
+    git(root, "config", "user.email", "t@t")
+    git(root, "config", "user.name", "t")
+    git(root, "add", ".")
+    git(root, "commit", "-q", "-m", "code")
+    commit = git(root, "rev-parse", "HEAD")
+    result = {"value": 1, "provenance": {"git_commit": commit, "git_dirty_files": [],
+                                         "command": ["experiments/s.py"], "config_hash": "x"}}
+    (root / "experiments" / "results" / "r.json").write_text(json.dumps(result))
+    (root / "experiments" / "results" / "old.json").write_text("{}")
+    git(root, "add", ".")
+    git(root, "commit", "-q", "-m", "results")
+    check_results.reset(root)
+    yield root
+    check_results.reset(REPO)
+
+
+def status(root: Path, name: str) -> check_results.Report:
+    check_results.reset(root)
+    return check_results.judge(f"experiments/results/{name}", set())
+
+
+def commit_all(root: Path, message: str) -> None:
+    git(root, "commit", "-q", "-am", message)
+
+
+def test_a_code_change_in_a_dependency_makes_a_result_stale(checkout) -> None:
+    assert status(checkout, "r.json").status == "current"
+    (checkout / "cspace_geodesic" / "other.py").write_text("X = 2\n")  # not a dependency
+    commit_all(checkout, "other")
+    assert status(checkout, "r.json").status == "current"
+    m = checkout / "cspace_geodesic" / "m.py"
+    m.write_text('"""Another docstring."""\n\n\ndef f():  # a comment\n    return 1\n')
+    commit_all(checkout, "docs only")
+    assert status(checkout, "r.json").status == "current"
+    m.write_text('"""Doc."""\n\n\ndef f():\n    return 2\n')
+    assert status(checkout, "r.json").status == "stale"  # uncommitted counts: current code
+    commit_all(checkout, "code")
+    report = status(checkout, "r.json")
+    assert report.status == "stale" and "cspace_geodesic/m.py" in report.reason
+
+
+def test_a_result_run_on_uncommitted_changes_is_stale(checkout) -> None:
+    path = checkout / "experiments" / "results" / "r.json"
+    obj = json.loads(path.read_text())
+    obj["provenance"]["git_dirty_files"] = ["cspace_geodesic/m.py"]
+    path.write_text(json.dumps(obj))
+    report = status(checkout, "r.json")
+    assert report.status == "stale" and "uncommitted" in report.reason
+
+
+def test_a_result_without_provenance_names_its_last_commit(checkout) -> None:
+    check_results.PRODUCERS.insert(0, ("old.json", "experiments/s.py"))
+    try:
+        report = status(checkout, "old.json")
+    finally:
+        check_results.PRODUCERS.pop(0)
+    assert report.status == "no provenance"
+    assert report.commit == git(checkout, "rev-parse", "HEAD")
+
+
+def test_a_trial_with_another_configuration_is_stale() -> None:
+    from cspace_geodesic.evaluation.ablation import Trial, trial_config
+
+    trial = Trial("convex", 0, 0.0, 0)
+    record = {"trial": trial.__dict__}
+    prov = {"config_hash": check_results.config_hash(trial_config(trial))}
+    assert not check_results.trial_config_differs(record, prov)
+    assert check_results.trial_config_differs(record, {"config_hash": "0" * 12})
+    assert trial.id.endswith(prov["config_hash"])
+
+
+def test_quotes_count_unless_they_name_the_commit() -> None:
+    text = ("See `results/a.md`: 1.5 s.\n\nAt commit abcdef1 `results/b.json` said 2.\n\n"
+            "| `x.py` | `results/c.{md,json}` |\n")
+    assert check_results.quote_state(text, "a.md", "abcdef1234") == "quoted"
+    assert check_results.quote_state(text, "b.json", "abcdef1234") == "labelled"
+    assert check_results.quote_state(text, "c.json", "abcdef1234") == "quoted"
+    assert check_results.quote_state(text, "d.json", "abcdef1234") is None
+
+
+def test_report_mode_lists_every_committed_result() -> None:
+    done = subprocess.run([sys.executable, "experiments/check_results.py"], cwd=REPO,
+                          capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    listed = done.stdout.strip().splitlines()
+    tracked = git(REPO, "ls-files", "experiments/results").splitlines()
+    assert len(listed) == len(tracked) + 1
+    assert listed[-1].startswith(f"{len(tracked)} results: ")
