@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.evaluation.ablation import (
     Trial,
     load_record,
@@ -53,6 +54,7 @@ def run(args: argparse.Namespace, trials: list[Trial]) -> tuple[list[dict[str, A
     out = args.out or (RESULTS / "smoke" if args.smoke else RESULTS)
     if args.report_only:
         trials = [t for t in trials if load_record(trial_path(out, t)) is not None]
+    capture()
     start = time.perf_counter()
     records = run_sweep(trials, out, workers=args.workers, ray_address=args.ray,
                         progress=not args.quiet)
@@ -95,5 +97,6 @@ def write_text(path: Path, text: str) -> None:
     write_atomic(path, lambda tmp: tmp.write_text(text))
 
 
-def write_summary(path: Path, summary: dict[str, Any]) -> None:
-    write_json(path, summary)
+def write_summary(path: Path, summary: dict[str, Any], config: Any = None) -> None:
+    """Write a sweep's summary JSON with its provenance (``config``: the script's arguments)."""
+    write_json(path, stamped(summary, config))

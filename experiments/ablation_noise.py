@@ -84,7 +84,7 @@ def main() -> None:
               f"| paper | {paper_noise} | {paper_data} | {paper_data / paper_noise:.1f}× |", ""]
     stem = f"noise_{args.variant}"
     write_text(out / f"{stem}.md", "\n".join(lines))
-    write_summary(out / f"{stem}.json", summary)
+    write_summary(out / f"{stem}.json", summary, vars(args))
     plot(records, sizes, noises, out / f"{stem}.png")
     print("\n".join(lines))
     print(f"sweep took {seconds:.0f} s this run; results in {out}")

@@ -87,7 +87,7 @@ def main() -> None:
               f"{PAPER['quantity']['convex_note']}.", ""]
     stem = f"quantity_{args.variant}"
     write_text(out / f"{stem}.md", "\n".join(lines))
-    write_summary(out / f"{stem}.json", summary)
+    write_summary(out / f"{stem}.json", summary, vars(args))
     plot(groups, domains, sizes, out / f"{stem}.png", args.variant)
     print("\n".join(lines))
     print(f"sweep took {seconds:.0f} s this run; results in {out}")

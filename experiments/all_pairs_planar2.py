@@ -22,6 +22,7 @@ import torch
 
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.training.robot import load_robot_field
 
@@ -83,8 +84,9 @@ if __name__ == "__main__":
     parser.add_argument("--paths", type=int, default=20)
     parser.add_argument("--iterations", type=int, default=2000)
     args = parser.parse_args()
+    capture()
     result = run(args.out, args.paths, args.iterations)
-    write_json(RESULTS / "all_pairs.json", result)
+    write_json(RESULTS / "all_pairs.json", stamped(result, vars(args)))
     text = markdown(result)
     write_atomic(RESULTS / "all_pairs.md", lambda tmp: tmp.write_text(text))
     print(text)

@@ -27,6 +27,7 @@ from bench_common import interleaved, machine, median
 from collision_reference import fcl_broadphase_in_collision, naive_in_collision
 
 from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,6 +102,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path,
                         default=ROOT / "experiments" / "results" / "bench_collision.json")
     args = parser.parse_args()
+    capture()
     torch.set_num_threads(1)
     rows = [bench(name, args.configs, max(50, args.configs // 10), args.boundary, 100)
             for name in ("planar2", "panda", "ur5")]
@@ -114,10 +116,10 @@ def main() -> None:
               f"{r['segments_per_s']:7.0f} {r['clearance_per_s']:8.0f} "
               f"{r['boundary_samples_per_s']:8.1f} {100 * r['boundary_share_joint_limits']:8.1f}% "
               f"{100 * r['normal_cosine_fraction_above_0.99']:7.1f}%")
-    write_json(args.out, {"machine": machine(), "command": "OMP_NUM_THREADS=1 .venv/bin/python "
-                          "experiments/bench_collision.py", "args": {k: str(v) for k, v in
-                                                                   vars(args).items()},
-                          "results": rows})
+    write_json(args.out, stamped({"machine": machine(), "command": "OMP_NUM_THREADS=1 "
+                                  ".venv/bin/python experiments/bench_collision.py", "args":
+                                  {k: str(v) for k, v in vars(args).items()}, "results": rows},
+                                 vars(args)))
     print(f"-> {args.out}")
 
 

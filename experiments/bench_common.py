@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import stamped
 
 
 def machine(device: str = "cpu") -> dict:
@@ -70,9 +71,10 @@ def md_table(header: list[str], rows: list[list[object]]) -> str:
 
 
 def save_results(out: Path, result: dict, text: str) -> None:
-    """Write the result JSON to ``out`` and its markdown beside it (``.md``), atomically, and
-    print the markdown and where it went."""
-    write_json(out, result)
+    """Write the result JSON to ``out`` with its provenance (the configuration: the result's
+    ``args``) and its markdown beside it (``.md``), atomically, and print the markdown and
+    where it went."""
+    write_json(out, stamped(result, result.get("args")))
     write_atomic(out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
     print(text)
     print(f"-> {out}")

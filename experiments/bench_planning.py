@@ -31,6 +31,7 @@ from bench_common import machine, md_table, median, save_results
 from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
+from cspace_geodesic.core.provenance import capture
 from cspace_geodesic.domains.certification import first_invalid_segment, first_invalid_segments
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import descend_batch
@@ -129,6 +130,7 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=2, help="interleaved rounds")
     p.add_argument("--out", type=Path, default=OUT / "bench_planning.json")
     args = p.parse_args()
+    capture()
     torch.set_num_threads(1)
     field = load_robot_field(args.run, robot=args.robot, device=args.device)
     starts = field.domain.sample_interior(args.queries, np.random.default_rng(0))

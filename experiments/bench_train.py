@@ -29,6 +29,7 @@ from bench_common import interleaved, machine, md_table, median, save_results, s
 from torch.nn import functional as F
 
 import cspace_geodesic as cg
+from cspace_geodesic.core.provenance import capture
 from cspace_geodesic.field.closed_form import batch_distance_and_gradient
 from cspace_geodesic.field.losses import data_loss, eikonal_loss, soner_loss
 from cspace_geodesic.field.model import GeodesicModel
@@ -340,6 +341,7 @@ def main() -> None:
     p.add_argument("--trainer-rounds", type=int, default=3)
     p.add_argument("--out", type=Path, default=OUT / "bench_train.json")
     args = p.parse_args()
+    capture()
     torch.set_num_threads(1)
     dims = []
     for dim in args.dims:

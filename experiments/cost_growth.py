@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from bench_common import machine, md_table, median, save_results
 
+from cspace_geodesic.core.provenance import capture
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
 from cspace_geodesic.data.sources import FixedData
@@ -184,6 +185,7 @@ def main() -> None:
                    help="skip the fresh planar2 OMPL data (about half a minute)")
     p.add_argument("--out", type=Path, default=OUT / "cost_growth.json")
     args = p.parse_args()
+    capture()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory(prefix="cost-growth-") as tmp:
         robots = []

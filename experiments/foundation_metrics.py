@@ -15,6 +15,7 @@ import torch
 
 import cspace_geodesic as cg
 from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.provenance import capture, stamped
 
 CASES = [("convex", 0), ("non_convex", 0), ("non_convex", 10)]
 
@@ -33,11 +34,14 @@ def main() -> None:
               f"{row['iterations_per_second']:.1f} it/s  e_distance={row['e_distance']:.4f} "
               f"e_gradient={row['e_gradient']:.4f} e_boundary={row['e_boundary']:.4f}")
     out = Path(__file__).parent / "results" / "foundation_metrics.json"
-    write_json(out, {"seed": 0, "goal": [-0.5, 0.5], "rows": rows,
-                     "machine": {"cpu": platform.processor() or platform.machine(),
-                                 "threads": torch.get_num_threads(), "torch": torch.__version__}})
+    write_json(out, stamped({"seed": 0, "goal": [-0.5, 0.5], "rows": rows,
+                             "machine": {"cpu": platform.processor() or platform.machine(),
+                                         "threads": torch.get_num_threads(),
+                                         "torch": torch.__version__}},
+                            {"seed": 0, "goal": [-0.5, 0.5]}))
 
 
 if __name__ == "__main__":
     argparse.ArgumentParser(description=__doc__.split("\n")[0]).parse_args()  # --help only
+    capture()
     main()

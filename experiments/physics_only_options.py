@@ -13,6 +13,7 @@ from pathlib import Path
 import torch
 
 from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.evaluation.ablation import sample_goal
 from cspace_geodesic.field.config import TrainConfig
@@ -34,6 +35,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     p.add_argument("--options", nargs="+", choices=list(OPTIONS), default=list(OPTIONS))
     args = p.parse_args()
+    capture()
     torch.set_num_threads(1)
     domain = load_domain("non_convex")
     rows = []
@@ -47,7 +49,8 @@ def main() -> None:
                   f"e_boundary {run.metrics.e_boundary:.3f} ({run.result.iterations} it)",
                   flush=True)
     write_json(Path(__file__).parent / "results" / "physics_only_options.json",
-               {"domain": "non_convex", "data": 0, "options": OPTIONS, "rows": rows})
+               stamped({"domain": "non_convex", "data": 0, "options": OPTIONS, "rows": rows},
+                       {"args": vars(args), "options": OPTIONS}))
 
 
 if __name__ == "__main__":

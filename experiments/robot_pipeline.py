@@ -24,6 +24,7 @@ from pathlib import Path
 import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import CompareConfig, compare
@@ -67,6 +68,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    capture()
     torch.set_num_threads(1)
     command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
@@ -104,14 +106,15 @@ def main(argv: list[str] | None = None) -> None:
                                            ompl_budget=args.ompl_budget),
                   reference=reference, workers=args.workers)
     cmp.save(out, command)
-    write_json(out / "train.json", {
+    write_json(out / "train.json", stamped({
         "robot": name, "command": command, "seconds_total": time.perf_counter() - t0,
         "seconds": run.seconds, "train_result": run.result.to_json(), "data": run.data.summary(),
         "robot_hash": run.robot_hash, "run_dir": str(run_dir),
         "machine": {"cpu": platform.processor() or platform.machine(),
-                    "torch_threads": torch.get_num_threads()}})
+                    "torch_threads": torch.get_num_threads()}}, vars(args)))
     if metrics:
-        write_json(out / "metrics.json", {**metrics.to_json(), "command": command})
+        write_json(out / "metrics.json", stamped({**metrics.to_json(), "command": command},
+                                                 vars(args)))
     summary = [f"# {name}: learned geodesic planning vs OMPL", "",
                f"Re-run: `{command}`", "",
                f"- data: {run.data.n_paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "

@@ -37,6 +37,7 @@ import torch
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import PlanResult
@@ -162,7 +163,7 @@ def summary(args: argparse.Namespace, records: list[dict], rss: list[float],
 
 def save(out: Path, result: dict, figure: bool = True) -> None:
     """Write soak.json and (``figure``) rss.png."""
-    write_json(out / "soak.json", result)
+    write_json(out / "soak.json", result if "provenance" in result else stamped(result))
     if not figure:
         return
     import matplotlib.pyplot as plt
@@ -197,6 +198,7 @@ def save(out: Path, result: dict, figure: bool = True) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    capture()
     if args.replot:
         save(args.out, json.loads((args.out / "soak.json").read_text()))
         return 0

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
@@ -30,6 +31,7 @@ def main() -> None:
     p.add_argument("--weights", type=float, nargs="+", default=[1.0, 10.0, 30.0, 100.0])
     p.add_argument("--iterations", type=int, default=2000)
     args = p.parse_args()
+    capture()
     torch.set_num_threads(1)
     domain = CSpaceDomain.from_toml(ROOT / "robots" / "planar2.toml")
     config = RobotDataConfig(data=PathDataConfig(paths=10, budget=2.0))
@@ -53,8 +55,9 @@ def main() -> None:
         rows.append(row)
         print(row, flush=True)
     write_json(ROOT / "experiments" / "results" / "planar2" / "soner_weight.json",
-               {"command": "OMP_NUM_THREADS=1 .venv/bin/python experiments/soner_weight_planar2.py",
-                "iterations": args.iterations, "rows": rows})
+               stamped({"command": "OMP_NUM_THREADS=1 .venv/bin/python "
+                        "experiments/soner_weight_planar2.py", "iterations": args.iterations,
+                        "rows": rows}, vars(args)))
 
 
 if __name__ == "__main__":

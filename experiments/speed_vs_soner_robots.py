@@ -30,6 +30,7 @@ import torch
 from tqdm.auto import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -75,6 +76,7 @@ def path_clearance(domain: CSpaceDomain, path: np.ndarray, spacing: float = 0.05
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    capture()
     torch.set_num_threads(1)
     command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/speed_vs_soner_robots.py " + \
         " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
@@ -132,7 +134,7 @@ def main(argv: list[str] | None = None) -> None:
     out["both_succeeded"] = len(both)
     out["median_length_ratio_speed_over_soner"] = float(np.median(ratio)) if ratio else None
     results = ROOT / "experiments" / "results" / domain.name
-    write_json(results / "speed_vs_soner.json", out)
+    write_json(results / "speed_vs_soner.json", stamped(out, vars(args)))
     write_atomic(results / "speed_vs_soner.md", lambda tmp: tmp.write_text(markdown(out)))
     print(markdown(out))
 

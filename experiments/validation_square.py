@@ -95,7 +95,7 @@ def main() -> None:
               for k in keys}
     md, summary = table(by_key, seconds)
     write_text(RESULTS / "validation_speed_vs_soner.md", md)
-    write_summary(RESULTS / "validation_speed_vs_soner.json", summary)
+    write_summary(RESULTS / "validation_speed_vs_soner.json", summary, vars(args))
     print(md)
     if not args.no_figure:
         figure(args.figure_seed)

@@ -98,3 +98,9 @@ def provenance(config: Any = None, command: list[str] | None = None) -> dict[str
     return {"package_version": package_version(), **git_state(),
             "command": command if command is not None else command_line(),
             "config_hash": config_hash(cfg), "config": cfg}
+
+
+def stamped(result: dict[str, Any], config: Any = None) -> dict[str, Any]:
+    """``result`` with its ``"provenance"`` block (the form every results JSON is written in);
+    a dict of argparse arguments, a dataclass or any JSON-able value as ``config``."""
+    return {**result, "provenance": provenance(config)}

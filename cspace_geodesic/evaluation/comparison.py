@@ -24,6 +24,7 @@ import numpy as np
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
@@ -124,10 +125,11 @@ class Comparison:
         return "\n".join(lines) + "\n"
 
     def save(self, directory: str | Path, command: str | None = None) -> tuple[Path, Path]:
-        """Write ``compare.json`` and ``compare.md`` (atomically) into ``directory``."""
+        """Write ``compare.json`` (with its provenance, core/provenance.py) and ``compare.md``
+        (atomically) into ``directory``."""
         directory = Path(directory)
         js, md = directory / "compare.json", directory / "compare.md"
-        write_json(js, {**self.to_json(), "command": command})
+        write_json(js, stamped({**self.to_json(), "command": command}, self.config))
         text = self.markdown(command)
         write_atomic(md, lambda tmp: tmp.write_text(text))
         return js, md
