@@ -24,6 +24,7 @@ import ast
 import fnmatch
 import functools
 import json
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -405,9 +406,25 @@ def blocks(text: str) -> list[str]:
     return out
 
 
+def expand(token: str) -> list[str]:
+    """A path with ``{a,b}`` alternatives as every path it stands for."""
+    m = re.search(r"\{([^{}]*)\}", token)
+    if m is None:
+        return [token]
+    return [p for alt in m.group(1).split(",")
+            for p in expand(token[:m.start()] + alt + token[m.end():])]
+
+
 def cites(block: str, rel: str) -> bool:
-    """Whether the text cites the result file (by its path under results/)."""
-    return f"results/{rel}" in block or f"results/{Path(rel).with_suffix('')}." in block
+    """Whether the text cites the result file by its path under results/ (``{a,b}``
+    alternatives and ``<robot>`` placeholders understood; naming a folder cites nothing)."""
+    for token in re.findall(r"results/[^\s`()\[\]\"'*,:;{}]*(?:\{[^}]*\}[^\s`()\[\]\"'*:;{}]*)*",
+                            block):
+        for path in expand(token):
+            pattern = re.sub(r"<[^>]*>", "*", path[len("results/"):]).rstrip(".")
+            if pattern and not pattern.endswith("/") and fnmatch.fnmatch(rel, pattern):
+                return True
+    return False
 
 
 def quote_state(text: str, rel: str, commit: str | None) -> str | None:
