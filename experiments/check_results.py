@@ -66,6 +66,9 @@ DATA_FILES = {
     "cspace_geodesic/robot/description.py": ["robots"],
 }
 """A module in a result's dependencies -> the data folders it reads."""
+RECORDS_ONLY = frozenset({"cspace_geodesic/core/provenance.py"})
+"""Modules that only record what produced a result: a change to them cannot change its
+numbers, so it does not make a result stale."""
 
 
 def git(*args: str) -> str:
@@ -170,7 +173,7 @@ def dependencies(script: str) -> frozenset[str]:
             continue
         seen.add(f)
         todo.extend(imports_of(f) - seen)
-    paths = {str(f.relative_to(ROOT)) for f in seen}
+    paths = {str(f.relative_to(ROOT)) for f in seen} - RECORDS_ONLY
     for module, folders in DATA_FILES.items():
         if module in paths:
             paths.update(folders)
