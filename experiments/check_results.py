@@ -364,8 +364,9 @@ def judge(path: str, tracked: set[str]) -> Report:
         return Report(path, "no producer", last_commit(path), "no script is known to write it",
                       quoted, [])
     deps = dependencies(script)
-    if rel.startswith("trials/"):
-        deps = deps | dependencies("cspace_geodesic/evaluation/ablation.py")
+    if rel.startswith("trials/"):  # run_trial writes it; the sweep only picks the Trial
+        script = "cspace_geodesic/evaluation/ablation.py"
+        deps = dependencies(script)
     if prov is None or not prov.get("git_commit"):
         commit = last_commit(path)
         changed = changed_dependencies(commit, deps) if commit else []
@@ -494,7 +495,8 @@ def main(argv: list[str] | None = None) -> int:
         counts[r.status] = counts.get(r.status, 0) + 1
     bad_quoted = [r for r in reports if r.quoted and r.status != "current"]
     print(f"{len(reports)} results: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
-          + f"; quoted by the READMEs and not current: {len(bad_quoted)}")
+          + f"; quoted by the READMEs and not current: {len(bad_quoted)}",
+          file=sys.stderr if args.json else sys.stdout)
     if args.strict:
         failing = bad_quoted if args.quoted else [r for r in reports if r.status != "current"]
         return 1 if failing else 0
