@@ -44,6 +44,7 @@ import torch
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -265,6 +266,7 @@ def figure(path: Path, robot: str, rows: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    capture()
     torch.set_num_threads(1)
     command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
@@ -278,15 +280,18 @@ def main(argv: list[str] | None = None) -> None:
     ref = json.loads(ref_file.read_text()) if ref_file.is_file() else None
     if ref is None or ref["starts"] != starts.tolist():
         best = best_ompl(domain, starts, goal, DescentConfig(), args.seed)
-        write_json(ref_file, {"starts": starts.tolist(), "best_length": best})
+        write_json(ref_file, stamped({"starts": starts.tolist(), "best_length": best},
+                                     {"robot": domain.name, "queries": args.queries,
+                                      "seed": args.seed}))
     else:
         best = ref["best_length"]
     best_arr = np.array(best, dtype=float)
     rows = []
     for lever in args.levers:
         config, train, descent = lever_configs(args, lever)
-        key = row_key({"data": config, "train": train, "descent": descent,
-                       "queries": args.queries, "robot": domain.name})
+        configs = {"data": config, "train": train, "descent": descent,
+                   "queries": args.queries, "robot": domain.name}
+        key = row_key(configs)
         file = out / f"{lever}.json"
         stored = json.loads(file.read_text()) if file.is_file() else {}
         if stored.get("key") == key and (args.no_hybrid or stored["hybrid_success"] is not None):
@@ -295,6 +300,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"[{domain.name}] lever {lever} ...", flush=True)
             row = {**evaluate(args, lever, domain, starts, best_arr), "key": key,
                    "command": command}
+            row = stamped(row, configs)
             write_json(file, row)
         print(f"[{domain.name}] {lever}: raw {100 * row['raw_success']:.0f}%, hybrid "
               f"{_percent(row['hybrid_success'])}, self-consistency "
