@@ -15,7 +15,9 @@ and the K data paths with the descent not projected on the limits; every other l
 - ``region``: goal-region banks (samples/goal_region.py) supplying a share of every batch;
 - ``shell``: short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
 - ``margin``: the free space shrunk by a workspace margin (samples/margin.py);
-- ``nolimits``: Soner points of obstacles only, none on the joint-limit faces.
+- ``nolimits``: Soner points of obstacles only, none on the joint-limit faces;
+- ``dataweight``: the data loss weighted ``--data-weight`` (default 10) instead of 1, against
+  the robots' Soner weight of 100.
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
@@ -60,7 +62,7 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
-PARTS = ("project", "region", "shell", "margin", "nolimits")
+PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -101,6 +103,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--delta", type=float, default=0.03, help="workspace margin (m)")
     p.add_argument("--taper", type=float, default=0.5,
                    help="distance from the goal over which the margin tapers (rad)")
+    p.add_argument("--data-weight", type=float, default=10.0,
+                   help="data loss weight of the 'dataweight' lever")
     p.add_argument("--no-hybrid", action="store_true",
                    help="skip the OMPL repair of failed descents (the slowest part of a lever)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
@@ -135,7 +139,8 @@ def lever_configs(args: argparse.Namespace, lever: str
     if "nolimits" in parts:
         config = replace(config, limit_soner=False)
     train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
-                        max_iterations=args.iterations, weight_soner=100.0)
+                        max_iterations=args.iterations, weight_soner=100.0,
+                        weight_data=args.data_weight if "dataweight" in parts else 1.0)
     return config, train, DescentConfig(project_limits="project" in parts)
 
 
