@@ -10,17 +10,17 @@ import numpy as np
 
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.samples.margin import CHUNK, MarginConfig, margin_at
+from cspace_geodesic.samples.margin import CHUNK, MarginConfig, margin_at, scene_clearance
 
 
 def drop_within_margin(domain: CSpaceDomain, data: Dataset, goal: np.ndarray,
                        config: MarginConfig) -> Dataset:
-    """The data tuples whose clearance is at least the margin δ(q) there."""
+    """The data tuples whose clearance to the scene is at least the margin δ(q) there."""
     if len(data) == 0:
         return data
     goal = np.asarray(goal, dtype=np.float64)
-    goal_clearance = float(domain.obstacle_distance(goal[None])[0])
-    clearance = np.concatenate([domain.obstacle_distance(data.points[i:i + CHUNK])
+    goal_clearance = float(scene_clearance(domain, goal[None])[0])
+    clearance = np.concatenate([scene_clearance(domain, data.points[i:i + CHUNK])
                                 for i in range(0, len(data), CHUNK)])
     ok = clearance >= margin_at(data.points, goal, config, goal_clearance)
     return Dataset(data.points[ok], data.distance[ok], data.gradient[ok],

@@ -288,16 +288,18 @@ class RobotCollision:
                 pairs.append((self.links[self._owner[i]], self.links[self._owner[j]]))
         return list(dict.fromkeys(pairs))
 
-    def clearance(self, q: np.ndarray) -> Clearance:
+    def clearance(self, q: np.ndarray, scene_only: bool = False) -> Clearance:
         """Minimum distance with witness points and the pair it belongs to. q: [N, dof]
-        (``chunk_size`` configurations at a time)."""
+        (``chunk_size`` configurations at a time); ``scene_only``: to the scene's obstacles,
+        leaving the self-collision pairs out."""
         q = np.asarray(q)
         chunk = check_chunk(self.chunk_size)
         if q.ndim != 2 or len(q) <= chunk:
-            return self._clearance(q)
-        return Clearance.concatenate([self._clearance(q[s]) for s in chunk_slices(len(q), chunk)])
+            return self._clearance(q, scene_only)
+        return Clearance.concatenate([self._clearance(q[s], scene_only)
+                                      for s in chunk_slices(len(q), chunk)])
 
-    def _clearance(self, q: np.ndarray) -> Clearance:
+    def _clearance(self, q: np.ndarray, scene_only: bool = False) -> Clearance:
         poses = self.object_poses(q)
         n_cfg = len(poses)
         dist = np.full(n_cfg, np.inf)
@@ -309,7 +311,7 @@ class RobotCollision:
             best = _Best(self._distance_request)
             if self._scene:
                 self._robot_manager.distance(self._scene_manager, best, _distance_callback)
-            for i, j in self.self_pairs:
+            for i, j in () if scene_only else self.self_pairs:
                 if best.distance <= 0:
                     break
                 _distance_callback(self._objects[i], self._objects[j], best)
@@ -325,8 +327,10 @@ class RobotCollision:
             link[n], other[n], other_is_link[n] = name1, name2, robot2
         return Clearance(dist, p_link, p_other, link, other, other_is_link)
 
-    def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Clearance [N] and its gradient with respect to q, [N, dof].
+    def clearance_gradient(self, q: np.ndarray, scene_only: bool = False
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance [N] and its gradient with respect to q, [N, dof] (``scene_only``: as
+        ``clearance``).
 
         ∇_q d = J_a(p_a)ᵀ n − J_b(p_b)ᵀ n with n = (p_a − p_b) / |p_a − p_b|, J the Jacobians of
         the witness points on their links (J_b = 0 for an obstacle). Rows where the distance is
@@ -335,12 +339,13 @@ class RobotCollision:
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
         chunk = check_chunk(self.chunk_size)
         if len(q) <= chunk:
-            return self._clearance_gradient(q)
-        parts = [self._clearance_gradient(q[s]) for s in chunk_slices(len(q), chunk)]
+            return self._clearance_gradient(q, scene_only)
+        parts = [self._clearance_gradient(q[s], scene_only) for s in chunk_slices(len(q), chunk)]
         return (np.concatenate([d for d, _ in parts]), np.concatenate([g for _, g in parts]))
 
-    def _clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c = self._clearance(q)
+    def _clearance_gradient(self, q: np.ndarray, scene_only: bool = False
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        c = self._clearance(q, scene_only)
         grad = np.full(q.shape, np.nan)
         diff = c.point_link - c.point_other
         norm = np.linalg.norm(diff, axis=1)

@@ -1,5 +1,9 @@
 """Room to spare: the free space shrunk by a workspace margin δ, tapering to the goal's clearance.
 
+The margin is the clearance to the scene's obstacles: self-collision boundaries stay exact (two
+links of an arm may be millimetres apart over the whole C-space, as the UR5's wrist and flange
+are; a margin on them dropped every data tuple of the UR5).
+
 A descent that follows a learned shortest path with any error grazes the obstacles the path
 grazes. Learning the geodesic of the free space shrunk by δ (workspace clearance ≥ δ) gives the
 certified descent a cushion against the true geometry. The shrunk boundary's Soner points come
@@ -28,6 +32,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.samples.bank import SampleBank, load_bank, save_bank
 
 CHUNK = 256
+MARGIN_FORMAT = 2  # 2: the margin is the clearance to the scene (1: self-collision pairs too)
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,8 @@ def shrink_bank(domain: CSpaceDomain, bank: SampleBank, goal: np.ndarray, config
                 progress: bool = True) -> SampleBank:
     """``bank`` with its obstacle points moved onto the shrunk boundary (cached beside it)."""
     goal = np.asarray(goal, dtype=np.float64)
-    h = hashlib.sha256(json.dumps({"bank": bank.path.name, "goal": goal.tolist(),
+    h = hashlib.sha256(json.dumps({"format": MARGIN_FORMAT, "bank": bank.path.name,
+                                   "goal": goal.tolist(),
                                    "margin": asdict(config)}, sort_keys=True).encode())
     path = bank.path.with_name(f"{bank.path.stem}-margin-{h.hexdigest()[:12]}.npz")
     n_free, n_bnd = len(bank.free), len(bank.boundary)
@@ -73,10 +79,17 @@ def shrink_bank(domain: CSpaceDomain, bank: SampleBank, goal: np.ndarray, config
         return _shrink(domain, bank, goal, config, path, progress)
 
 
+def scene_clearance(domain: CSpaceDomain, q: np.ndarray) -> np.ndarray:
+    """Clearance (m) of configurations q [N, dof] to the scene's obstacles, [N]."""
+    return domain.robot.collision.clearance(q, scene_only=True).distance
+
+
 def _shrink(domain: CSpaceDomain, bank: SampleBank, goal: np.ndarray, config: MarginConfig,
             path: Path, progress: bool) -> SampleBank:
-    goal_clearance = float(domain.obstacle_distance(goal[None])[0])
-    obstacle = np.flatnonzero(~bank.on_limits & (bank.rates > 0))
+    goal_clearance = float(scene_clearance(domain, goal[None])[0])
+    candidates = np.flatnonzero(~bank.on_limits & (bank.rates > 0))
+    near = domain.robot.collision.clearance(bank.boundary[candidates])
+    obstacle = candidates[~near.other_is_link]  # self-collision boundary points stay
     boundary, normals = bank.boundary.copy(), bank.normals.copy()
     rates = bank.rates.copy()
     keep = np.ones(len(boundary), dtype=bool)
@@ -87,9 +100,11 @@ def _shrink(domain: CSpaceDomain, bank: SampleBank, goal: np.ndarray, config: Ma
         want = margin_at(bank.boundary[rows], goal, config, goal_clearance)
         moved = bank.boundary[rows] + (want / bank.rates[rows])[:, None] * bank.normals[rows]
         inside = np.all((moved >= low) & (moved <= high), axis=1)
-        dist, grad = domain.robot.collision.clearance_gradient(moved)
+        dist, grad = domain.robot.collision.clearance_gradient(moved, scene_only=True)
         norm = np.linalg.norm(grad, axis=1)
         good = inside & (dist >= 0.5 * want) & np.isfinite(norm) & (norm > 1e-12)
+        if good.any():  # and free of self-collision
+            good[good] = ~domain.robot.collision.in_collision(moved[good])
         boundary[rows[good]] = moved[good]
         normals[rows[good]] = grad[good] / norm[good, None]
         rates[rows[good]] = norm[good]

@@ -8,7 +8,7 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.margin_data import drop_within_margin
 from cspace_geodesic.samples.bank import load_or_create_bank
-from cspace_geodesic.samples.margin import MarginConfig, margin_at, shrink_bank
+from cspace_geodesic.samples.margin import MarginConfig, margin_at, scene_clearance, shrink_bank
 
 
 def test_margin_tapers_to_half_the_goal_clearance():
@@ -31,9 +31,9 @@ def test_shrunk_bank_points_have_the_margin():
     obstacle = ~shrunk.on_limits
     assert obstacle.sum() > 50
     want = margin_at(shrunk.boundary[obstacle], goal, config,
-                     float(dom.obstacle_distance(goal[None])[0]))
-    have = dom.obstacle_distance(shrunk.boundary[obstacle])
-    before = dom.obstacle_distance(bank.boundary[~bank.on_limits])
+                     float(scene_clearance(dom, goal[None])[0]))
+    have = scene_clearance(dom, shrunk.boundary[obstacle])
+    before = scene_clearance(dom, bank.boundary[~bank.on_limits])
     assert np.median(before) < 1e-3  # the bank's own points touch the obstacles
     assert np.all(have >= 0.5 * want - 1e-9)
     assert np.median(np.abs(have - want) / want) < 0.2  # first order is close on planar2
@@ -52,9 +52,21 @@ def test_data_inside_the_margin_is_dropped():
     data = Dataset(points, np.ones(len(points)), np.tile([1.0, 0.0], (len(points), 1)))
     config = MarginConfig(delta=0.05)
     kept = drop_within_margin(dom, data, goal, config)
-    clearance = dom.obstacle_distance(points)
-    want = margin_at(points, goal, config, float(dom.obstacle_distance(goal[None])[0]))
+    clearance = scene_clearance(dom, points)
+    want = margin_at(points, goal, config, float(scene_clearance(dom, goal[None])[0]))
     assert len(kept) == int((clearance >= want).sum())
     assert 0 < len(kept) < len(points)
-    assert np.all(dom.obstacle_distance(kept.points) >= margin_at(
-        kept.points, goal, config, float(dom.obstacle_distance(goal[None])[0])))
+    assert np.all(scene_clearance(dom, kept.points) >= margin_at(
+        kept.points, goal, config, float(scene_clearance(dom, goal[None])[0])))
+
+
+def test_margin_is_the_clearance_to_the_scene():
+    """The UR5's wrist and flange are 2 cm apart everywhere: a margin on self pairs would drop
+    every data tuple (it did: raw success 71% -> 42%, self-consistency 0%)."""
+    dom = robot_domain("ur5")
+    q = dom.sample_interior(20, np.random.default_rng(4))
+    full = dom.robot.collision.clearance(q)
+    scene = dom.robot.collision.clearance(q, scene_only=True)
+    assert full.other_is_link.mean() > 0.5 and not scene.other_is_link.any()
+    assert np.all(scene.distance >= full.distance - 1e-12)
+    np.testing.assert_allclose(scene_clearance(dom, q), scene.distance)
