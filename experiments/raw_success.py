@@ -27,7 +27,8 @@ and how far from the goal each failed path was cut; self-consistency (raw succes
 starts of the field's own K data paths); median length over the best certified OMPL path
 (RRT-Connect + simplify, planned once per query set); planar2: mean |Δd| against FMM. One JSON
 per lever under OUT (default experiments/results/raw_success/<robot>/), written as it finishes
-and reused when its configuration is unchanged (resumable); then <robot>.md and <robot>.png.
+and reused when its configuration is unchanged (resumable); then <robot>.md and <robot>.png
+tabulate every row in OUT, of this run and of earlier ones (each row's JSON has its command).
 """
 
 from __future__ import annotations
@@ -82,7 +83,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--levers", nargs="+", default=list(LEVERS),
                    help="levers to measure (see the module docstring)")
     p.add_argument("--queries", type=int, default=100, help="held-out random starts")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the held-out queries")
+    p.add_argument("--train-seed", type=int, default=None,
+                   help="seed of the banks, data paths and training (default: --seed); a "
+                        "row of another seed is written as LEVER@seedS.json")
     p.add_argument("--iterations", type=int, default=4000, help="training iterations (fixed)")
     p.add_argument("--free", type=int, default=20_000, help="uniform free bank size")
     p.add_argument("--boundary", type=int, default=10_000, help="uniform boundary bank size")
@@ -110,6 +114,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
     p.add_argument("--out", type=Path, default=None, help="results folder")
     args = p.parse_args(argv)
+    if args.train_seed is None:
+        args.train_seed = args.seed
     for lever in args.levers:
         try:
             lever_parts(lever)
@@ -122,8 +128,9 @@ def lever_configs(args: argparse.Namespace, lever: str
                   ) -> tuple[RobotDataConfig, TrainConfig, DescentConfig]:
     """The data, training and descent configuration of one lever."""
     data = PathDataConfig(paths=args.paths, planner=args.path_planner, budget=args.path_budget,
-                          max_failures=args.max_failures, seed=args.seed)
-    config = RobotDataConfig(n_free=args.free, n_boundary=args.boundary, bank_seed=args.seed,
+                          max_failures=args.max_failures, seed=args.train_seed)
+    config = RobotDataConfig(n_free=args.free, n_boundary=args.boundary,
+                             bank_seed=args.train_seed,
                              data=data)
     parts = lever_parts(lever)
     if "region" in parts:
@@ -133,12 +140,12 @@ def lever_configs(args: argparse.Namespace, lever: str
     if "shell" in parts:
         config = replace(config, shell=PathDataConfig(
             paths=args.shell_paths, planner="RRTConnect", budget=2.0, simplify=0.2,
-            max_failures=args.shell_paths, seed=args.seed, shell=tuple(args.shell)))
+            max_failures=args.shell_paths, seed=args.train_seed, shell=tuple(args.shell)))
     if "margin" in parts:
         config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
     if "nolimits" in parts:
         config = replace(config, limit_soner=False)
-    train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
+    train = TrainConfig(seed=args.train_seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0,
                         weight_data=args.data_weight if "dataweight" in parts else 1.0)
     return config, train, DescentConfig(project_limits="project" in parts)
@@ -227,13 +234,16 @@ def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def markdown(robot: str, rows: list[dict], command: str, queries: int) -> str:
+def markdown(robot: str, rows: list[dict], queries: int) -> str:
     fmm = any("mean_distance_relative" in r for r in rows)
+    commands = list(dict.fromkeys(r["command"] for r in rows))
     head = ("| lever | raw | hybrid | sliding | failures | cut: median distance to goal (rad) | "
             "self-consistency | median len / best OMPL | data + train (min) |"
             + (" mean abs error vs FMM |" if fmm else ""))
     lines = [f"# {robot}: raw certified success per lever ({queries} held-out queries)", "",
-             f"Re-run: `{command}`", "", head, "|---" * (9 + fmm) + "|"]
+             "Re-run (the rows came from these commands, seed in each; a row is reused while "
+             "its configuration is unchanged):", "", *[f"- `{c}`" for c in commands], "",
+             head, "|---" * (9 + fmm) + "|"]
     for r in rows:
         minutes = (r["seconds"]["bank"] + r["seconds"]["data"] + r["seconds"]["train"]) / 60
         cut = r["failure_goal_distance_median"]
@@ -269,6 +279,15 @@ def figure(path: Path, robot: str, rows: list[dict]) -> None:
     plt.close(fig)
 
 
+def all_rows(out: Path) -> list[dict]:
+    """Every lever row in ``out`` (this and earlier invocations): the default levers in their
+    order, then the others by name."""
+    rows = [json.loads(f.read_text()) for f in sorted(out.glob("*.json"))
+            if f.name != "ompl_reference.json"]
+    order = {lever: k for k, lever in enumerate(LEVERS)}
+    return sorted(rows, key=lambda r: (order.get(r["lever"], len(LEVERS)), r["lever"]))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
@@ -297,13 +316,14 @@ def main(argv: list[str] | None = None) -> None:
         configs = {"data": config, "train": train, "descent": descent,
                    "queries": args.queries, "robot": domain.name}
         key = row_key(configs)
-        file = out / f"{lever}.json"
+        name = lever if args.train_seed == args.seed else f"{lever}@seed{args.train_seed}"
+        file = out / f"{name}.json"
         stored = json.loads(file.read_text()) if file.is_file() else {}
         if stored.get("key") == key and (args.no_hybrid or stored["hybrid_success"] is not None):
             row = stored
         else:
             print(f"[{domain.name}] lever {lever} ...", flush=True)
-            row = {**evaluate(args, lever, domain, starts, best_arr), "key": key,
+            row = {**evaluate(args, lever, domain, starts, best_arr), "lever": name, "key": key,
                    "command": command}
             row = stamped(row, configs)
             write_json(file, row)
@@ -311,7 +331,8 @@ def main(argv: list[str] | None = None) -> None:
               f"{_percent(row['hybrid_success'])}, self-consistency "
               f"{100 * row['self_consistency']:.0f}%", flush=True)
         rows.append(row)
-    text = markdown(domain.name, rows, command, args.queries)
+    rows = all_rows(out)
+    text = markdown(domain.name, rows, args.queries)
     write_atomic(out / f"{domain.name}.md", lambda tmp: tmp.write_text(text))
     figure(out / f"{domain.name}.png", domain.name, rows)
     print(text)
