@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,8 +81,6 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 def with_lever_flags(config, args: argparse.Namespace):
     """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths`` and ``--margin``
     applied where given."""
-    from dataclasses import replace
-
     from cspace_geodesic.data.goal_paths import PathDataConfig
     from cspace_geodesic.samples.goal_region import GoalRegionConfig
     from cspace_geodesic.samples.margin import MarginConfig
@@ -120,7 +119,11 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.data.goal_paths import PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-    from cspace_geodesic.training.robot import RobotDataConfig, train_robot
+    from cspace_geodesic.training.robot import (
+        RobotDataConfig,
+        train_robot,
+        with_default_levers,
+    )
 
     if args.data is not None:
         raise InputError("--data is for polygon domains; a robot's data are OMPL paths: --paths K")
@@ -147,6 +150,9 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
                               n_boundary=10_000 if args.boundary is None else args.boundary,
                               bank_seed=train.seed,
                               noise=0.0 if args.noise is None else args.noise, data=data)
+    config = with_default_levers(domain, config)
+    if args.paths == 0 and args.shell_paths is None:  # no OMPL data: no default shell paths
+        config = replace(config, shell=None)
     config = with_lever_flags(config, args)
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"

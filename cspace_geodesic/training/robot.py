@@ -7,10 +7,11 @@ carries the domain hash, so it is refused for another robot config.
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -120,6 +121,36 @@ class RobotRun:
                 figure(staging / "field.png")
             for item in staging.iterdir():
                 item.replace(out / item.name)
+
+
+REGION_COVERED_SHARE = 0.01
+"""The goal-region banks are a default only where a uniform bank puts less than this share of
+its samples within their largest radius (``ball_share``): 2 joints get about 20% there, and
+on planar2 the region banks took raw success from 100% to 84%; 6 and 7 joints get about 1e-4,
+and there they helped (docs/raw-success.md)."""
+
+
+def ball_share(domain: CSpaceDomain, radius: float) -> float:
+    """The share of the joint-limit box within ``radius`` (rad) of a point: the ball's volume
+    over the box's, the share of a uniform bank expected there (obstacles and the clipping of
+    the ball by the limits aside)."""
+    low, high = domain.bounds
+    d = domain.dim
+    ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1) * radius ** d
+    return min(1.0, ball / float(np.prod(high - low)))
+
+
+def with_default_levers(domain: CSpaceDomain, config: RobotDataConfig) -> RobotDataConfig:
+    """``config`` with the levers ``train ROBOT.toml`` uses by default, from the measurement of
+    docs/raw-success.md: shell data paths (40 short RRT-Connect paths from 0.3-1.5 rad around
+    the goal), and goal-region banks where a uniform bank leaves the goal region empty
+    (``REGION_COVERED_SHARE``). The margin and the other levers stay off by default."""
+    region = GoalRegionConfig()
+    if ball_share(domain, max(region.radii)) >= REGION_COVERED_SHARE:
+        region = None
+    shell = PathDataConfig(paths=40, planner="RRTConnect", budget=2.0, simplify=0.2,
+                           max_failures=40, seed=config.data.seed, shell=(0.3, 1.5))
+    return replace(config, region=region, shell=shell)
 
 
 def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,

@@ -13,7 +13,8 @@ from cspace_geodesic.cli.app import main
 TRAIN = ["--paths", "3", "--path-planner", "RRTConnect", "--path-budget", "5",
          "--first-solution", "--free", "2000",
          "--boundary", "1000",
-         "--max-iterations", "150", "--seed", "0", "--cache-dir", str(CACHE_DIR), "--quiet"]
+         "--max-iterations", "150", "--seed", "0", "--cache-dir", str(CACHE_DIR), "--quiet",
+         "--shell-paths", "0"]  # the default shell paths (tested below) would add 40 paths
 
 
 @pytest.fixture(scope="module")
@@ -247,3 +248,17 @@ def test_lever_flags_are_for_robots(tmp_path, capsys):
     for extra in (["--goal-region", "0.5"], ["--shell-paths", "3"], ["--margin", "0.02"]):
         run_fails(["train", "convex", "--goal", "0,0", *extra, "--out", str(tmp_path / "o")],
                   capsys, "robot configs")
+
+
+def test_default_levers_follow_the_measurement():
+    from robot_fixtures import robot_domain
+
+    from cspace_geodesic.training.robot import RobotDataConfig, ball_share, with_default_levers
+
+    planar2 = with_default_levers(robot_domain("planar2"), RobotDataConfig())
+    assert planar2.region is None  # a uniform bank covers 2 joints' goal region (~22% within 1.5)
+    assert planar2.shell.paths == 40 and planar2.shell.shell == (0.3, 1.5)
+    panda = with_default_levers(robot_domain("panda"), RobotDataConfig())
+    assert panda.region is not None and panda.region.radii == (0.5, 1.5)
+    assert ball_share(robot_domain("panda"), 1.5) < 0.01 < ball_share(robot_domain("planar2"), 1.5)
+    assert panda.margin is None and panda.limit_soner
