@@ -5,6 +5,7 @@ from __future__ import annotations
 import atexit
 import shutil
 import tempfile
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
@@ -49,10 +50,10 @@ def planar2_run(iterations: int = 600) -> RobotRun:
 
 
 @cache
-def planar2_default_run(iterations: int = 600) -> RobotRun:
+def planar2_default_run(iterations: int = 600, bank_seed: int = 0) -> RobotRun:
     """``planar2_run`` with the robot training defaults (``ROBOT_TRAIN_CONFIG``: Soner weight
-    100), what ``train ROBOT.toml`` uses."""
+    100), what ``train ROBOT.toml`` uses; ``bank_seed`` draws another bank."""
     config = ROBOT_TRAIN_CONFIG.replace(seed=0, min_iterations=iterations,
                                         max_iterations=iterations)
-    return train_robot(robot_domain("planar2"), SMALL_RUN, config, cache_dir=CACHE_DIR,
-                       progress=False)
+    return train_robot(robot_domain("planar2"), replace(SMALL_RUN, bank_seed=bank_seed), config,
+                       cache_dir=CACHE_DIR, progress=False)
