@@ -37,6 +37,7 @@ from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.hashing import domain_hash
 from cspace_geodesic.reference.ompl import OmplConfig, plan_task
 from cspace_geodesic.samples.bank import default_cache_dir
+from cspace_geodesic.samples.goal_region import sample_around
 
 log = logging.getLogger(__name__)
 DATA_FORMAT = 1
@@ -239,25 +240,12 @@ def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
 
 
 def _shell_starts(domain: CSpaceDomain, goal: np.ndarray, n: int, shell: tuple[float, float],
-                  rng: np.random.Generator, max_rounds: int = 10_000) -> np.ndarray:
+                  rng: np.random.Generator) -> np.ndarray:
     """n free starts [n, dof] at a distance from ``goal`` uniform in ``shell`` (inner, outer),
     in uniformly random directions."""
-    found: list[np.ndarray] = []
-    count = 0
-    for _ in range(max_rounds):
-        if count >= n:
-            break
-        m = max(64, 4 * (n - count))
-        u = rng.normal(size=(m, domain.dim))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        cand = goal + rng.uniform(shell[0], shell[1], size=(m, 1)) * u
-        keep = cand[domain.contains(cand)]
-        found.append(keep)
-        count += len(keep)
-    else:
-        raise InputError(f"{domain.name}: found {count} of {n} free starts {shell[0]}–{shell[1]} "
-                         f"rad from the goal; widen the shell")
-    return np.concatenate(found)[:n]
+    return sample_around(domain, goal, n, rng,
+                         lambda m, g: g.uniform(shell[0], shell[1], size=(m, 1)),
+                         f"{shell[0]}-{shell[1]} rad (widen the shell)", oversample=4)
 
 
 def merge_path_data(parts: list[PathData]) -> PathData:

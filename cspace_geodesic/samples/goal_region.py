@@ -12,6 +12,7 @@ radii, how many samples and what share of every Eikonal and Soner batch they sup
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,28 +50,38 @@ class GoalRegionConfig:
                              f"{self.share}")
 
 
-def sample_ball(domain: CSpaceDomain, centre: np.ndarray, radius: float, n: int,
-                rng: np.random.Generator, max_rounds: int = 10_000) -> np.ndarray:
-    """n free configurations [n, dof] uniform in the ball of ``radius`` around ``centre`` [dof]
-    (rejection: outside the joint limits or in collision is drawn again)."""
+def sample_around(domain: CSpaceDomain, centre: np.ndarray, n: int, rng: np.random.Generator,
+                  radii: Callable[[int, np.random.Generator], np.ndarray], where: str,
+                  oversample: int = 2, max_rounds: int = 10_000) -> np.ndarray:
+    """n free configurations [n, dof] at distances ``radii(m, rng)`` ([m, 1]) from ``centre``
+    [dof] in uniformly random directions (rejection: outside the joint limits or in collision
+    is drawn again, ``oversample`` candidates per missing one); ``where`` describes the region
+    for the error."""
     centre = np.asarray(centre, dtype=np.float64)
     found: list[np.ndarray] = []
     count = 0
     for _ in range(max_rounds):
         if count >= n:
             break
-        m = max(64, 2 * (n - count))
+        m = max(64, oversample * (n - count))
         u = rng.normal(size=(m, domain.dim))
         u /= np.linalg.norm(u, axis=1, keepdims=True)
-        r = radius * rng.uniform(size=(m, 1)) ** (1.0 / domain.dim)
-        cand = centre + r * u
+        cand = centre + radii(m, rng) * u
         keep = cand[domain.contains(cand)]
         found.append(keep)
         count += len(keep)
     else:
-        raise RuntimeError(f"{domain.name}: found {count} of {n} free configurations within "
-                           f"{radius} rad of {np.round(centre, 3).tolist()}")
+        raise InputError(f"{domain.name}: found {count} of {n} free configurations {where} of "
+                         f"{np.round(centre, 3).tolist()}")
     return np.concatenate(found)[:n] if found else np.zeros((0, domain.dim))
+
+
+def sample_ball(domain: CSpaceDomain, centre: np.ndarray, radius: float, n: int,
+                rng: np.random.Generator) -> np.ndarray:
+    """n free configurations [n, dof] uniform in the ball of ``radius`` around ``centre``."""
+    return sample_around(domain, centre, n, rng,
+                         lambda m, g: radius * g.uniform(size=(m, 1)) ** (1.0 / domain.dim),
+                         f"within {radius} rad")
 
 
 def goal_region_banks(domain: CSpaceDomain, goal: np.ndarray, config: GoalRegionConfig,
