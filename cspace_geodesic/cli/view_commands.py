@@ -9,6 +9,7 @@ waypoints of ``--path FILE``; ``--compare-ompl`` adds an OMPL path from the same
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -305,6 +306,10 @@ def serve_live(args: argparse.Namespace, robot, field: Field, plan: ViewPlan, co
     from cspace_geodesic.viz.meshcat_server import MeshcatServer
     from cspace_geodesic.viz.replay import add_replay
 
+    # a process started in the background by a non-interactive shell inherits SIGINT ignored
+    # (bash does that to '&' jobs), and Python then raises no KeyboardInterrupt: the server
+    # would not stop on Ctrl-C / SIGINT, the only way out this mode offers
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         server = MeshcatServer(port=args.port)
     except RuntimeError as exc:  # no free port, or the server process failed to start
