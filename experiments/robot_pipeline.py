@@ -32,7 +32,7 @@ from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
-from cspace_geodesic.training.robot import RobotDataConfig, train_robot
+from cspace_geodesic.training.robot import RobotDataConfig, train_robot, with_default_levers
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,6 +55,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--ompl-budget", type=float, default=5.0, help="RRT* budget per query (s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2, help="processes for OMPL data and RRT*")
+    p.add_argument("--no-levers", action="store_true",
+                   help="without the default levers of 'train ROBOT.toml' (shell data paths, "
+                        "goal-region banks where they apply): the committed results' setting")
     p.add_argument("--quick", action="store_true",
                    help="demo sizes: 6000/3000 banks, 1500 iterations, 10 queries, 1 s RRT*")
     p.add_argument("--run-dir", type=Path, default=None, help="field folder")
@@ -82,6 +85,8 @@ def main(argv: list[str] | None = None) -> None:
                                                   max_failures=args.max_failures,
                                                   planner=args.path_planner,
                                                   seed=args.seed))
+    if not args.no_levers:  # what `train ROBOT.toml` adds (docs/raw-success.md)
+        config = with_default_levers(domain, config)
     train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=args.weight_soner)
     t0 = time.perf_counter()
@@ -117,10 +122,12 @@ def main(argv: list[str] | None = None) -> None:
                                                  vars(args)))
     summary = [f"# {name}: learned geodesic planning vs OMPL", "",
                f"Re-run: `{command}`", "",
-               f"- data: {run.data.n_paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "
-               f"budget each, "
-               f"simplified), {run.data.n_points} points; banks {args.free} free / "
-               f"{args.boundary} boundary",
+               f"- data: {args.paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "
+               f"budget each, simplified)"
+               + (f" and {config.shell.paths} short RRTConnect shell paths" if config.shell else "")
+               + f", {run.data.n_points} points; banks {args.free} free / {args.boundary} boundary"
+               + (f" and goal-region banks at {list(config.region.radii)} rad" if config.region
+                  else ""),
                f"- training: {run.result.iterations} iterations (Soner weight "
                f"{args.weight_soner:g}) in {run.seconds['train']:.0f} s "
                f"({run.result.iterations_per_second:.1f} it/s, 1 thread, shared 2-core machine); "
