@@ -36,8 +36,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import shlex
-import sys
 import time
 from dataclasses import MISSING, fields, is_dataclass, replace
 from pathlib import Path
@@ -47,8 +45,8 @@ import torch
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
-from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.data.goal_paths import PathDataConfig, shell_paths_config
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
@@ -138,9 +136,8 @@ def lever_configs(args: argparse.Namespace, lever: str
             radii=tuple(args.radii), n_free=args.region_free, n_boundary=args.region_boundary,
             share=args.region_share))
     if "shell" in parts:
-        config = replace(config, shell=PathDataConfig(
-            paths=args.shell_paths, planner="RRTConnect", budget=2.0, simplify=0.2,
-            max_failures=args.shell_paths, seed=args.train_seed, shell=tuple(args.shell)))
+        config = replace(config, shell=shell_paths_config(args.shell_paths, args.train_seed,
+                                                          tuple(args.shell)))
     if "margin" in parts:
         config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
     if "nolimits" in parts:
@@ -292,8 +289,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
     torch.set_num_threads(1)
-    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/raw_success.py " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    command = rerun_command(__file__, argv)
     domain = CSpaceDomain.from_toml(args.robot)
     out = args.out or ROOT / "experiments" / "results" / "raw_success" / domain.name
     out.mkdir(parents=True, exist_ok=True)

@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import argparse
 import platform
-import shlex
-import sys
 import time
 from pathlib import Path
 
 import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import CompareConfig, compare
@@ -73,8 +71,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
     torch.set_num_threads(1)
-    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/robot_pipeline.py " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    command = rerun_command(__file__, argv)
     domain = CSpaceDomain.from_toml(args.robot)
     name = domain.name
     run_dir = args.run_dir or ROOT / "runs" / f"{name}-pipeline{'-quick' if args.quick else ''}"

@@ -25,7 +25,6 @@ import argparse
 import json
 import os
 import platform
-import shlex
 import sys
 import time
 from collections import Counter
@@ -37,7 +36,7 @@ import torch
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import PlanResult
@@ -141,8 +140,7 @@ def summary(args: argparse.Namespace, records: list[dict], rss: list[float],
     half = len(rss) // 2
     slope = (float(np.polyfit(np.arange(half, len(rss)), rss[half:], 1)[0] * 100)
              if len(rss) - half >= 10 else None)
-    cmd = "OMP_NUM_THREADS=1 .venv/bin/python experiments/soak_panda.py " + " ".join(
-        shlex.quote(a) for a in sys.argv[1:])
+    cmd = rerun_command(__file__)
     return {
         "command": cmd.strip(), "field": str(args.field), "robot": str(args.robot),
         "seed": args.seed, "queries_requested": args.queries, "queries_done": len(raw),

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -30,7 +28,7 @@ import torch
 from tqdm.auto import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -78,8 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
     torch.set_num_threads(1)
-    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/speed_vs_soner_robots.py " + \
-        " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    command = rerun_command(__file__, argv)
     domain = CSpaceDomain.from_toml(args.robot)
     goal = domain.robot.goal
     full = load_or_create_bank(domain, args.bank_free, args.bank_boundary, args.seed)

@@ -81,7 +81,7 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 def with_lever_flags(config, args: argparse.Namespace):
     """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths`` and ``--margin``
     applied where given."""
-    from cspace_geodesic.data.goal_paths import PathDataConfig
+    from cspace_geodesic.data.goal_paths import shell_paths_config
     from cspace_geodesic.samples.goal_region import GoalRegionConfig
     from cspace_geodesic.samples.margin import MarginConfig
 
@@ -100,10 +100,7 @@ def with_lever_flags(config, args: argparse.Namespace):
     if args.shell_paths is not None:
         if args.shell_paths < 0:
             raise InputError(f"--shell-paths: expected a count >= 0, got {args.shell_paths}")
-        shell = config.shell or PathDataConfig(planner="RRTConnect", budget=2.0, simplify=0.2,
-                                               shell=(0.3, 1.5), seed=config.data.seed)
-        config = replace(config, shell=replace(shell, paths=args.shell_paths,
-                                               max_failures=max(args.shell_paths, 1))
+        config = replace(config, shell=shell_paths_config(args.shell_paths, config.data.seed)
                          if args.shell_paths else None)
     if args.margin is not None:
         if args.margin < 0:

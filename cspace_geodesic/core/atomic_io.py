@@ -5,7 +5,7 @@ name (``mkstemp``: unique per process and call) in the target's folder, flush it
 rename it onto the target, so a reader sees the old file or the new one, never a mix, and two
 processes writing the same target never interleave. ``file_lock`` is an exclusive advisory lock
 (``fcntl.flock``) for read-check-write sequences such as "build this cache entry unless
-another process already has".
+another process already has", which ``load_or_build`` is.
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 def _read_umask() -> int:
@@ -107,6 +109,19 @@ def file_lock(path: str | Path) -> Iterator[None]:
             os.unlink(lock)
         fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+
+
+def load_or_build(path: str | Path, load: Callable[[], T | None], build: Callable[[], T]) -> T:
+    """``load()`` when it finds ``path``'s content (not None), else ``build()`` under
+    ``file_lock(path)``, looking once more inside the lock: another process may have been
+    building this very file, and then its result is loaded instead of built twice. ``build``
+    writes the file itself."""
+    found = load()
+    if found is not None:
+        return found
+    with file_lock(path):
+        found = load()
+        return found if found is not None else build()
 
 
 def _fsync(path: str | Path) -> None:

@@ -14,6 +14,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -89,6 +90,15 @@ def command_line() -> list[str]:
         if path.is_relative_to(REPO):
             argv[0] = str(path.relative_to(REPO))
     return argv
+
+
+def rerun_command(script: str | Path, argv: list[str] | None = None) -> str:
+    """The shell command that re-runs ``script`` (an experiments/ file, e.g. its ``__file__``)
+    with ``argv`` (default: this process's arguments), as the results tables print it."""
+    path = Path(script).resolve()
+    name = path.relative_to(REPO) if path.is_relative_to(REPO) else path
+    args = sys.argv[1:] if argv is None else argv
+    return f"OMP_NUM_THREADS=1 .venv/bin/python {name} " + " ".join(shlex.quote(a) for a in args)
 
 
 def provenance(config: Any = None, command: list[str] | None = None) -> dict[str, Any]:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cspace_geodesic.core.atomic_io import file_lock, write_atomic
+from cspace_geodesic.core.atomic_io import load_or_build, write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.data.dataset import Dataset
@@ -84,6 +84,14 @@ class PathDataConfig:
             if not (np.isfinite(outer) and 0 <= inner < outer):
                 raise InputError(f"path start shell must be (inner, outer) with 0 <= inner < "
                                  f"outer, got {self.shell}")
+
+
+def shell_paths_config(paths: int, seed: int, shell: tuple[float, float] = (0.3, 1.5)
+                       ) -> PathDataConfig:
+    """The short data paths of the final approach: ``paths`` RRT-Connect paths (2 s each,
+    simplified 0.2 s) from starts ``shell`` rad from the goal, one failure allowed per path."""
+    return PathDataConfig(paths=paths, planner="RRTConnect", budget=2.0, simplify=0.2,
+                          max_failures=max(paths, 1), seed=seed, shell=shell)
 
 
 @dataclass(frozen=True)
@@ -157,15 +165,13 @@ def ompl_path_data(domain: CSpaceDomain, goal: np.ndarray | None, config: PathDa
     file = cache / f"{domain.name}-paths-{_cache_key(domain, goal, config)}.npz"
     if not use_cache:
         return _generate(domain, goal, config, workers, ray_address, None)
-    data = _load(file, config.spacing, domain.dim)
-    if data is not None:
+
+    def build() -> PathData:
+        data = _generate(domain, goal, config, workers, ray_address, file)
+        _save(file, data, domain.dim)
         return data
-    with file_lock(file):  # another run may be planning this very data: wait for it
-        data = _load(file, config.spacing, domain.dim)
-        if data is None:
-            data = _generate(domain, goal, config, workers, ray_address, file)
-            _save(file, data, domain.dim)
-        return data
+
+    return load_or_build(file, lambda: _load(file, config.spacing, domain.dim), build)
 
 
 def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, workers: int,

@@ -10,7 +10,7 @@ import numpy as np
 
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.samples.margin import CHUNK, MarginConfig, margin_at, scene_clearance
+from cspace_geodesic.samples.margin import MarginConfig, margin_at, scene_clearance
 
 
 def drop_within_margin(domain: CSpaceDomain, data: Dataset, goal: np.ndarray,
@@ -20,8 +20,6 @@ def drop_within_margin(domain: CSpaceDomain, data: Dataset, goal: np.ndarray,
         return data
     goal = np.asarray(goal, dtype=np.float64)
     goal_clearance = float(scene_clearance(domain, goal[None])[0])
-    clearance = np.concatenate([scene_clearance(domain, data.points[i:i + CHUNK])
-                                for i in range(0, len(data), CHUNK)])
-    ok = clearance >= margin_at(data.points, goal, config, goal_clearance)
-    return Dataset(data.points[ok], data.distance[ok], data.gradient[ok],
-                   None if data.goals is None else data.goals[ok])
+    ok = scene_clearance(domain, data.points) >= margin_at(data.points, goal, config,
+                                                           goal_clearance)
+    return data.subset(np.flatnonzero(ok))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cspace_geodesic.core.atomic_io import file_lock
+from cspace_geodesic.core.atomic_io import load_or_build
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.goal_paths import (
     DATA_FORMAT,
@@ -52,14 +52,14 @@ def ompl_pair_data(domain: CSpaceDomain, config: PathDataConfig, workers: int = 
     if not use_cache:
         return _with_goals(_generate(domain, config, workers, ray_address, None), config)
     file = pair_cache_file(domain, config, cache_dir)
-    data = _load(file, config.spacing, domain.dim)
-    if data is None:
-        with file_lock(file):  # another run may be planning this very data: wait for it
-            data = _load(file, config.spacing, domain.dim)
-            if data is None:
-                data = _generate(domain, config, workers, ray_address, file)
-                _save(file, data, domain.dim)
-    return _with_goals(data, config)
+
+    def build() -> PathData:
+        data = _generate(domain, config, workers, ray_address, file)
+        _save(file, data, domain.dim)
+        return data
+
+    return _with_goals(load_or_build(file, lambda: _load(file, config.spacing, domain.dim),
+                                     build), config)
 
 
 def _generate(domain: CSpaceDomain, config: PathDataConfig, workers: int,

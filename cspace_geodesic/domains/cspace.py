@@ -10,6 +10,7 @@ clearance gradient (robot/collision.py).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -128,26 +129,31 @@ class CSpaceDomain(Domain):
         joint-limit faces is ``last_boundary_on_limits.mean()``."""
         if n < 0:
             raise ValueError(f"number of samples must be >= 0, got {n}")
-        points, normals, on_limits = [], [], []
+        found = self.boundary_points(n, rng, self.sample_interior,
+                                     lambda missing: max(8, int(1.2 * missing) + 1))
+        self.last_boundary_on_limits = found.on_limits
+        return found.points, found.normals
+
+    def boundary_points(self, n: int, rng: np.random.Generator,
+                        starts: Callable[[int, np.random.Generator], np.ndarray],
+                        batch: Callable[[int], int] = lambda missing: missing,
+                        max_rounds: int = 1000) -> BoundaryPoints:
+        """n boundary points by rays (``boundary_from``) from free configurations that
+        ``starts(k, rng)`` draws, ``batch(missing)`` rays at a time until n are found (a ray may
+        give none: its hit had no normal)."""
+        parts: list[BoundaryPoints] = []
         count = 0
-        for _ in range(1000):
+        for _ in range(max_rounds):
             if count >= n:
                 break
-            p, nrm, lim, _ = self._boundary_batch(max(8, int(1.2 * (n - count)) + 1), rng)
-            points.append(p)
-            normals.append(nrm)
-            on_limits.append(lim)
-            count += len(p)
+            parts.append(self.boundary_from(starts(batch(n - count), rng), rng))
+            count += len(parts[-1].points)
         else:
             raise RuntimeError(f"boundary sampling in {self.name!r} found {count} of {n} points")
-        self.last_boundary_on_limits = np.concatenate(on_limits)[:n] if on_limits else \
-            np.zeros(0, dtype=bool)
-        if not points:
-            return np.zeros((0, self.dim)), np.zeros((0, self.dim))
-        return np.concatenate(points)[:n], np.concatenate(normals)[:n]
-
-    def _boundary_batch(self, m: int, rng: np.random.Generator) -> BoundaryPoints:
-        return self.boundary_from(self.sample_interior(m, rng), rng)
+        if not parts:
+            return BoundaryPoints(np.zeros((0, self.dim)), np.zeros((0, self.dim)),
+                                  np.zeros(0, dtype=bool), np.zeros(0))
+        return BoundaryPoints(*(np.concatenate(column)[:n] for column in zip(*parts, strict=True)))
 
     def boundary_from(self, start: np.ndarray, rng: np.random.Generator) -> BoundaryPoints:
         """One ray per free configuration of ``start`` [m, dof], in a random direction, to the

@@ -1,10 +1,11 @@
 """Banks of free configurations and boundary points with normals, cached on disk (npz).
 
-The cache key hashes the robot config (inline, absolute paths), the bytes of its URDF, SRDF and
-mesh files, the domain's sampling parameters, the counts and the seed; a change to any of them
-is a new file. Files are written atomically, so an interrupted run leaves no partial bank; a
-lock per file makes two processes that need the same bank build it once (the second waits and
-loads it). A cache file that is unreadable or has the wrong shapes is rebuilt, never used.
+The cache key hashes the free space's content (``domain_hash``: the bytes of the URDF, SRDF and
+meshes, joints, limits, scene, sampling parameters), the counts, the seed and, for a region
+bank, the region; a change to any of them is a new file. Files are written atomically, so an
+interrupted run leaves no partial bank; a lock per file makes two processes that need the same
+bank build it once (the second waits and loads it: ``load_or_build``). A cache file that is
+unreadable or has the wrong shapes is rebuilt, never used.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cspace_geodesic.core.atomic_io import file_lock, write_atomic
+from cspace_geodesic.core.atomic_io import load_or_build, write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import BoundaryPoints, CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
@@ -97,14 +98,10 @@ def load_or_create_bank(domain: CSpaceDomain, n_free: int, n_boundary: int, seed
         raise ValueError("a region bank needs both its sampler and its parameters")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = cache / f"{domain.name}-{bank_key(domain, n_free, n_boundary, seed, region)}.npz"
-    bank = load_bank(path, n_free, n_boundary, domain.dim)
-    if bank is not None:
-        return bank
     draw = sampler or domain.sample_interior
-    with file_lock(path):  # another process may be building this very bank: wait for it
-        bank = load_bank(path, n_free, n_boundary, domain.dim)
-        return bank if bank is not None else _build(domain, n_free, n_boundary, seed, path,
-                                                    progress, draw, label or domain.name)
+    return load_or_build(path, lambda: load_bank(path, n_free, n_boundary, domain.dim),
+                         lambda: _build(domain, n_free, n_boundary, seed, path, progress, draw,
+                                        label or domain.name))
 
 
 def load_bank(path: Path, n_free: int, n_boundary: int, dim: int) -> SampleBank | None:
@@ -136,26 +133,14 @@ def _build(domain: CSpaceDomain, n_free: int, n_boundary: int, seed: int, path: 
     parts: list[BoundaryPoints] = []
 
     def boundary_chunk(k: int) -> np.ndarray:
-        points: list[np.ndarray] = []
-        for _ in range(1000):  # a ray may yield no point (its hit has no normal): draw again
-            got = sum(len(p) for p in points)
-            if got >= k:
-                break
-            found = domain.boundary_from(draw(k - got, rng), rng)
-            parts.append(found)
-            points.append(found.points)
-        else:
-            raise RuntimeError(f"{label}: boundary rays found {got} of {k} points")
-        return np.concatenate(points)
+        parts.append(domain.boundary_points(k, rng, draw))
+        return parts[-1].points
 
     _, t_bnd = _chunks(n_boundary, boundary_chunk, domain.dim, f"{label} boundary", progress)
-    dof = domain.dim
-    if not parts:
-        parts.append(BoundaryPoints(np.zeros((0, dof)), np.zeros((0, dof)), np.zeros(0, bool),
-                                    np.zeros(0)))
-    boundary, normals, on_limits, rates = (np.concatenate(column)[:n_boundary]
+    if not parts:  # no boundary points asked for
+        parts.append(domain.boundary_points(0, rng, draw))
+    boundary, normals, on_limits, rates = (np.concatenate(column)
                                            for column in zip(*parts, strict=True))
-
     save_bank(path, free, boundary, normals, on_limits, rates)
     return SampleBank(free, boundary, normals, on_limits, rates, path, False, t_free, t_bnd)
 

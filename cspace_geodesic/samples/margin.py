@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cspace_geodesic.core.atomic_io import file_lock
+from cspace_geodesic.core.atomic_io import load_or_build
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.samples.bank import SampleBank, load_bank, save_bank
@@ -68,15 +68,9 @@ def shrink_bank(domain: CSpaceDomain, bank: SampleBank, goal: np.ndarray, config
                                    "goal": goal.tolist(),
                                    "margin": asdict(config)}, sort_keys=True).encode())
     path = bank.path.with_name(f"{bank.path.stem}-margin-{h.hexdigest()[:12]}.npz")
-    n_free, n_bnd = len(bank.free), len(bank.boundary)
-    cached = load_bank(path, n_free, n_bnd, domain.dim)
-    if cached is not None:
-        return cached
-    with file_lock(path):
-        cached = load_bank(path, n_free, n_bnd, domain.dim)
-        if cached is not None:
-            return cached
-        return _shrink(domain, bank, goal, config, path, progress)
+    return load_or_build(path, lambda: load_bank(path, len(bank.free), len(bank.boundary),
+                                                 domain.dim),
+                         lambda: _shrink(domain, bank, goal, config, path, progress))
 
 
 def scene_clearance(domain: CSpaceDomain, q: np.ndarray) -> np.ndarray:

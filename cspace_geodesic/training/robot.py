@@ -24,6 +24,7 @@ from cspace_geodesic.data.goal_paths import (
     PathDataConfig,
     merge_path_data,
     ompl_path_data,
+    shell_paths_config,
 )
 from cspace_geodesic.data.margin_data import drop_within_margin
 from cspace_geodesic.data.pair_paths import ompl_pair_data
@@ -148,9 +149,7 @@ def with_default_levers(domain: CSpaceDomain, config: RobotDataConfig) -> RobotD
     region = GoalRegionConfig()
     if ball_share(domain, max(region.radii)) >= REGION_COVERED_SHARE:
         region = None
-    shell = PathDataConfig(paths=40, planner="RRTConnect", budget=2.0, simplify=0.2,
-                           max_failures=40, seed=config.data.seed, shell=(0.3, 1.5))
-    return replace(config, region=region, shell=shell)
+    return replace(config, region=region, shell=shell_paths_config(40, config.data.seed))
 
 
 def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,
@@ -161,20 +160,20 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     ``train.all_pairs``, d(x, y) from paths between random free pairs (``goal`` is the field's
     default goal); ``checkpoint_dir`` / ``resume``: as ``train_field``."""
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
+    if train.all_pairs and config.region is not None:
+        raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
+    if train.all_pairs and config.margin is not None:
+        raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
+                         "not all-pairs")
     t0 = time.perf_counter()
     bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
                                cache_dir, progress=progress)
     regions: list[tuple[SampleBank, float]] = []
     if config.region is not None:
-        if train.all_pairs:
-            raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
         share = config.region.share / len(config.region.radii)
         regions = [(b, share) for b in goal_region_banks(domain, goal, config.region,
                                                           config.bank_seed, cache_dir, progress)]
     if config.margin is not None:
-        if train.all_pairs:
-            raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
-                             "not all-pairs")
         bank = shrink_bank(domain, bank, goal, config.margin, progress)
         regions = [(shrink_bank(domain, b, goal, config.margin, progress), s)
                    for b, s in regions]
