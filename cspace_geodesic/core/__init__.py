@@ -1,5 +1,6 @@
 """Stage 0, used by every stage: errors, atomic writes and file locks, the process pool / Ray
-runner, typed TOML reading and lazy re-exports. Imports nothing else of the package."""
+runner, typed TOML (and YAML) reading, TOML writing, the cache folder and lazy re-exports.
+Imports nothing else of the package."""
 
 from cspace_geodesic.core.lazy import lazy_exports
 
@@ -7,5 +8,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "InputError": "errors", "as_points": "errors",
     "write_atomic": "atomic_io", "write_json": "atomic_io", "file_lock": "atomic_io",
     "run_parallel": "parallel", "Outcome": "parallel",
-    "read_toml": "toml_fields", "dataclass_from_mapping": "toml_fields",
+    "read_toml": "toml_fields", "read_yaml": "toml_fields",
+    "dataclass_from_mapping": "toml_fields", "toml_dumps": "toml_writer",
+    "default_cache_dir": "cache",
 })

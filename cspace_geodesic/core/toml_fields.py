@@ -1,5 +1,5 @@
-"""Reading configuration files: a text document (TOML, GeoJSON, ...) with errors naming the
-file, typed TOML values, and a TOML table into a frozen dataclass, naming the field on any
+"""Reading configuration files: a text document (TOML, YAML, GeoJSON, ...) with errors naming
+the file, typed TOML values, and a TOML table into a frozen dataclass, naming the field on any
 mismatch."""
 
 from __future__ import annotations
@@ -38,6 +38,26 @@ def read_document(path: Path, kind: str, parse: Callable[[str], Any],
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, or an InputError naming it."""
     return read_document(path, "TOML", tomllib.loads, (tomllib.TOMLDecodeError,))
+
+
+class _YamlSyntaxError(ValueError):
+    """A YAML parse error as one line: where (line, column) and what."""
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file (PyYAML's ``safe_load``: no Python objects), or an InputError naming
+    it and, for a syntax error, the line and column."""
+    import yaml
+
+    def parse(text: str) -> Any:
+        try:
+            return yaml.safe_load(text)
+        except yaml.MarkedYAMLError as exc:
+            mark = exc.problem_mark or exc.context_mark
+            where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+            raise _YamlSyntaxError(f"{where}{exc.problem or exc.context}") from None
+
+    return read_document(path, "YAML", parse, (_YamlSyntaxError, yaml.YAMLError))
 
 def check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
     """Refuse unknown keys (typos) in a table."""

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import time
 import zipfile
 from collections.abc import Callable
@@ -24,6 +23,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import load_or_build, write_atomic
+from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import BoundaryPoints, CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
@@ -57,12 +57,6 @@ class SampleBank:
     """Generation time of the free samples (0 when loaded)."""
     seconds_boundary: float
     """Generation time of the boundary samples (0 when loaded)."""
-
-
-def default_cache_dir() -> Path:
-    """``$CSPACE_GEODESIC_CACHE`` or ``~/.cache/cspace-geodesic``."""
-    return Path(os.environ.get("CSPACE_GEODESIC_CACHE",
-                               Path.home() / ".cache" / "cspace-geodesic"))
 
 
 FreeSampler = Callable[[int, np.random.Generator], np.ndarray]
