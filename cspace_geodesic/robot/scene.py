@@ -1,4 +1,5 @@
-"""Planning scenes: obstacles as primitives or meshes with poses, read from TOML, built in FCL.
+"""Planning scenes: obstacles as primitives or meshes with poses, read from TOML (or a MoveIt
+YAML scene: ``robot/moveit_scene.py``), built in FCL.
 
 One obstacle table (inline as ``[[scene.obstacles]]`` in a robot config, or ``[[obstacles]]`` in a
 separate scene file)::
@@ -25,7 +26,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.core.toml_fields import as_number, as_vector, check_keys, get_str, read_toml
+from cspace_geodesic.core.toml_fields import (
+    as_number,
+    as_vector,
+    check_keys,
+    get_str,
+    read_toml,
+    read_yaml,
+)
+from cspace_geodesic.robot.moveit_scene import obstacles_from_moveit
 from cspace_geodesic.robot.obstacle import SHAPES, Obstacle
 
 _KEYS = {"name", "type", "size", "radius", "length", "file", "scale", "position", "rpy",
@@ -107,7 +116,8 @@ def _color(table: dict[str, Any], where: str) -> tuple[float, float, float, floa
 
 
 def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obstacle, ...]:
-    """The ``[scene]`` table: ``file`` (a scene TOML with ``[[obstacles]]``) and/or inline
+    """The ``[scene]`` table: ``file`` (a scene TOML with ``[[obstacles]]``, or a MoveIt
+    planning scene ending in .yaml / .yml: ``robot/moveit_scene.py``) and/or inline
     ``obstacles``; the file's obstacles come first."""
     check_keys(scene, {"file", "obstacles"}, where)
     obstacles: list[Obstacle] = []
@@ -116,10 +126,14 @@ def parse_scene(scene: dict[str, Any], base_dir: Path, where: str) -> tuple[Obst
         path = spec if spec.is_absolute() else base_dir / spec
         if not path.is_file():
             raise InputError(f"{where}: field 'file': scene file not found: {path}")
-        raw = read_toml(path)
-        check_keys(raw, {"obstacles"}, str(path))
-        obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path),
-                                    str(spec.parent))
+        if path.suffix.lower() in (".yaml", ".yml"):
+            obstacles += obstacles_from_moveit(read_yaml(path), path.resolve().parent,
+                                               str(path), str(spec.parent))
+        else:
+            raw = read_toml(path)
+            check_keys(raw, {"obstacles"}, str(path))
+            obstacles += _obstacle_list(raw.get("obstacles", []), path.parent, str(path),
+                                        str(spec.parent))
     obstacles += _obstacle_list(scene.get("obstacles", []), base_dir, where, "")
     names = [o.name for o in obstacles]
     dupes = sorted({n for n in names if names.count(n) > 1})
