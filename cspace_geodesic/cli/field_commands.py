@@ -34,9 +34,12 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--paths", type=int, default=None,
                     help="robot: number of OMPL shortest paths for the data (default 10)")
     tr.add_argument("--path-budget", type=float, default=None,
-                    help="robot: OMPL RRT* time per path in s (default 2)")
+                    help="robot: OMPL time per data path in s, with an OMPL --path-planner "
+                         "(default 2)")
     tr.add_argument("--path-planner", default=None,
-                    help="robot: OMPL planner of the data paths (default RRTstar)")
+                    help="robot: planner of the data paths: roadmap (default: one lazy "
+                         "roadmap for all paths) or an OMPL planner (RRTstar, AORRTC, "
+                         "RRTConnect, ...)")
     tr.add_argument("--first-solution", action="store_true",
                     help="robot: stop each OMPL data path at its first solution, then simplify")
     tr.add_argument("--free", type=int, default=None,

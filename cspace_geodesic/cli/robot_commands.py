@@ -113,7 +113,7 @@ def with_lever_flags(config, args: argparse.Namespace):
 
 def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     """``cspace-geodesic train ROBOT.toml [--paths K] [--seed S] [--out DIR]``."""
-    from cspace_geodesic.data.goal_paths import PathDataConfig
+    from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
     from cspace_geodesic.training.robot import (
@@ -136,11 +136,19 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
             if value is not None:
                 raise InputError(f"{flag}: --paths 0 plans no OMPL paths, so {flag} would do "
                                  f"nothing; give --paths K > 0 or drop {flag}")
+    planner = args.path_planner or ROADMAP
+    if planner == ROADMAP:
+        for flag, value in (("--path-budget", args.path_budget),
+                            ("--first-solution", args.first_solution or None)):
+            if value is not None:
+                raise InputError(f"{flag} sets OMPL's time per data path; the roadmap data "
+                                 f"paths have no time budget: drop {flag} or give an OMPL "
+                                 f"--path-planner (e.g. RRTConnect)")
     domain = CSpaceDomain.from_toml(args.domain)
     goal = _robot_goal(domain, args.goal)
     data = PathDataConfig(paths=10 if args.paths is None else args.paths,
                           budget=2.0 if args.path_budget is None else args.path_budget,
-                          planner=args.path_planner or "RRTstar",
+                          planner=planner,
                           first_solution=args.first_solution,
                           seed=train.seed)
     config = RobotDataConfig(n_free=20_000 if args.free is None else args.free,

@@ -1,18 +1,19 @@
-"""Sparse data tuples from OMPL shortest paths: d = arc length left, ∇d = tangent away from goal.
+"""Sparse data tuples from shortest paths: d = arc length left, ∇d = tangent away from the goal.
 
-K random free starts (by default spread out by farthest-point selection) are planned to the goal
-with an asymptotically optimal planner under a time budget, then simplified. Points are placed
-along each path every ``spacing`` rad of arc length (start included, goal excluded); each is
-labelled with the path length remaining to the goal and the unit tangent pointing away from the
-goal (the negated direction of travel). Planning runs in parallel (``run_parallel``: process
-pool, or Ray) and the result is cached as an npz keyed by the domain hash, goal and parameters:
-OMPL under a time budget is timing-dependent, so the cache is what makes a run repeatable. A
-lock per cache file makes two runs that need the same data agree on it: the first plans and
-writes, the second waits and loads the same paths (without it, both planned and the last writer
-won, so the first run had trained on paths the cache no longer held). A damaged cache file is
-planned again, never used. A path is kept when OMPL solved it exactly: every motion of it was
-accepted by OMPL's motion validator, which is the one certification (domains/certification.py)
-at the Domain's own resolution (no finer subdivision, no proof).
+K random free starts (by default spread out by farthest-point selection) are joined to the goal
+by near-shortest paths: by default all through one lazy roadmap rooted at the goal
+(data/roadmap.py) and batched shortcutting (data/shortcut.py), deterministic for a seed and
+certified with the proof of reported paths; or by one OMPL query per start (``planner`` an OMPL
+planner, e.g. RRTstar, AORRTC) under a time budget, then simplified, in parallel
+(``run_parallel``: process pool, or Ray), kept when OMPL solved it exactly (every motion
+accepted by OMPL's motion validator: the one certification, domains/certification.py, at the
+Domain's own resolution). Points are placed along each path every ``spacing`` rad of arc length
+(start included, goal excluded); each is labelled with the path length remaining to the goal and
+the unit tangent pointing away from the goal (the negated direction of travel). The result is
+cached as an npz keyed by the domain hash, goal and parameters (OMPL under a time budget is
+timing-dependent, so the cache is what makes such a run repeatable). A lock per cache file makes
+two runs that need the same data agree on it: the first plans and writes, the second waits and
+loads the same paths. A damaged cache file is planned again, never used.
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ from cspace_geodesic.core.atomic_io import load_or_build, write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.data.roadmap import LazyRoadmap, RoadmapConfig
+from cspace_geodesic.data.shortcut import shortcut_paths
+from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.hashing import domain_hash
@@ -41,6 +45,8 @@ from cspace_geodesic.samples.goal_region import sample_around
 
 log = logging.getLogger(__name__)
 DATA_FORMAT = 1
+ROADMAP = "roadmap"
+"""``PathDataConfig.planner`` of the roadmap data paths (the default)."""
 
 
 @dataclass(frozen=True)
@@ -49,12 +55,17 @@ class PathDataConfig:
 
     paths: int = 10
     """Number of shortest paths K (each from a random free start to the goal)."""
-    planner: str = "RRTstar"
-    """Asymptotically optimal OMPL planner."""
+    planner: str = ROADMAP
+    """``"roadmap"`` (one lazy roadmap rooted at the goal for all paths, data/roadmap.py, then
+    batched shortcutting), or an OMPL planner (one query per path, e.g. RRTstar, AORRTC)."""
     budget: float = 2.0
-    """Planning time per path (s)."""
+    """OMPL: planning time per path (s)."""
     simplify: float = 0.5
-    """Simplification time per path (s)."""
+    """OMPL: simplification time per path (s)."""
+    roadmap: RoadmapConfig = RoadmapConfig()
+    """roadmap: its nodes and edges."""
+    shortcut_rounds: int = 60
+    """roadmap: rounds of batched random shortcuts (data/shortcut.py) of the roadmap paths."""
     spacing: float = 0.05
     """Arc length between labelled points along a path (rad)."""
     first_solution: bool = False
@@ -78,7 +89,12 @@ class PathDataConfig:
             raise InputError(f"path point spacing must be > 0, got {self.spacing}")
         if self.max_failures < 0:
             raise InputError(f"max_failures must be >= 0, got {self.max_failures}")
-        OmplConfig(planner=self.planner, budget=self.budget, simplify=self.simplify)  # validate
+        if self.planner != ROADMAP:
+            OmplConfig(planner=self.planner, budget=self.budget, simplify=self.simplify)
+        if isinstance(self.shortcut_rounds, bool) or not isinstance(self.shortcut_rounds, int) \
+                or self.shortcut_rounds < 0:
+            raise InputError(f"shortcut_rounds must be an integer >= 0, got "
+                             f"{self.shortcut_rounds!r}")
         if self.shell is not None:
             inner, outer = self.shell
             if not (np.isfinite(outer) and 0 <= inner < outer):
@@ -86,11 +102,12 @@ class PathDataConfig:
                                  f"outer, got {self.shell}")
 
 
-def shell_paths_config(paths: int, seed: int, shell: tuple[float, float] = (0.3, 1.5)
-                       ) -> PathDataConfig:
-    """The short data paths of the final approach: ``paths`` RRT-Connect paths (2 s each,
-    simplified 0.2 s) from starts ``shell`` rad from the goal, one failure allowed per path."""
-    return PathDataConfig(paths=paths, planner="RRTConnect", budget=2.0, simplify=0.2,
+def shell_paths_config(paths: int, seed: int, shell: tuple[float, float] = (0.3, 1.5),
+                       planner: str = ROADMAP) -> PathDataConfig:
+    """The short data paths of the final approach: ``paths`` paths from starts ``shell`` rad
+    from the goal, one failure allowed per path; by the roadmap (default), or by an OMPL
+    planner (2 s each, simplified 0.2 s)."""
+    return PathDataConfig(paths=paths, planner=planner, budget=2.0, simplify=0.2,
                           max_failures=max(paths, 1), seed=seed, shell=shell)
 
 
@@ -190,8 +207,11 @@ def _generate(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig, wo
                 f"starts (found {found} of {config.paths}); raise the budget or check that the "
                 f"goal is reachable")
 
-    paths, failures, seconds = plan_exact_paths(domain, config, endpoints, workers, ray_address,
-                                                no_path)
+    if config.planner == ROADMAP:
+        paths, failures, seconds = roadmap_paths(domain, goal, config, endpoints)
+    else:
+        paths, failures, seconds = plan_exact_paths(domain, config, endpoints, workers,
+                                                    ray_address, no_path)
     return _from_paths(paths, config.spacing, domain.dim, failures, seconds, file)
 
 
@@ -227,6 +247,42 @@ def plan_exact_paths(domain: CSpaceDomain, config: PathDataConfig,
             raise InputError(no_path(failures, len(found)))
     found.sort(key=lambda item: item[0])
     return tuple(p for _, p in found), failures, time.perf_counter() - t0
+
+
+def roadmap_paths(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig,
+                  endpoints: Callable[[int], np.ndarray]
+                  ) -> tuple[tuple[np.ndarray, ...], int, float]:
+    """``config.paths`` paths to ``goal`` from one lazy roadmap (data/roadmap.py), shortcut
+    (data/shortcut.py, every shortcut proven) and certified with the proof of reported paths
+    (``first_invalid_segment`` at subdivision 4, ``prove``); starts the roadmap cannot connect
+    are drawn again, more than ``config.max_failures`` of them raise InputError naming them.
+    Deterministic for a seed: no time budget is involved. Returns (paths, failures, seconds)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 4]))
+    roadmap = LazyRoadmap(domain, goal, rng, config.roadmap)
+    found: list[np.ndarray] = []
+    failed: list[np.ndarray] = []
+    while len(found) < config.paths:
+        starts = endpoints(config.paths - len(found))[:, 0]
+        routes = roadmap.paths_to_goal(roadmap.add_nodes(starts))
+        failed += [s for s, r in zip(starts, routes, strict=True) if r is None]
+        reached = [r for r in routes if r is not None]
+        for path in shortcut_paths(domain, reached, rng, rounds=config.shortcut_rounds,
+                                   prove=True):
+            if first_invalid_segment(domain, path, subdivision=4, prove=True) is None:
+                found.append(path)
+            else:  # an unproven roadmap edge: counted as a failed start
+                failed.append(path[0])
+        if len(failed) > config.max_failures:
+            shown = "; ".join(str(np.round(q, 3).tolist()) for q in failed[:5])
+            raise InputError(
+                f"{domain.name}: the data roadmap ({len(roadmap.nodes)} nodes) connected "
+                f"{len(found)} of {config.paths} starts to the goal {np.round(goal, 4).tolist()}; "
+                f"{len(failed)} starts failed (first: {shown}). Check that the goal is "
+                f"reachable, or give the roadmap more nodes (RoadmapConfig.nodes, "
+                f"goal_nodes) or plan the data with OMPL (--path-planner RRTConnect "
+                f"--path-budget 10)")
+    return tuple(found[:config.paths]), len(failed), time.perf_counter() - t0
 
 
 def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,

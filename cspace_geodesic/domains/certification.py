@@ -48,6 +48,21 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
     return ok
 
 
+def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False,
+                     screen: int = 8) -> np.ndarray:
+    """``certify_segments`` at the Domain's own resolution (``subdivision=1``), after a coarse
+    pass at ``screen`` times the resolution that rejects most colliding segments at a fraction
+    of the cost (the planners' many trial segments mostly collide). Accepts exactly what
+    ``certify_segments(domain, a, b, 1, prove)`` accepts; bool [N]."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if domain.resolution is None or len(a) == 0 or screen <= 1:
+        return certify_segments(domain, a, b, 1, prove)
+    ok = sampled_segment_valid(domain, a, b, domain.resolution * screen)
+    if ok.any():
+        ok[ok] = certify_segments(domain, a[ok], b[ok], 1, prove)
+    return ok
+
+
 def first_invalid_segment(domain: Domain, path: np.ndarray, subdivision: int = 4,
                           prove: bool = False) -> int | None:
     """Index of the first segment of ``path`` [K, dim] (segment i: waypoint i → i + 1) that

@@ -65,7 +65,7 @@ def test_parallel_generation(tmp_path):
 
 def test_goal_unreachable_within_budget_says_so(tmp_path):
     domain = robot_domain("planar2")
-    config = PathDataConfig(paths=2, budget=1e-6, simplify=0.0, max_failures=2)
+    config = PathDataConfig(paths=2, planner="RRTstar", budget=1e-6, simplify=0.0, max_failures=2)
     with pytest.raises(InputError, match="no exact path to the goal .* within 1e-06 s"):
         ompl_path_data(domain, None, config, cache_dir=tmp_path)
     assert not list(tmp_path.iterdir())

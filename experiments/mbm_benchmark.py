@@ -1,0 +1,411 @@
+"""MotionBenchMaker benchmark: per problem, a goal-conditioned field trained with ``train``'s
+defaults on its scene, planned against OMPL on the same queries (issue 14).
+
+Run (the committed results; seed 0):
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/mbm_benchmark.py --limit 1 --queries 10 \
+        --workers 2 --screenshots
+
+Any folder of MoveIt ``sceneK.yaml`` / ``requestK.yaml`` pairs works (``--problems DIR``,
+searched recursively; a problem is named ``<folder>/<K>`` and its scenario is the folder, less a
+trailing ``_panda``); the robot is ``--robot`` (default robots/panda_mbm.toml). Per problem:
+1. ``cspace-geodesic import-moveit`` writes its robot config (a start or goal that is not free
+   is reported as infeasible, with the colliding links, never dropped);
+2. the field is trained as ``cspace-geodesic train ROBOT.toml`` trains it (default banks,
+   roadmap data paths, goal-region banks and shell paths where ``with_default_levers`` puts
+   them, ``ROBOT_TRAIN_CONFIG``); a data-generation failure is reported with its message;
+3. the queries are the request's own start and ``--queries`` random free starts (seeded), all
+   to the request's goal: raw neural descent (batched), hybrid (OMPL repair of the failed
+   descents), OMPL RRTConnect (``--connect-budget`` s, first solution, simplified) and an
+   asymptotically optimal OMPL planner (``--ao-planner``, ``--ao-budget`` s, simplified); every
+   path, neural and OMPL, is certified with the same proof (``first_invalid_segment`` at
+   subdivision 4 with ``prove``), an uncertified OMPL path counts as a failure.
+One JSON per problem in ``OUT/problems/`` is written as it finishes and reused while its
+configuration is unchanged (resumable); ``OUT/summary.md`` tabulates every problem JSON in OUT
+per scenario and overall, ``OUT/success.png`` plots success per scenario. ``--screenshots``
+renders the request query of each scenario's first problem in the meshcat replay (headless
+Chromium) to ``docs/images/mbm_<scenario>.png``. Fields and configs go to ``--work`` (default
+runs/mbm, not committed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import json
+import re
+import time
+from contextlib import redirect_stderr
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from cspace_geodesic.cli.app import main as cli
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.data.roadmap import RoadmapConfig
+from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
+from cspace_geodesic.samples.goal_region import GoalRegionConfig
+from cspace_geodesic.training.robot import (
+    ROBOT_TRAIN_CONFIG,
+    RobotDataConfig,
+    train_robot,
+    with_default_levers,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_PROBLEMS = ROOT.parent / "shared" / "mbm" / "panda"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--problems", type=Path, default=SHARED_PROBLEMS,
+                   help="folder of sceneK.yaml / requestK.yaml pairs (searched recursively)")
+    p.add_argument("--scenarios", nargs="*", default=None,
+                   help="only these scenarios (folder names, with or without _panda)")
+    p.add_argument("--limit", type=int, default=None,
+                   help="at most this many problems per scenario (in file order)")
+    p.add_argument("--robot", type=Path, default=ROOT / "robots" / "panda_mbm.toml")
+    p.add_argument("--queries", type=int, default=50, help="random free starts per problem")
+    p.add_argument("--seed", type=int, default=0, help="seed of training and of the queries")
+    p.add_argument("--connect-budget", type=float, default=5.0, help="RRTConnect time (s)")
+    p.add_argument("--ao-planner", default="AORRTC", choices=sorted(PLANNERS),
+                   help="asymptotically optimal OMPL planner (default AORRTC)")
+    p.add_argument("--ao-budget", type=float, default=5.0, help="its time (s)")
+    p.add_argument("--no-hybrid", action="store_true", help="skip the OMPL repair")
+    p.add_argument("--workers", type=int, default=1, help="processes for the OMPL queries")
+    p.add_argument("--ray", default=None, help="Ray cluster address for the OMPL queries")
+    p.add_argument("--screenshots", action="store_true",
+                   help="meshcat replay of each scenario's first request to docs/images/")
+    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm")
+    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
+    small = p.add_argument_group("smaller runs (smoke tests; the benchmark uses the defaults)")
+    small.add_argument("--iterations", type=int, default=None,
+                       help="fixed training iterations instead of the convergence rule")
+    small.add_argument("--free", type=int, default=None, help="free configurations in the bank")
+    small.add_argument("--boundary", type=int, default=None, help="boundary points in the bank")
+    small.add_argument("--paths", type=int, default=None, help="data paths (default 10)")
+    small.add_argument("--roadmap-nodes", type=int, default=None,
+                       help="uniform roadmap nodes of the data paths (default 3000)")
+    small.add_argument("--region-free", type=int, default=None,
+                       help="free points of each goal-region bank (default 2000)")
+    args = p.parse_args(argv)
+    if not args.problems.is_dir():
+        p.error(f"--problems {args.problems}: not a folder")
+    if args.queries < 0:
+        p.error(f"--queries must be >= 0, got {args.queries}")
+    return args
+
+
+def find_problems(folder: Path, scenarios: list[str] | None, limit: int | None
+                  ) -> list[dict]:
+    """Every sceneK.yaml with its requestK.yaml under ``folder``: [{name, scenario, scene,
+    request}], sorted; a scene without its request is an InputError naming both files."""
+    wanted = None if scenarios is None else {s.removesuffix("_panda") for s in scenarios}
+    problems, per = [], {}
+    for scene in sorted(folder.rglob("scene*.yaml")):
+        m = re.fullmatch(r"scene(\d+)\.yaml", scene.name)
+        if not m:
+            continue
+        request = scene.with_name(f"request{m.group(1)}.yaml")
+        if not request.is_file():
+            raise InputError(f"{scene}: no request file {request.name} beside it")
+        scenario = scene.parent.name.removesuffix("_panda")
+        if wanted is not None and scenario not in wanted:
+            continue
+        per[scenario] = per.get(scenario, 0) + 1
+        if limit is not None and per[scenario] > limit:
+            continue
+        problems.append({"name": f"{scenario}-{m.group(1)}", "scenario": scenario,
+                         "scene": scene, "request": request})
+    if not problems:
+        raise InputError(f"{folder}: no sceneK.yaml / requestK.yaml pairs"
+                         + ("" if wanted is None else f" for scenarios {sorted(wanted)}"))
+    return problems
+
+
+def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConfig:
+    """``train ROBOT.toml``'s data configuration (smaller where a smoke flag says so)."""
+    roadmap = RoadmapConfig() if args.roadmap_nodes is None else RoadmapConfig(
+        nodes=args.roadmap_nodes, goal_nodes=max(1, args.roadmap_nodes // 4))
+    data = PathDataConfig(paths=10 if args.paths is None else args.paths, roadmap=roadmap,
+                          seed=args.seed)
+    config = RobotDataConfig(n_free=args.free or 20_000, n_boundary=args.boundary or 10_000,
+                             bank_seed=args.seed, data=data)
+    config = with_default_levers(domain, config)
+    if config.shell is not None and (args.paths is not None or args.roadmap_nodes is not None):
+        config = replace(config, shell=replace(config.shell, roadmap=roadmap,
+                                               paths=config.shell.paths if args.paths is None
+                                               else max(1, 4 * args.paths)))
+    if config.region is not None and args.region_free is not None:
+        config = replace(config, region=GoalRegionConfig(
+            radii=config.region.radii, share=config.region.share,
+            n_free=args.region_free, n_boundary=max(1, args.region_free * 3 // 4)))
+    return config
+
+
+def certified(domain: CSpaceDomain, path: np.ndarray) -> bool:
+    """The proof of reported paths: subdivision 4 and the clearance/motion-bound proof."""
+    return len(path) > 1 and first_invalid_segment(domain, path, 4, True) is None
+
+
+def ompl_queries(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray,
+                 config: OmplConfig, workers: int, ray: str | None) -> list[dict]:
+    """One OMPL query per start, each path re-certified: [{ok, length, seconds}]."""
+    meta = domain.to_metadata()
+    tasks = [(k, meta, s, goal, OmplConfig(**{**asdict(config), "seed": config.seed + k}))
+             for k, s in enumerate(starts)]
+    out: list[dict] = [{}] * len(starts)
+    for outcome in run_parallel(plan_task, tasks, workers, ray):
+        if not outcome.ok:
+            raise RuntimeError(f"OMPL worker failed:\n{outcome.error}")
+        r = outcome.value
+        ok = bool(r.exact and np.allclose(r.path[-1], goal) and certified(domain, r.path))
+        out[outcome.task[0]] = {"ok": ok, "exact": bool(r.exact),
+                                "length": r.length if ok else None, "seconds": r.seconds}
+    return out
+
+
+def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
+    """Import, train and plan one problem; the row of its JSON."""
+    work = args.work / problem["name"]
+    work.mkdir(parents=True, exist_ok=True)
+    toml = work / "robot.toml"
+    row: dict = {"problem": problem["name"], "scenario": problem["scenario"],
+                 "scene": str(problem["scene"]), "request": str(problem["request"]),
+                 "command": command}
+    err = io.StringIO()
+    with redirect_stderr(err):
+        rc = cli(["import-moveit", str(problem["scene"]), "--request", str(problem["request"]),
+                  "--robot", str(args.robot), "--out", str(toml), "--name", problem["name"]])
+    if rc != 0:
+        return {**row, "status": "infeasible", "message": err.getvalue().strip()}
+    domain = CSpaceDomain.from_toml(toml)
+    config = data_config(args, domain)
+    train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed)
+    if args.iterations is not None:
+        train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
+    try:
+        run = train_robot(domain, config, train, progress=True)
+    except InputError as exc:
+        return {**row, "status": "data_failure", "message": str(exc)}
+    run.save(work / "field", config)
+    goal = run.field.goal
+    start = np.array(domain.robot.config.named("start"))
+    rng = np.random.default_rng(np.random.SeedSequence([args.seed, 14]))
+    starts = np.concatenate([start[None], domain.sample_interior(args.queries, rng)])
+    planner = NeuralPlanner(run.field)
+    t0 = time.perf_counter()
+    raw = planner.plan_batch(starts)
+    raw_seconds = (time.perf_counter() - t0) / len(starts)
+    hybrid = None if args.no_hybrid else [
+        r if r.success else planner.plan_hybrid(s, raw=r)
+        for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
+    connect = ompl_queries(domain, starts, goal, OmplConfig(
+        planner="RRTConnect", budget=args.connect_budget, simplify=0.5, first_solution=True,
+        seed=args.seed * 7919), args.workers, args.ray)
+    ao = ompl_queries(domain, starts, goal, OmplConfig(
+        planner=args.ao_planner, budget=args.ao_budget, simplify=0.5,
+        seed=args.seed * 7919 + 5000), args.workers, args.ray)
+    queries = []
+    for k, r in enumerate(raw):
+        best = [q["length"] for q in (connect[k], ao[k]) if q["ok"]]
+        queries.append({
+            "start": starts[k].tolist(), "request": k == 0,
+            "raw": {"ok": r.success, "length": r.length if r.success else None,
+                    "failure": r.failure.value if r.failure else None,
+                    "cut_goal_distance": None if r.success
+                    else float(np.linalg.norm(r.path[-1] - goal))},
+            "hybrid": None if hybrid is None else {
+                "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
+                "length": hybrid[k].length if hybrid[k].success else None,
+                "seconds": hybrid[k].seconds},
+            "rrtconnect": connect[k], "ao": ao[k],
+            "best_ompl": min(best) if best else None})
+    return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
+            "seconds": run.seconds, "iterations": run.result.iterations,
+            "data": run.data.summary(), "field": str(work / "field")}
+
+
+def _rate(qs: list[dict], method: str) -> float | None:
+    vals = [q[method]["ok"] for q in qs if q[method] is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def _ratio(qs: list[dict]) -> float | None:
+    r = [q["raw"]["length"] / q["best_ompl"] for q in qs
+         if q["raw"]["ok"] and q["best_ompl"]]
+    return float(np.median(r)) if r else None
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _pct(v: float | None) -> str:
+    return "–" if v is None else f"{100 * v:.0f}%"
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Per-scenario and overall figures of the problem rows."""
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(r["scenario"], []).append(r)
+    out = []
+    for name, rs in [*sorted(groups.items()), ("all", rows)]:
+        ok = [r for r in rs if r["status"] == "ok"]
+        request = [q for r in ok for q in r["queries"] if q["request"]]
+        rand = [q for r in ok for q in r["queries"] if not q["request"]]
+        out.append({
+            "scenario": name, "problems": len(rs), "fields": len(ok),
+            "not_ok": {r["problem"]: r["status"] for r in rs if r["status"] != "ok"},
+            "request_raw": sum(q["raw"]["ok"] for q in request),
+            "request_hybrid": sum(bool(q["hybrid"] and q["hybrid"]["ok"]) for q in request),
+            "request_rrtconnect": sum(q["rrtconnect"]["ok"] for q in request),
+            "request_ao": sum(q["ao"]["ok"] for q in request), "requests": len(request),
+            "random_queries": len(rand), "raw": _rate(rand, "raw"),
+            "hybrid": _rate(rand, "hybrid"), "rrtconnect": _rate(rand, "rrtconnect"),
+            "ao": _rate(rand, "ao"), "length_ratio": _ratio(rand + request),
+            "cut_goal_distance": _median([q["raw"]["cut_goal_distance"] for q in rand + request
+                                      if not q["raw"]["ok"]]),
+            "raw_seconds": _median([r["raw_seconds_per_query"] for r in ok]),
+            "rrtconnect_seconds": _median([q["rrtconnect"]["seconds"] for q in rand + request]),
+            "minutes": _median([(r["seconds"]["bank"] + r["seconds"]["data"]
+                             + r["seconds"]["train"]) / 60 for r in ok])})
+    return out
+
+
+def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
+    lines = ["# MotionBenchMaker (Panda): neural field vs OMPL", "",
+             "Re-run (the rows came from these commands, seed in each; a problem is reused "
+             "while its configuration is unchanged):", "", *[f"- `{c}`" for c in commands], "",
+             f"Per problem: the request's own start → goal, and {queries} random free starts "
+             "→ the same goal. Every path (neural and OMPL) is certified with the same proof. "
+             "Length ratio: median over raw successes of the neural length / the best "
+             "certified OMPL length of that query.", "",
+             "| scenario | problems (fields) | request raw / hybrid / RRTC / AO | random raw | "
+             "hybrid | RRTConnect | AO | median len / best OMPL | median cut: distance to goal "
+             "(rad) | neural s/query | RRTC s/query | data + train (min) |",
+             "|---" * 12 + "|"]
+    for s in summary:
+        n = s["requests"]
+        lines.append(
+            f"| {s['scenario']} | {s['problems']} ({s['fields']}) | {s['request_raw']}/{n} / "
+            f"{s['request_hybrid']}/{n} / {s['request_rrtconnect']}/{n} / {s['request_ao']}/{n} "
+            f"| {_pct(s['raw'])} | {_pct(s['hybrid'])} | {_pct(s['rrtconnect'])} | "
+            f"{_pct(s['ao'])} | {_num(s['length_ratio'], 3)} | "
+            f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
+            f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)} |")
+    missing = {k: v for s in summary[:-1] for k, v in s["not_ok"].items()}
+    if missing:
+        lines += ["", "Problems without a field: " + ", ".join(f"{k} ({v})"
+                                                              for k, v in missing.items())]
+    return "\n".join(lines) + "\n"
+
+
+def figure(path: Path, summary: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    x = np.arange(len(summary))
+    for k, (key, label) in enumerate([("raw", "neural raw"), ("hybrid", "neural hybrid"),
+                                      ("rrtconnect", "RRTConnect"), ("ao", "AO OMPL")]):
+        ax.bar(x + (k - 1.5) * 0.2, [100 * (s[key] or 0) for s in summary], 0.2, label=label)
+    ax.set_xticks(x, [s["scenario"] for s in summary], rotation=20, fontsize=8)
+    ax.set_ylabel("certified success (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title("MotionBenchMaker Panda: random starts → the request's goal")
+    ax.legend(fontsize=7, ncol=4, loc="upper center")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def screenshot(field: Path, png: Path) -> None:
+    """The request query (hybrid, with an OMPL path beside it) in the meshcat replay."""
+    from cspace_geodesic.viz.browser import capture
+    from PIL import Image
+
+    html = field / "replay.html"
+    if cli(["view", str(field), "--start", "start", "--hybrid", "--compare-ompl",
+            "--html", str(html)]) != 0:
+        raise RuntimeError(f"view failed for {field}")
+    shot = capture(html.resolve().as_uri(), width=900, height=600, seek=3.0)
+    if shot.errors:
+        raise RuntimeError(f"{html}: the page logged errors: {shot.errors}")
+    with Image.open(io.BytesIO(shot.png)) as im:
+        im.convert("RGB").save(png, optimize=True)
+    print(f"{png} ({png.stat().st_size // 1024} KB)")
+
+
+def problem_key(args: argparse.Namespace, problem: dict) -> str:
+    """A hash of what decides a problem's row: its files' bytes and the run's settings."""
+    settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+                if k not in ("problems", "scenarios", "limit", "workers", "ray", "screenshots",
+                             "out", "work")}
+    text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
+                       "request": problem["request"].read_text(),
+                       "robot": args.robot.read_text()}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    capture()
+    torch.set_num_threads(1)
+    command = rerun_command(__file__, argv)
+    problems = find_problems(args.problems, args.scenarios, args.limit)
+    folder = args.out / "problems"
+    folder.mkdir(parents=True, exist_ok=True)
+    shots = set()
+    for problem in problems:
+        file = folder / f"{problem['name']}.json"
+        key = problem_key(args, problem)
+        stored = json.loads(file.read_text()) if file.is_file() else {}
+        if stored.get("key") == key:
+            row = stored
+        else:
+            print(f"[mbm] {problem['name']} ...", flush=True)
+            row = stamped({**run_problem(args, problem, command), "key": key},
+                          {k: str(v) for k, v in vars(args).items()})
+            write_json(file, row)
+        if row["status"] == "ok":
+            q = row["queries"]
+            print(f"[mbm] {problem['name']}: request raw {q[0]['raw']['ok']}, random raw "
+                  f"{_pct(_rate(q[1:], 'raw'))}, hybrid {_pct(_rate(q[1:], 'hybrid'))}, "
+                  f"RRTConnect {_pct(_rate(q[1:], 'rrtconnect'))}", flush=True)
+        else:
+            print(f"[mbm] {problem['name']}: {row['status']}: {row['message']}", flush=True)
+        if (args.screenshots and row["status"] == "ok" and problem["scenario"] not in shots
+                and Path(row["field"]).is_dir()):
+            shots.add(problem["scenario"])
+            screenshot(Path(row["field"]), ROOT / "docs" / "images"
+                       / f"mbm_{problem['scenario']}.png")
+    rows = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
+    summary = summarise(rows)
+    commands = list(dict.fromkeys(r["command"] for r in rows))
+    write_atomic(args.out / "summary.md",
+                 lambda tmp: tmp.write_text(markdown(summary, commands, args.queries)))
+    write_json(args.out / "summary.json", stamped({"scenarios": summary}, {"problems": len(rows)}))
+    figure(args.out / "success.png", summary)
+    print(markdown(summary, commands, args.queries))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""Data paths from the lazy roadmap: certified, near-geodesic, deterministic, failures named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig, ompl_path_data
+from cspace_geodesic.data.roadmap import LazyRoadmap, RoadmapConfig
+from cspace_geodesic.data.shortcut import shortcut_paths
+from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.reference.ompl import path_length
+from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
+from tests.robot_fixtures import robot_domain
+
+SMALL = RoadmapConfig(nodes=600, goal_nodes=150, neighbours=10)
+
+
+def _config(**kw) -> PathDataConfig:
+    return PathDataConfig(**{"paths": 6, "planner": ROADMAP, "roadmap": SMALL, **kw})
+
+
+def test_roadmap_paths_are_proven_and_near_the_fmm_geodesic(tmp_path):
+    domain = robot_domain("planar2")
+    goal = domain.robot.goal
+    data = ompl_path_data(domain, None, _config(), cache_dir=tmp_path)
+    assert data.n_paths == 6 and data.failures == 0
+    fmm = robot_fmm_reference(domain, goal, cells_per_axis=256)
+    for path in data.paths:
+        assert np.array_equal(path[-1], goal)
+        assert domain.contains(path[:1])[0]
+        assert first_invalid_segment(domain, path, subdivision=4, prove=True) is None
+        # shortest within the grid's error (a few percent), never much longer
+        assert path_length(path) <= 1.05 * fmm(path[:1])[0] + 0.05
+    assert len(data.dataset) > 0
+
+
+def test_roadmap_paths_are_deterministic(tmp_path):
+    domain = robot_domain("planar2")
+    a = ompl_path_data(domain, None, _config(seed=3), use_cache=False)
+    b = ompl_path_data(domain, None, _config(seed=3), use_cache=False)
+    assert len(a.paths) == len(b.paths)
+    assert all(np.array_equal(p, q) for p, q in zip(a.paths, b.paths, strict=True))
+
+
+def test_shortcuts_never_lengthen_and_stay_proven():
+    domain = robot_domain("planar2")
+    goal = domain.robot.goal
+    rng = np.random.default_rng(1)
+    roadmap = LazyRoadmap(domain, goal, rng, SMALL)
+    routes = roadmap.paths_to_goal(roadmap.add_nodes(domain.sample_interior(5, rng)))
+    paths = [r for r in routes if r is not None]
+    assert paths
+    for path in paths:
+        assert first_invalid_segment(domain, path, subdivision=4, prove=True) is None
+    short = shortcut_paths(domain, paths, rng, rounds=30, prove=True)
+    for before, after in zip(paths, short, strict=True):
+        assert np.array_equal(after[0], before[0]) and np.array_equal(after[-1], before[-1])
+        assert path_length(after) <= path_length(before) + 1e-9
+        assert first_invalid_segment(domain, after, subdivision=4, prove=True) is None
+    assert sum(path_length(a) for a in short) < sum(path_length(b) for b in paths)
+
+
+def test_a_roadmap_that_cannot_connect_names_the_failed_starts(tmp_path):
+    domain = robot_domain("planar2")
+    sparse = RoadmapConfig(nodes=1, goal_nodes=1, goal_radii=(0.05,), neighbours=1)
+    with pytest.raises(InputError, match=r"starts failed \(first: \[.*roadmap more nodes"):
+        ompl_path_data(domain, None, _config(roadmap=sparse, max_failures=0),
+                       cache_dir=tmp_path)
+    assert not [f for f in tmp_path.iterdir() if f.suffix == ".npz"]
+
+
+def test_bad_roadmap_config():
+    with pytest.raises(InputError, match="neighbours"):
+        RoadmapConfig(neighbours=0)
+    with pytest.raises(InputError, match="goal_radii"):
+        RoadmapConfig(goal_radii=(0.5, -1.0))
+    with pytest.raises(InputError, match="shortcut_rounds"):
+        PathDataConfig(shortcut_rounds=-1)
