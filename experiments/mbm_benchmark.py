@@ -88,6 +88,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="meshcat replay of each scenario's first request to docs/images/")
     p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm")
     p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="banks and data paths cache (default ~/.cache/cspace-geodesic)")
     small = p.add_argument_group("smaller runs (smoke tests; the benchmark uses the defaults)")
     small.add_argument("--iterations", type=int, default=None,
                        help="fixed training iterations instead of the convergence rule")
@@ -195,7 +197,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
     if args.iterations is not None:
         train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
     try:
-        run = train_robot(domain, config, train, progress=True)
+        run = train_robot(domain, config, train, cache_dir=args.cache_dir, progress=True)
     except InputError as exc:
         return {**row, "status": "data_failure", "message": str(exc)}
     run.save(work / "field", config)
@@ -358,7 +360,7 @@ def problem_key(args: argparse.Namespace, problem: dict) -> str:
     """A hash of what decides a problem's row: its files' bytes and the run's settings."""
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
                 if k not in ("problems", "scenarios", "limit", "workers", "ray", "screenshots",
-                             "out", "work")}
+                             "out", "work", "cache_dir")}
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": args.robot.read_text()}, sort_keys=True)

@@ -39,9 +39,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("robot", type=Path, help="robot config, e.g. robots/planar2.toml")
     p.add_argument("--paths", type=int, default=10, help="OMPL data paths K (default 10)")
-    p.add_argument("--path-budget", type=float, default=2.0, help="RRT* s per data path")
-    p.add_argument("--path-planner", default="RRTstar",
-                   help="OMPL planner of the data paths (default RRTstar)")
+    p.add_argument("--path-budget", type=float, default=2.0,
+                   help="s per data path of an OMPL --path-planner")
+    p.add_argument("--path-planner", default="roadmap",
+                   help="planner of the data paths: roadmap (train's default) or an OMPL "
+                        "planner (the committed results: RRTstar, RRTConnect for the panda)")
     p.add_argument("--max-failures", type=int, default=10,
                    help="data starts OMPL may fail on before giving up")
     p.add_argument("--free", type=int, default=20_000, help="free bank size")
@@ -119,9 +121,12 @@ def main(argv: list[str] | None = None) -> None:
                                                  vars(args)))
     summary = [f"# {name}: learned geodesic planning vs OMPL", "",
                f"Re-run: `{command}`", "",
-               f"- data: {args.paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "
-               f"budget each, simplified)"
-               + (f" and {config.shell.paths} short RRTConnect shell paths" if config.shell else "")
+               (f"- data: {args.paths} roadmap paths (one lazy roadmap, shortcut, proven)"
+                if args.path_planner == "roadmap" else
+                f"- data: {args.paths} OMPL {args.path_planner} paths ({args.path_budget:g} s "
+                f"budget each, simplified)")
+               + (f" and {config.shell.paths} short {config.shell.planner} shell paths"
+                  if config.shell else "")
                + f", {run.data.n_points} points; banks {args.free} free / {args.boundary} boundary"
                + (f" and goal-region banks at {list(config.region.radii)} rad" if config.region
                   else ""),

@@ -136,7 +136,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
             if value is not None:
                 raise InputError(f"{flag}: --paths 0 plans no OMPL paths, so {flag} would do "
                                  f"nothing; give --paths K > 0 or drop {flag}")
-    planner = args.path_planner or ROADMAP
+    planner = args.path_planner or ("RRTstar" if train.all_pairs else ROADMAP)
     if planner == ROADMAP:
         for flag, value in (("--path-budget", args.path_budget),
                             ("--first-solution", args.first_solution or None)):
@@ -144,6 +144,11 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
                 raise InputError(f"{flag} sets OMPL's time per data path; the roadmap data "
                                  f"paths have no time budget: drop {flag} or give an OMPL "
                                  f"--path-planner (e.g. RRTConnect)")
+        for flag, value in (("--workers", args.workers), ("--ray", args.ray)):
+            if value is not None:
+                raise InputError(f"{flag} runs OMPL data queries in parallel; the roadmap "
+                                 f"data paths are one batched search: drop {flag} or give an "
+                                 f"OMPL --path-planner")
     domain = CSpaceDomain.from_toml(args.domain)
     goal = _robot_goal(domain, args.goal)
     data = PathDataConfig(paths=10 if args.paths is None else args.paths,

@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from cspace_geodesic.core.atomic_io import load_or_build
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.goal_paths import (
     DATA_FORMAT,
+    ROADMAP,
     PathData,
     PathDataConfig,
     _from_paths,
@@ -65,6 +67,10 @@ def ompl_pair_data(domain: CSpaceDomain, config: PathDataConfig, workers: int = 
 def _generate(domain: CSpaceDomain, config: PathDataConfig, workers: int,
               ray_address: str | None, file: Path | None) -> PathData:
     """Plan the pair paths (in parallel), in a stable order."""
+    if config.planner == ROADMAP:
+        raise InputError("all-pairs data are OMPL paths between random pairs; the roadmap "
+                         "data paths are rooted at one goal: give an OMPL planner "
+                         "(--path-planner RRTstar)")
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 5]))
 
     def endpoints(need: int) -> np.ndarray:

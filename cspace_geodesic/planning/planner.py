@@ -6,9 +6,10 @@ step) rad (so steps shrink near the goal), projected onto the joint-limit box, u
 ``max_steps`` or when d has not decreased for ``stall_steps`` steps (a local minimum). The path
 is then certified (domains/certification.py, at the Domain's resolution /
 ``certify_subdivision`` and, with ``certify_proof``, proven) and cut at its first invalid
-segment (a collision). Hybrid: when descent fails, OMPL plans from the last certified
-configuration to the goal, and its path passes the same certification; ``PlanResult.repaired``
-says so. Starts and goals are checked by domains/endpoints.py.
+segment (a collision). Hybrid: when descent fails, the last certified configuration is joined
+to the goal through a lazy roadmap rooted there (planning/roadmap_repair.py, built on the first
+repair and reused), else by OMPL, and the joined path passes the same certification;
+``PlanResult.repaired`` says so. Starts and goals are checked by domains/endpoints.py.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import plan_batch
 from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
+from cspace_geodesic.planning.roadmap_repair import RoadmapRepair
 from cspace_geodesic.planning.steps import next_step
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
 
@@ -35,6 +37,17 @@ class NeuralPlanner:
         self.domain = field.domain
         self.config = config if config is not None else DescentConfig()
         self._ompl = OmplPlanner(self.domain)
+        self._roadmaps: dict[tuple[float, ...], RoadmapRepair] = {}
+
+    def _roadmap_repair(self, goal: np.ndarray) -> RoadmapRepair:
+        """The repair roadmap toward ``goal``, built on its first use."""
+        key = tuple(np.round(goal, 12))
+        if key not in self._roadmaps:
+            c = self.config
+            self._roadmaps[key] = RoadmapRepair(self.domain, goal, c.seed,
+                                                subdivision=c.certify_subdivision,
+                                                prove=c.certify_proof)
+        return self._roadmaps[key]
 
     def check_goal(self, goal: np.ndarray | None) -> np.ndarray:
         """The field's goal; another free goal only for an all-pairs field (a goal-conditioned
@@ -80,6 +93,13 @@ class NeuralPlanner:
         goal = self.check_goal(goal)
         c = self.config
         t0 = time.perf_counter()
+        if c.repair_roadmap:
+            repaired = self._roadmap_repair(goal).repair(raw.path[-1])
+            if repaired is not None:
+                path = np.concatenate([raw.path, repaired[1:]])
+                spent = time.perf_counter() - t0
+                return PlanResult(True, path, path_length(path), raw.seconds + spent, None,
+                                  raw.steps, True, raw.failure, spent)
         for attempt in range(c.repair_attempts):
             repair = self._ompl.plan(raw.path[-1], goal, OmplConfig(
                 planner=c.repair_planner, budget=c.repair_budget, simplify=c.repair_simplify,

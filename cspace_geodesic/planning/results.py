@@ -48,6 +48,10 @@ class DescentConfig:
     obstacle slides along its tangent plane. Off: the pure descent, which measures the field."""
     stall_steps: int = 30
     """A local minimum: d has not set a new low for this many steps."""
+    repair_roadmap: bool = True
+    """The hybrid first repairs through a lazy roadmap rooted at the goal, built on the first
+    repair and reused by the later ones (planning/roadmap_repair.py), then with OMPL where the
+    roadmap cannot connect."""
     repair_planner: str = "RRTConnect"
     """OMPL planner of the hybrid repair."""
     repair_budget: float = 2.0

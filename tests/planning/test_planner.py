@@ -100,3 +100,22 @@ def test_bad_planner_config():
         DescentConfig(step=0.01, min_step=0.1)
     with pytest.raises(InputError, match="repair_attempts"):
         DescentConfig(repair_attempts=0)
+
+
+def test_hybrid_repairs_through_the_goal_roadmap_before_ompl(run):
+    """With no time for OMPL, the roadmap alone repairs; without the roadmap nothing does."""
+    starts = [np.array([0.0, 0.0]), np.array([-0.5, -1.0])]
+    planner = NeuralPlanner(run.field, DescentConfig(max_steps=3, repair_budget=1e-6,
+                                                     repair_attempts=1))
+    domain = run.field.domain
+    for start in starts:
+        hybrid = planner.plan_hybrid(start)
+        assert hybrid.success and hybrid.repaired and hybrid.descent_failure is not None
+        assert first_invalid_segment(domain, hybrid.path, 4, prove=True) is None
+        np.testing.assert_allclose(hybrid.path[-1], run.field.goal)
+    assert len(planner._roadmaps) == 1  # one roadmap toward the goal, reused
+    ompl_only = NeuralPlanner(run.field, DescentConfig(max_steps=3, repair_budget=1e-6,
+                                                       repair_attempts=1,
+                                                       repair_roadmap=False))
+    failed = ompl_only.plan_hybrid(starts[0])
+    assert not failed.success and failed.failure == Failure.REPAIR_FAILED

@@ -1,0 +1,66 @@
+"""A one-problem smoke run of experiments/mbm_benchmark.py, and an infeasible problem reported."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SHARED = REPO.parent / "shared" / "mbm" / "panda" / "box_panda"
+
+pytestmark = pytest.mark.skipif(not (SHARED / "scene0001.yaml").is_file(),
+                                reason="the shared MBM problems are not beside the checkout")
+
+
+def _benchmark():
+    sys.path.insert(0, str(REPO / "experiments"))
+    try:
+        import mbm_benchmark
+    finally:
+        sys.path.pop(0)
+    return mbm_benchmark
+
+
+def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
+    problems = tmp_path / "problems" / "box_panda"
+    problems.mkdir(parents=True)
+    for name in ("scene0001.yaml", "request0001.yaml"):
+        shutil.copy(SHARED / name, problems / name)
+    # problem 2: the same scene, its goal's first joint outside the Panda's limits
+    shutil.copy(SHARED / "scene0001.yaml", problems / "scene0002.yaml")
+    text = (SHARED / "request0001.yaml").read_text()
+    assert "position: 0.4534448383669427" in text
+    (problems / "request0002.yaml").write_text(
+        text.replace("position: 0.4534448383669427", "position: 3.5"))
+    out = tmp_path / "out"
+    _benchmark().main(["--problems", str(tmp_path / "problems"), "--queries", "2",
+                       "--iterations", "30", "--free", "500", "--boundary", "300",
+                       "--paths", "2", "--roadmap-nodes", "300", "--region-free", "200",
+                       "--connect-budget", "1", "--ao-budget", "0.5", "--no-hybrid",
+                       "--out", str(out), "--work", str(tmp_path / "work"),
+                       "--cache-dir", str(tmp_path / "cache")])
+    ok = json.loads((out / "problems" / "box-0001.json").read_text())
+    assert ok["status"] == "ok" and len(ok["queries"]) == 3 and ok["queries"][0]["request"]
+    for q in ok["queries"]:
+        for method in ("rrtconnect", "ao"):
+            assert set(q[method]) >= {"ok", "length", "seconds"}
+        assert q["raw"]["ok"] == (q["raw"]["length"] is not None)
+    bad = json.loads((out / "problems" / "box-0002.json").read_text())
+    assert bad["status"] == "infeasible"
+    assert "panda_joint1" in bad["message"] and "limits" in bad["message"]
+    table = (out / "summary.md").read_text()
+    assert "| box | 2 (1) |" in table and "box-0002 (infeasible)" in table
+    assert (out / "success.png").stat().st_size > 0
+    # resumable: a second run reuses both rows (same keys), nothing is trained again
+    before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
+    _benchmark().main(["--problems", str(tmp_path / "problems"), "--queries", "2",
+                       "--iterations", "30", "--free", "500", "--boundary", "300",
+                       "--paths", "2", "--roadmap-nodes", "300", "--region-free", "200",
+                       "--connect-budget", "1", "--ao-budget", "0.5", "--no-hybrid",
+                       "--out", str(out), "--work", str(tmp_path / "work"),
+                       "--cache-dir", str(tmp_path / "cache")])
+    assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
