@@ -89,7 +89,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--free", type=int, default=20_000, help="uniform free bank size")
     p.add_argument("--boundary", type=int, default=10_000, help="uniform boundary bank size")
     p.add_argument("--paths", type=int, default=10, help="data paths K")
-    p.add_argument("--path-planner", default="RRTstar", help="OMPL planner of the data paths")
+    p.add_argument("--path-planner", default="RRTstar",
+                   help="planner of the data paths: an OMPL planner (the committed rows) or "
+                        "roadmap (train's default now)")
     p.add_argument("--path-budget", type=float, default=2.0, help="s per data path")
     p.add_argument("--max-failures", type=int, default=20)
     p.add_argument("--radii", type=float, nargs="+", default=[0.5, 1.5],
@@ -102,6 +104,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shell", type=float, nargs=2, default=[0.3, 1.5],
                    help="inner, outer radius of the shell path starts (rad)")
     p.add_argument("--shell-paths", type=int, default=40, help="shell data paths")
+    p.add_argument("--shell-planner", default="RRTConnect",
+                   help="planner of the shell paths (the committed rows: RRTConnect; train's "
+                        "default is now roadmap)")
     p.add_argument("--delta", type=float, default=0.03, help="workspace margin (m)")
     p.add_argument("--taper", type=float, default=0.5,
                    help="distance from the goal over which the margin tapers (rad)")
@@ -137,7 +142,8 @@ def lever_configs(args: argparse.Namespace, lever: str
             share=args.region_share))
     if "shell" in parts:
         config = replace(config, shell=shell_paths_config(args.shell_paths, args.train_seed,
-                                                          tuple(args.shell)))
+                                                          tuple(args.shell),
+                                                          args.shell_planner))
     if "margin" in parts:
         config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
     if "nolimits" in parts:

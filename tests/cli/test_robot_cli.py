@@ -262,3 +262,17 @@ def test_default_levers_follow_the_measurement():
     assert panda.region is not None and panda.region.radii == (0.5, 1.5)
     assert ball_share(robot_domain("panda"), 1.5) < 0.01 < ball_share(robot_domain("planar2"), 1.5)
     assert panda.margin is None and panda.limit_soner
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--path-budget", "1"], "--path-budget sets OMPL's time per data path"),
+    (["--first-solution"], "--first-solution sets OMPL's time per data path"),
+    (["--workers", "2"], "--workers runs OMPL data queries in parallel"),
+    (["--ray", "local"], "--ray runs OMPL data queries in parallel"),
+])
+def test_ompl_only_flags_with_roadmap_data_are_refused(tmp_path, capsys, extra, message):
+    out = tmp_path / "out"
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *extra, "--free", "2000",
+               "--boundary", "1000", "--max-iterations", "2", "--cache-dir", str(CACHE_DIR),
+               "--quiet", "--out", str(out)], capsys, message)
+    assert not out.exists()
