@@ -17,7 +17,11 @@ and the K data paths with the descent not projected on the limits; every other l
 - ``margin``: the free space shrunk by a workspace margin (samples/margin.py);
 - ``nolimits``: Soner points of obstacles only, none on the joint-limit faces;
 - ``dataweight``: the data loss weighted ``--data-weight`` (default 10) instead of 1, against
-  the robots' Soner weight of 100.
+  the robots' Soner weight of 100;
+- ``refine``: after training, rounds of refinement from failures (planning/refine.py): fresh
+  random starts (not the held-out ones) planned, roadmap paths from the failed ones added as
+  data, the field fine-tuned (``--refine-rounds``, ``--refine-starts``,
+  ``--refine-iterations``).
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
@@ -52,6 +56,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.refine import RefineConfig, refine_field
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
@@ -61,7 +66,7 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
-PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight")
+PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight", "refine")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -112,6 +117,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="distance from the goal over which the margin tapers (rad)")
     p.add_argument("--data-weight", type=float, default=10.0,
                    help="data loss weight of the 'dataweight' lever")
+    p.add_argument("--refine-rounds", type=int, default=3,
+                   help="'refine' lever: rounds of data from failed starts + fine-tuning")
+    p.add_argument("--refine-starts", type=int, default=100,
+                   help="'refine' lever: fresh random starts planned per round")
+    p.add_argument("--refine-iterations", type=int, default=1000,
+                   help="'refine' lever: fine-tuning iterations per round")
     p.add_argument("--no-hybrid", action="store_true",
                    help="skip the OMPL repair of failed descents (the slowest part of a lever)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
@@ -154,6 +165,12 @@ def lever_configs(args: argparse.Namespace, lever: str
     return config, train, DescentConfig(project_limits="project" in parts)
 
 
+def refine_config(args: argparse.Namespace) -> RefineConfig:
+    """The refinement of the 'refine' lever."""
+    return RefineConfig(rounds=args.refine_rounds, starts=args.refine_starts,
+                        iterations=args.refine_iterations, seed=args.train_seed)
+
+
 def _non_default(value: object) -> object:
     """A dataclass as a dict of its fields that differ from their defaults (recursively), so
     that an option added later with a default leaves the keys of earlier rows valid."""
@@ -194,15 +211,21 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     """Train and measure one lever."""
     config, train, descent = lever_configs(args, lever)
     run = train_robot(domain, config, train, workers=args.workers, progress=True)
-    planner = NeuralPlanner(run.field, descent)
-    goal = run.field.goal
+    field, seconds, refined = run.field, dict(run.seconds), None
+    if "refine" in lever_parts(lever):
+        t0 = time.perf_counter()
+        field, _, refined = refine_field(field, run.training_domain, run.data.dataset, train,
+                                         refine_config(args), descent)
+        seconds["refine"] = time.perf_counter() - t0
+    planner = NeuralPlanner(field, descent)
+    goal = field.goal
     t0 = time.perf_counter()
     raw = planner.plan_batch(starts)
     plan_seconds = time.perf_counter() - t0
     hybrid = None if args.no_hybrid else [
         r if r.success else planner.plan_hybrid(s, raw=r)
         for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
-    slid = NeuralPlanner(run.field, replace(descent, slide=True)).plan_batch(starts)
+    slid = NeuralPlanner(field, replace(descent, slide=True)).plan_batch(starts)
     own = np.array([p[0] for p in run.data.paths[:config.data.paths]])
     self_ok = [r.success for r in planner.plan_batch(own)]
     failures: dict[str, int] = {}
@@ -221,10 +244,10 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
            "self_consistency": float(np.mean(self_ok)), "self_consistency_of": len(self_ok),
            "median_length_ratio": _median(ratios),
            "data_paths": run.data.n_paths, "data_points": run.data.n_points,
-           "seconds": run.seconds, "plan_seconds_per_query": plan_seconds / len(starts),
-           "iterations": run.result.iterations}
+           "seconds": seconds, "plan_seconds_per_query": plan_seconds / len(starts),
+           "iterations": run.result.iterations, "refine_rounds": refined}
     if domain.dim <= 2:
-        m = fmm_metrics(run.field)
+        m = fmm_metrics(field)
         row["mean_distance_relative"] = m.mean_distance_relative
     return row
 
@@ -248,7 +271,7 @@ def markdown(robot: str, rows: list[dict], queries: int) -> str:
              "its configuration is unchanged):", "", *[f"- `{c}`" for c in commands], "",
              head, "|---" * (9 + fmm) + "|"]
     for r in rows:
-        minutes = (r["seconds"]["bank"] + r["seconds"]["data"] + r["seconds"]["train"]) / 60
+        minutes = sum(r["seconds"].get(k, 0.0) for k in ("bank", "data", "train", "refine")) / 60
         cut = r["failure_goal_distance_median"]
         ratio = r["median_length_ratio"]
         lines.append(
@@ -317,6 +340,8 @@ def main(argv: list[str] | None = None) -> None:
         config, train, descent = lever_configs(args, lever)
         configs = {"data": config, "train": train, "descent": descent,
                    "queries": args.queries, "robot": domain.name}
+        if "refine" in lever_parts(lever):
+            configs["refine"] = refine_config(args)
         key = row_key(configs)
         name = lever if args.train_seed == args.seed else f"{lever}@seed{args.train_seed}"
         file = out / f"{name}.json"

@@ -32,14 +32,18 @@ from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
 class NeuralPlanner:
     """Gradient descent on ``field`` toward its goal, certified by its domain."""
 
-    def __init__(self, field: Field, config: DescentConfig | None = None) -> None:
+    def __init__(self, field: Field, config: DescentConfig | None = None,
+                 repairs: NeuralPlanner | None = None) -> None:
+        """``repairs``: a planner on the same domain whose repair roadmaps (and the edges they
+        checked) this one reuses, e.g. the planner of the field before fine-tuning."""
         self.field = field
         self.domain = field.domain
         self.config = config if config is not None else DescentConfig()
         self._ompl = OmplPlanner(self.domain)
-        self._roadmaps: dict[tuple[float, ...], RoadmapRepair] = {}
+        self._roadmaps: dict[tuple[float, ...], RoadmapRepair] = (
+            {} if repairs is None else repairs._roadmaps)
 
-    def _roadmap_repair(self, goal: np.ndarray) -> RoadmapRepair:
+    def roadmap_repair(self, goal: np.ndarray) -> RoadmapRepair:
         """The repair roadmap toward ``goal``, built on its first use."""
         key = tuple(np.round(goal, 12))
         if key not in self._roadmaps:
@@ -94,7 +98,7 @@ class NeuralPlanner:
         c = self.config
         t0 = time.perf_counter()
         if c.repair_roadmap:
-            repaired = self._roadmap_repair(goal).repair(raw.path[-1])
+            repaired = self.roadmap_repair(goal).repair(raw.path[-1])
             if repaired is not None:
                 path = np.concatenate([raw.path, repaired[1:]])
                 spent = time.perf_counter() - t0

@@ -96,6 +96,8 @@ class RobotRun:
     robot_hash: str
     seconds: dict[str, float]
     """Wall time of 'bank', 'data' and 'train'."""
+    training_domain: BankedDomain | None = None
+    """The banked domain the field was trained on (its physics points), for fine-tuning."""
 
     def save(self, directory: str | Path, config: RobotDataConfig, metrics: dict | None = None,
              figure: Callable[[Path], None] | None = None) -> None:
@@ -199,7 +201,7 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, bank, domain_hash(domain),
-                    {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2})
+                    {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked)
 
 
 def load_robot_field(directory: str | Path, robot: str | Path | None = None,

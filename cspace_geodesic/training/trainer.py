@@ -287,7 +287,8 @@ class LoopCheckpoints:
 
 def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: TrainConfig,
                 progress: bool = True, checkpoint_dir: str | Path | None = None,
-                resume: bool = False) -> tuple[Field, TrainResult]:
+                resume: bool = False, initial: torch.nn.Module | None = None
+                ) -> tuple[Field, TrainResult]:
     """Train d(·, goal) on ``domain``; returns the trained Field and what training did.
 
     With ``checkpoint_dir``, the whole training state is saved there every
@@ -296,11 +297,15 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     weights as an uninterrupted run. With ``config.all_pairs`` it trains d(x, y) for every pair:
     each physics point gets its own y from ``domain.sample_interior`` (a BankedDomain: the free
     bank), each data tuple its own goal (``Dataset.goals``, required); ``goal`` is then only
-    the field's default goal. goal: [dim].
+    the field's default goal. ``initial``: a model of the same method and size whose weights
+    training starts from (fine-tuning, planning/refine.py) instead of seeded ones. goal: [dim].
     """
     goal = check_endpoint(domain, goal, "goal")
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
+    if initial is not None:
+        model.load_state_dict(initial.state_dict())
+        model.train()
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     sampler = BatchSampler(domain, goal, data, config)
     # the convergence rule starts counting once the curriculum region covers the domain
