@@ -207,6 +207,7 @@ def command_plan(args: argparse.Namespace) -> int:
         with open(tmp, "wb") as fh:
             np.savez(fh, path=result.path, success=result.success, length=result.length,
                      seconds=result.seconds, repaired=result.repaired,
+                     repaired_by=result.repaired_by or "",
                      failure=result.failure.value if result.failure else "")
 
     write_atomic(out, _write)
@@ -214,7 +215,9 @@ def command_plan(args: argparse.Namespace) -> int:
     print(f"{status}: length {result.length:.4f} rad, {len(result.path)} waypoints, "
           f"{result.steps} descent steps, time {result.seconds:.3f} s")
     if result.repaired:
-        print(f"OMPL repair used after descent failed ({result.descent_failure.value}): "
+        what = (f"{result.repaired_by} repair used" if result.repaired_by
+                else "repair (roadmap, then OMPL) failed")
+        print(f"{what} after descent failed ({result.descent_failure.value}): "
               f"{result.repair_seconds:.3f} s")
     print(f"path -> {out}")
     return 0 if result.success else 1

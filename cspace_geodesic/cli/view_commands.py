@@ -193,9 +193,10 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
                          f"{result.length:.3f}{unit}, {len(path)} waypoints, "
                          f"{result.seconds:.2f} s")
         elif result.success:
-            label = f"neural + OMPL repair ({result.length:.2f})"
+            by = "OMPL" if result.repaired_by == "ompl" else "the goal roadmap"
+            label = f"neural + {by} repair ({result.length:.2f})"
             lines.append(f"{field.domain.name}: neural descent from {where} failed "
-                         f"({result.descent_failure.value}); OMPL repaired it: "
+                         f"({result.descent_failure.value}); {by} repaired it: "
                          f"{result.length:.3f}{unit}, {len(path)} waypoints, "
                          f"{result.seconds:.2f} s")
         else:

@@ -1,8 +1,9 @@
 """Neural planning against OMPL on the same random queries, side by side in one run.
 
-For each random free start (fixed seed): neural descent (raw), neural + OMPL repair (hybrid),
-OMPL RRTConnect + simplification, and an asymptotically optimal OMPL planner (RRT* or BIT*) with
-a time budget. Lengths are reported relative to the best OMPL length of the same query.
+For each random free start (fixed seed): neural descent (raw), neural + repair (hybrid: a goal
+roadmap, then OMPL), OMPL RRTConnect + simplification, and an asymptotically optimal OMPL
+planner (RRT* or BIT*) with a time budget. Lengths are reported relative to the best OMPL
+length of the same query.
 The optimal planner's queries can run in a process pool (its time is its budget anyway);
 neural and RRTConnect run one after the other in this process, so their times compare.
 The hybrid reuses the raw descent of its query; the raw plans are also made once more with all
@@ -193,7 +194,7 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
                      for k in range(len(starts))])
     ref = reference(starts) if reference is not None else None
     rows = tuple(_summary(m, records[m], best, ref) for m in METHODS)
-    labels = {"neural": "neural (raw)", "neural+repair": "neural + OMPL repair",
+    labels = {"neural": "neural (raw)", "neural+repair": "neural + repair",
               "RRTConnect": "OMPL RRTConnect + simplify",
               "optimal": f"OMPL {config.optimal_planner} ({config.ompl_budget:g} s) + simplify"}
     return Comparison(config, domain.name, starts, records, rows, labels, batched)

@@ -103,7 +103,7 @@ class NeuralPlanner:
                 path = np.concatenate([raw.path, repaired[1:]])
                 spent = time.perf_counter() - t0
                 return PlanResult(True, path, path_length(path), raw.seconds + spent, None,
-                                  raw.steps, True, raw.failure, spent)
+                                  raw.steps, True, raw.failure, spent, "roadmap")
         for attempt in range(c.repair_attempts):
             repair = self._ompl.plan(raw.path[-1], goal, OmplConfig(
                 planner=c.repair_planner, budget=c.repair_budget, simplify=c.repair_simplify,
@@ -117,7 +117,7 @@ class NeuralPlanner:
                 path = np.concatenate([raw.path, repair.path[1:]])
                 spent = time.perf_counter() - t0
                 return PlanResult(True, path, path_length(path), raw.seconds + spent, None,
-                                  raw.steps, True, raw.failure, spent)
+                                  raw.steps, True, raw.failure, spent, "ompl")
         spent = time.perf_counter() - t0
         return PlanResult(False, raw.path, raw.length, raw.seconds + spent,
                           Failure.REPAIR_FAILED, raw.steps, True, raw.failure, spent)

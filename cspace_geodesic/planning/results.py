@@ -28,7 +28,7 @@ class Failure(StrEnum):
 
 @dataclass(frozen=True)
 class DescentConfig:
-    """Gradient-descent planning and its OMPL repair."""
+    """Gradient-descent planning and its repair."""
 
     step: float = 0.05
     """Largest step (rad)."""
@@ -97,15 +97,18 @@ class PlanResult:
     steps: int
     """Descent steps taken."""
     repaired: bool = False
-    """OMPL repair was used (hybrid mode, after a failed descent)."""
+    """A repair was tried (hybrid mode, after a failed descent)."""
     descent_failure: Failure | None = None
     """Hybrid mode: why the descent failed before the repair (None when it succeeded)."""
     repair_seconds: float = 0.0
-    """Time spent in the OMPL repair, its certification and any further attempts."""
+    """Time spent in the repair, its certification and any further attempts."""
+    repaired_by: str | None = None
+    """What made the repaired part: 'roadmap' or 'ompl' (None: not repaired)."""
 
     def to_json(self) -> dict:
         return {"success": self.success, "path": self.path.tolist(), "length": self.length,
                 "seconds": self.seconds, "failure": self.failure.value if self.failure else None,
                 "steps": self.steps, "repaired": self.repaired,
                 "descent_failure": self.descent_failure.value if self.descent_failure else None,
+                "repaired_by": self.repaired_by,
                 "repair_seconds": self.repair_seconds}

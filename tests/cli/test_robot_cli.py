@@ -60,13 +60,14 @@ def test_plan_round_trip(trained, tmp_path, capsys):
     with np.load(raw) as z:
         failure = str(z["failure"])
         assert not bool(z["success"]) and not bool(z["repaired"]) and failure
-    # ... and --hybrid repairs it with OMPL, which the output and the file report
+    # ... and --hybrid repairs it (through the goal roadmap), which the output and the file report
     rc = main(["plan", str(trained), "--start", "straight_right", "--hybrid",
                "--goal", "reach_left"])
     text = capsys.readouterr().out
-    assert rc == 0 and f"OMPL repair used after descent failed ({failure})" in text, text
+    assert rc == 0 and f"roadmap repair used after descent failed ({failure})" in text, text
     with np.load(trained / "path.npz") as z:
         assert bool(z["success"]) and bool(z["repaired"]) and str(z["failure"]) == ""
+        assert str(z["repaired_by"]) == "roadmap"
         np.testing.assert_allclose(z["path"][0], [0.0, 0.0])
         np.testing.assert_allclose(z["path"][-1], [2.4, -0.6])
 
