@@ -89,7 +89,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm")
     p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
     p.add_argument("--cache-dir", type=Path, default=None,
-                   help="banks and data paths cache (default ~/.cache/cspace-geodesic)")
+                   help="banks and data paths cache (default WORK/cache, so that a problem's "
+                        "data + training time is measured from an empty cache)")
     small = p.add_argument_group("smaller runs (smoke tests; the benchmark uses the defaults)")
     small.add_argument("--iterations", type=int, default=None,
                        help="fixed training iterations instead of the convergence rule")
@@ -197,7 +198,8 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
     if args.iterations is not None:
         train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
     try:
-        run = train_robot(domain, config, train, cache_dir=args.cache_dir, progress=True)
+        run = train_robot(domain, config, train, cache_dir=args.cache_dir or args.work / "cache",
+                          progress=True)
     except InputError as exc:
         return {**row, "status": "data_failure", "message": str(exc)}
     run.save(work / "field", config)
@@ -235,6 +237,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
             "best_ompl": min(best) if best else None})
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations,
+            "from_cache": {"bank": run.bank.from_cache, "data": run.data.from_cache},
             "data": run.data.summary(), "field": str(work / "field")}
 
 
@@ -247,6 +250,18 @@ def _ratio(qs: list[dict]) -> float | None:
     r = [q["raw"]["length"] / q["best_ompl"] for q in qs
          if q["raw"]["ok"] and q["best_ompl"]]
     return float(np.median(r)) if r else None
+
+
+def _cached(row: dict) -> bool:
+    """Whether the problem's banks or data paths were loaded from a cache (then its data +
+    training time is not a measurement of them)."""
+    cache = row.get("from_cache") or {"bank": row["seconds"]["bank"] < 1.0,
+                                      "data": row["data"]["from_cache"]}
+    return bool(cache["bank"] or cache["data"])
+
+
+def _minutes(row: dict) -> float:
+    return (row["seconds"]["bank"] + row["seconds"]["data"] + row["seconds"]["train"]) / 60
 
 
 def _median(values: list[float]) -> float | None:
@@ -285,8 +300,9 @@ def summarise(rows: list[dict]) -> list[dict]:
                                       if not q["raw"]["ok"]]),
             "raw_seconds": _median([r["raw_seconds_per_query"] for r in ok]),
             "rrtconnect_seconds": _median([q["rrtconnect"]["seconds"] for q in rand + request]),
-            "minutes": _median([(r["seconds"]["bank"] + r["seconds"]["data"]
-                             + r["seconds"]["train"]) / 60 for r in ok])})
+            "minutes": _median([_minutes(r) for r in ok if not _cached(r)]),
+            "max_minutes": max([_minutes(r) for r in ok if not _cached(r)], default=None),
+            "cached": [r["problem"] for r in ok if _cached(r)]})
     return out
 
 
@@ -300,7 +316,7 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
              "certified OMPL length of that query.", "",
              "| scenario | problems (fields) | request raw / hybrid / RRTC / AO | random raw | "
              "hybrid | RRTConnect | AO | median len / best OMPL | median cut: distance to goal "
-             "(rad) | neural s/query | RRTC s/query | data + train (min) |",
+             "(rad) | neural s/query | RRTC s/query | data + train (min): median, max |",
              "|---" * 12 + "|"]
     for s in summary:
         n = s["requests"]
@@ -310,7 +326,13 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
             f"| {_pct(s['raw'])} | {_pct(s['hybrid'])} | {_pct(s['rrtconnect'])} | "
             f"{_pct(s['ao'])} | {_num(s['length_ratio'], 3)} | "
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
-            f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)} |")
+            f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
+            f"{_num(s['max_minutes'], 1)} |")
+    cached = summary[-1]["cached"]
+    if cached:
+        lines += ["", "Data + train times leave out problems whose banks or data paths came "
+                  "from the cache of an earlier run (the same content, not timed): "
+                  + ", ".join(cached) + "."]
     missing = {k: v for s in summary[:-1] for k, v in s["not_ok"].items()}
     if missing:
         lines += ["", "Problems without a field: " + ", ".join(f"{k} ({v})"
