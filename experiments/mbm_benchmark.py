@@ -2,8 +2,8 @@
 defaults on its scene, planned against OMPL on the same queries (issue 14).
 
 Run (the committed results; seed 0):
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/mbm_benchmark.py --limit 1 --queries 10 \
-        --workers 2 --screenshots
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/mbm_benchmark.py --queries 10 --workers 2 \
+        --screenshots
 
 Any folder of MoveIt ``sceneK.yaml`` / ``requestK.yaml`` pairs works (``--problems DIR``,
 searched recursively; a problem is named ``<folder>/<K>`` and its scenario is the folder, less a

@@ -55,6 +55,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--margin", type=float, default=None, metavar="METRES",
                     help="robot: learn the free space shrunk by this workspace clearance (0: "
                          "none; default: RobotDataConfig's)")
+    tr.add_argument("--refine-rounds", type=int, default=None, metavar="K",
+                    help="robot: after training, K rounds of refinement from failures: 100 "
+                         "fresh random starts planned, roadmap paths from the failed ones "
+                         "added as data, 1000 iterations of fine-tuning (0: none; default 0)")
     tr.add_argument("--workers", type=int, default=None,
                     help="robot: parallel OMPL workers for the data (default 1)")
     tr.add_argument("--ray", default=None, metavar="ADDRESS",
@@ -114,6 +118,7 @@ def command_train(args: argparse.Namespace) -> None:
                         ("--workers", args.workers), ("--ray", args.ray),
                         ("--cache-dir", args.cache_dir), ("--goal-region", args.goal_region),
                         ("--shell-paths", args.shell_paths), ("--margin", args.margin),
+                        ("--refine-rounds", args.refine_rounds),
                         ("--all-pairs", args.all_pairs or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")

@@ -116,6 +116,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+    from cspace_geodesic.planning.refine import RefineConfig
     from cspace_geodesic.training.robot import (
         RobotDataConfig,
         train_robot,
@@ -166,8 +167,16 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     config = with_lever_flags(config, args)
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"
+    rounds = REFINE_ROUNDS if args.refine_rounds is None else args.refine_rounds
+    if rounds < 0:
+        raise InputError(f"--refine-rounds: expected a count >= 0, got {rounds}")
+    if rounds and train.all_pairs:
+        raise InputError("--refine-rounds refines a goal-conditioned field, not all-pairs")
     run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,
                       progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume)
+    if rounds:
+        run = refined_run(run, train, RefineConfig(rounds=rounds, seed=train.seed),
+                          progress=not args.quiet)
     metrics = fmm_metrics(run.field) if domain.dim <= 2 else None
     figure = None
     if domain.dim == 2:
@@ -179,8 +188,12 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     if not args.quiet:
         r = run.result
         pairs = " between random pairs (all-pairs field)" if train.all_pairs else ""
-        print(f"{domain.name}: {run.data.n_paths} OMPL paths{pairs}, {run.data.n_points} data "
-              f"points; "
+        refined = "" if not run.refine else (
+            f"; refined {len(run.refine)} rounds from "
+            f"{sum(r['paths'] for r in run.refine)} paths of failed starts "
+            f"({run.seconds['refine']:.0f} s)")
+        print(f"{domain.name}: {run.data.n_paths} data paths{pairs}, {run.data.n_points} data "
+              f"points{refined}; "
               f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
               f"{'converged' if r.converged else 'not converged'}) in "
               f"{run.seconds['train']:.0f} s -> {out}")
@@ -188,6 +201,24 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
             print(f"against FMM: max |Δd| {metrics.metrics.e_distance:.4f} "
                   f"({100 * metrics.e_distance_relative:.2f}% of {metrics.max_distance:.3f}), "
                   f"mean |Δd| {metrics.metrics.mean_abs_distance:.4f}")
+
+
+REFINE_ROUNDS = 0
+"""``train ROBOT.toml``'s rounds of refinement from failures without --refine-rounds."""
+
+
+def refined_run(run, train: TrainConfig, config, progress: bool = True):
+    """``run`` (a RobotRun) after ``refine_field`` (planning/refine.py): the refined field, its
+    data with the new paths' points, the rounds and their time."""
+    import time
+
+    from cspace_geodesic.planning.refine import refine_field
+
+    t0 = time.perf_counter()
+    field, dataset, rounds = refine_field(run.field, run.training_domain, run.data.dataset,
+                                          train, config, progress=progress)
+    return replace(run, field=field, data=replace(run.data, dataset=dataset), refine=rounds,
+                   seconds={**run.seconds, "refine": time.perf_counter() - t0})
 
 
 def command_plan(args: argparse.Namespace) -> int:

@@ -98,6 +98,9 @@ class RobotRun:
     """Wall time of 'bank', 'data' and 'train'."""
     training_domain: BankedDomain | None = None
     """The banked domain the field was trained on (its physics points), for fine-tuning."""
+    refine: list[dict] | None = None
+    """Rounds of refinement from failures applied after training (planning/refine.py), or
+    None."""
 
     def save(self, directory: str | Path, config: RobotDataConfig, metrics: dict | None = None,
              figure: Callable[[Path], None] | None = None) -> None:
@@ -109,6 +112,8 @@ class RobotRun:
         summary = {"robot_hash": self.robot_hash, "robot_config": asdict(config),
                    "data": self.data.summary(), "train_result": self.result.to_json(),
                    "seconds": self.seconds}
+        if self.refine is not None:
+            summary["refine"] = self.refine
         with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
             staging = Path(tmp)
             self.field.save(staging, extra=summary, final=out)

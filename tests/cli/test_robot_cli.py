@@ -277,3 +277,23 @@ def test_ompl_only_flags_with_roadmap_data_are_refused(tmp_path, capsys, extra, 
                "--boundary", "1000", "--max-iterations", "2", "--cache-dir", str(CACHE_DIR),
                "--quiet", "--out", str(out)], capsys, message)
     assert not out.exists()
+
+
+def test_train_refine_rounds_add_data_from_failed_starts(tmp_path, capsys):
+    out = tmp_path / "refined"
+    base = tmp_path / "base"
+    short = [a if a != "150" else "60" for a in TRAIN]
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *short, "--out", str(base)]) == 0
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *short, "--refine-rounds", "1",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "train.json").read_text())
+    (round0,) = summary["refine"]
+    assert round0["starts"] == 100 and round0["failed"] > 0 and round0["paths"] > 0
+    assert summary["seconds"]["refine"] > 0 and "refine" not in json.loads(
+        (base / "train.json").read_text())
+    with np.load(out / "data.npz") as a, np.load(base / "data.npz") as b:
+        assert len(a["points"]) == len(b["points"]) + round0["points"]
+    assert main(["plan", str(out), "--start", "straight_right"]) in (0, 1)
+    run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *short, "--refine-rounds", "-1",
+               "--out", str(tmp_path / "bad")], capsys, "--refine-rounds: expected a count")
+    assert not (tmp_path / "bad").exists()
