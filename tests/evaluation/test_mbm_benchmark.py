@@ -37,12 +37,12 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     (problems / "request0002.yaml").write_text(
         text.replace("position: 0.4534448383669427", "position: 3.5"))
     out = tmp_path / "out"
-    _benchmark().main(["--problems", str(tmp_path / "problems"), "--queries", "2",
-                       "--iterations", "30", "--free", "500", "--boundary", "300",
-                       "--paths", "2", "--roadmap-nodes", "300", "--region-free", "200",
-                       "--connect-budget", "1", "--ao-budget", "0.5", "--no-hybrid",
-                       "--out", str(out), "--work", str(tmp_path / "work"),
-                       "--cache-dir", str(tmp_path / "cache")])
+    argv = ["--problems", str(tmp_path / "problems"), "--queries", "2", "--iterations", "30",
+            "--free", "500", "--boundary", "300", "--paths", "2", "--roadmap-nodes", "300",
+            "--region-free", "200", "--connect-budget", "1", "--ao-budget", "0.5",
+            "--no-hybrid", "--out", str(out), "--work", str(tmp_path / "work"),
+            "--cache-dir", str(tmp_path / "cache")]
+    _benchmark().main(argv)
     ok = json.loads((out / "problems" / "box-0001.json").read_text())
     assert ok["status"] == "ok" and len(ok["queries"]) == 3 and ok["queries"][0]["request"]
     for q in ok["queries"]:
@@ -57,10 +57,5 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     assert (out / "success.png").stat().st_size > 0
     # resumable: a second run reuses both rows (same keys), nothing is trained again
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
-    _benchmark().main(["--problems", str(tmp_path / "problems"), "--queries", "2",
-                       "--iterations", "30", "--free", "500", "--boundary", "300",
-                       "--paths", "2", "--roadmap-nodes", "300", "--region-free", "200",
-                       "--connect-budget", "1", "--ao-budget", "0.5", "--no-hybrid",
-                       "--out", str(out), "--work", str(tmp_path / "work"),
-                       "--cache-dir", str(tmp_path / "cache")])
+    _benchmark().main(argv)
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
