@@ -44,6 +44,7 @@ import torch
 from tqdm import tqdm
 
 from cspace_geodesic.cli.app import main as cli
+from cspace_geodesic.cli.robot_commands import refined_run
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
@@ -53,6 +54,7 @@ from cspace_geodesic.data.roadmap import RoadmapConfig
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.refine import RefineConfig
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
@@ -91,6 +93,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--cache-dir", type=Path, default=None,
                    help="banks and data paths cache (default WORK/cache, so that a problem's "
                         "data + training time is measured from an empty cache)")
+    p.add_argument("--refine-rounds", type=int, default=None, metavar="K",
+                   help="train with --refine-rounds K (refinement from failures; train's "
+                        "default: none)")
     small = p.add_argument_group("smaller runs (smoke tests; the benchmark uses the defaults)")
     small.add_argument("--iterations", type=int, default=None,
                        help="fixed training iterations instead of the convergence rule")
@@ -202,6 +207,8 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
                           progress=True)
     except InputError as exc:
         return {**row, "status": "data_failure", "message": str(exc)}
+    if args.refine_rounds:
+        run = refined_run(run, train, RefineConfig(rounds=args.refine_rounds, seed=args.seed))
     run.save(work / "field", config)
     goal = run.field.goal
     start = np.array(domain.robot.config.named("start"))
@@ -236,7 +243,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
             "rrtconnect": connect[k], "ao": ao[k],
             "best_ompl": min(best) if best else None})
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
-            "seconds": run.seconds, "iterations": run.result.iterations,
+            "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
             "from_cache": {"bank": run.bank.from_cache, "data": run.data.from_cache},
             "data": run.data.summary(), "field": str(work / "field")}
 
@@ -261,7 +268,7 @@ def _cached(row: dict) -> bool:
 
 
 def _minutes(row: dict) -> float:
-    return (row["seconds"]["bank"] + row["seconds"]["data"] + row["seconds"]["train"]) / 60
+    return sum(row["seconds"].get(k, 0.0) for k in ("bank", "data", "train", "refine")) / 60
 
 
 def _median(values: list[float]) -> float | None:
@@ -378,11 +385,17 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
+KEYED_WHEN_SET = {"refine_rounds"}
+"""Options added after rows were recorded: in the key only when given, so that the rows made
+without them stay valid."""
+
+
 def problem_key(args: argparse.Namespace, problem: dict) -> str:
     """A hash of what decides a problem's row: its files' bytes and the run's settings."""
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
                 if k not in ("problems", "scenarios", "limit", "workers", "ray", "screenshots",
-                             "out", "work", "cache_dir")}
+                             "out", "work", "cache_dir")
+                and not (k in KEYED_WHEN_SET and v is None)}
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": args.robot.read_text()}, sort_keys=True)
