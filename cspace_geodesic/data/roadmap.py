@@ -13,6 +13,7 @@ each other where they meet.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ from cspace_geodesic.domains.certification import checked_segments
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.samples.goal_region import sample_ball
 
+log = logging.getLogger(__name__)
 _UNKNOWN, _FREE, _BLOCKED = 0, 1, -1
 
 
@@ -41,7 +43,8 @@ class RoadmapConfig:
     neighbours: int = 12
     """Edges from each node to its nearest nodes."""
     max_rounds: int = 2000
-    """Dijkstra-and-check rounds before the search gives up."""
+    """Dijkstra-and-check rounds before the search gives up (its starts then count as not
+    connected)."""
 
     def __post_init__(self) -> None:
         for name in ("nodes", "goal_nodes", "neighbours", "max_rounds"):
@@ -122,10 +125,15 @@ class LazyRoadmap:
                 return [None if r is None else self.nodes[r[0]] for r in routes]
             todo_arr = np.array(todo)
             ok = checked_segments(self.domain, self.nodes[a[todo_arr]], self.nodes[b[todo_arr]])
-            self.checked_points += int(np.ceil(length[todo_arr] / self.domain.resolution).sum())
+            if self.domain.resolution:  # an exact domain (polygon) checks segments whole
+                self.checked_points += int(np.ceil(length[todo_arr]
+                                                   / self.domain.resolution).sum())
             self._state[todo_arr] = np.where(ok, _FREE, _BLOCKED)
-        raise RuntimeError(f"{self.domain.name}: lazy roadmap search did not settle in "
-                           f"{self.config.max_rounds} rounds")
+        done = [r is not None and bool(np.all(self._state[r[1]] == _FREE)) for r in routes]
+        log.warning("%s: the lazy roadmap search did not settle in %d rounds; %d unsettled "
+                    "starts count as not connected", self.domain.name, self.config.max_rounds,
+                    done.count(False))
+        return [self.nodes[r[0]] if ok else None for r, ok in zip(routes, done, strict=True)]
 
     def _route(self, source: int, pred: np.ndarray) -> tuple[list[int], list[int]]:
         """The node indices from ``source`` to the goal and the edges between them."""

@@ -78,3 +78,33 @@ def test_bad_roadmap_config():
         RoadmapConfig(goal_radii=(0.5, -1.0))
     with pytest.raises(InputError, match="shortcut_rounds"):
         PathDataConfig(shortcut_rounds=-1)
+
+
+def test_a_search_out_of_rounds_returns_only_checked_paths(caplog):
+    """Out of rounds, no error: a start is connected only by edges that were checked free."""
+    domain = robot_domain("planar2")
+    rng = np.random.default_rng(2)
+    roadmap = LazyRoadmap(domain, domain.robot.goal, rng,
+                          RoadmapConfig(nodes=600, goal_nodes=150, neighbours=10, max_rounds=1))
+    routes = roadmap.paths_to_goal(roadmap.add_nodes(domain.sample_interior(6, rng)))
+    assert len(routes) == 6 and "did not settle in 1 rounds" in caplog.text
+    for r in routes:
+        if r is not None:
+            assert first_invalid_segment(domain, r, subdivision=1) is None
+
+
+def test_the_hybrid_repairs_a_polygon_field_through_the_roadmap():
+    import cspace_geodesic as cg
+    from cspace_geodesic.planning.planner import NeuralPlanner
+    from cspace_geodesic.planning.results import DescentConfig
+
+    domain = cg.load_domain("non_convex")
+    goal = np.array([-0.5, 0.5])
+    run = cg.train_polygon(domain, goal=goal, data_size=0, noise=0.0,
+                           config=cg.TrainConfig(seed=0, min_iterations=20, max_iterations=20),
+                           progress=False)
+    planner = NeuralPlanner(run.field, DescentConfig(max_steps=2, repair_budget=1e-6,
+                                                     repair_attempts=1))
+    result = planner.plan_hybrid(np.array([0.8, -0.8]))
+    assert result.success and result.repaired_by == "roadmap"
+    assert first_invalid_segment(domain, result.path) is None
