@@ -280,7 +280,11 @@ def _num(value: float | None, digits: int = 2) -> str:
 
 
 def _pct(v: float | None) -> str:
-    return "–" if v is None else f"{100 * v:.0f}%"
+    """A percentage, with one decimal unless it is whole (199 of 200 is 99.5%, not 100%)."""
+    if v is None:
+        return "–"
+    p = 100 * v
+    return f"{p:.0f}%" if abs(p - round(p)) < 1e-9 else f"{p:.1f}%"
 
 
 def summarise(rows: list[dict]) -> list[dict]:
