@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +45,20 @@ class Dataset:
         """The tuples at indices ``idx`` [M] (goals kept)."""
         return Dataset(self.points[idx], self.distance[idx], self.gradient[idx],
                        None if self.goals is None else self.goals[idx])
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[Dataset], dim: int) -> Dataset:
+        """The tuples of ``parts`` in order as one dataset ([0, dim] when there are none);
+        goals are kept when every part has them, and a mix is a ValueError."""
+        if not parts:
+            return cls(np.zeros((0, dim)), np.zeros(0), np.zeros((0, dim)))
+        with_goals = {p.goals is not None for p in parts}
+        if len(with_goals) > 1:
+            raise ValueError("cannot concatenate datasets with and without per-tuple goals")
+        return cls(np.concatenate([p.points for p in parts]),
+                   np.concatenate([p.distance for p in parts]),
+                   np.concatenate([p.gradient for p in parts]),
+                   np.concatenate([p.goals for p in parts]) if with_goals == {True} else None)
 
     def save(self, path: str | Path) -> None:
         """Write points, distance, gradient (and goals, if any) to an .npz file, atomically."""

@@ -315,9 +315,7 @@ def merge_path_data(parts: list[PathData]) -> PathData:
     first = parts[0]
     if len(parts) == 1:
         return first
-    ds = Dataset(np.concatenate([p.dataset.points for p in parts]),
-                 np.concatenate([p.dataset.distance for p in parts]),
-                 np.concatenate([p.dataset.gradient for p in parts]))
+    ds = Dataset.concatenate([p.dataset for p in parts], first.dataset.points.shape[1])
     return PathData(ds, tuple(q for p in parts for q in p.paths),
                     np.concatenate([p.lengths for p in parts]), sum(p.failures for p in parts),
                     sum(p.seconds for p in parts), first.path, all(p.from_cache for p in parts))
@@ -325,13 +323,7 @@ def merge_path_data(parts: list[PathData]) -> PathData:
 
 def _from_paths(paths: tuple[np.ndarray, ...], spacing: float, dim: int, failures: int,
                 seconds: float, file: Path | None, from_cache: bool = False) -> PathData:
-    labelled = [label_path(p, spacing) for p in paths]
-    if labelled:
-        ds = Dataset(np.concatenate([d.points for d in labelled]),
-                     np.concatenate([d.distance for d in labelled]),
-                     np.concatenate([d.gradient for d in labelled]))
-    else:
-        ds = Dataset(np.zeros((0, dim)), np.zeros(0), np.zeros((0, dim)))
+    ds = Dataset.concatenate([label_path(p, spacing) for p in paths], dim)
     lengths = np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in paths])
     return PathData(ds, paths, lengths, failures, seconds, file, from_cache)
 

@@ -70,10 +70,7 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
         failed = [s for s, r in zip(starts, raw, strict=True) if not r.success]
         paths = [p for p in (repair.repair(s) for s in failed) if p is not None]
         labelled = [label_path(p, config.spacing) for p in paths]
-        if labelled:
-            data = Dataset(np.concatenate([data.points, *[d.points for d in labelled]]),
-                           np.concatenate([data.distance, *[d.distance for d in labelled]]),
-                           np.concatenate([data.gradient, *[d.gradient for d in labelled]]))
+        data = Dataset.concatenate([data, *labelled], data.points.shape[1])
         rounds.append({"round": k, "starts": len(starts), "failed": len(failed),
                        "paths": len(paths), "points": int(sum(len(d) for d in labelled)),
                        "raw_success": float(np.mean([r.success for r in raw]))})

@@ -55,3 +55,25 @@ def test_noise_models(domains):
     np.testing.assert_allclose(mild.distance / data.distance - 1, 0.4 * ratio, atol=1e-12)
     with pytest.raises(cg.InputError, match="noise level"):
         cg.add_noise(data, -0.1, np.random.default_rng(1))
+
+
+def test_datasets_concatenate_in_order_with_their_goals():
+    from cspace_geodesic.data.dataset import Dataset
+
+    rng = np.random.default_rng(0)
+
+    def part(n, goals):
+        g = rng.normal(size=(n, 2))
+        return Dataset(rng.normal(size=(n, 2)), rng.uniform(size=n),
+                       g / np.linalg.norm(g, axis=1, keepdims=True),
+                       rng.normal(size=(n, 2)) if goals else None)
+
+    a, b = part(3, False), part(2, False)
+    both = Dataset.concatenate([a, b], 2)
+    np.testing.assert_array_equal(both.points, np.concatenate([a.points, b.points]))
+    assert both.goals is None and len(Dataset.concatenate([], 2)) == 0
+    c, d = part(2, True), part(1, True)
+    np.testing.assert_array_equal(Dataset.concatenate([c, d], 2).goals,
+                                  np.concatenate([c.goals, d.goals]))
+    with pytest.raises(ValueError, match="with and without"):
+        Dataset.concatenate([a, c], 2)
