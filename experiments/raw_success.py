@@ -48,6 +48,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from cspace_geodesic.cli.robot_commands import refined_run
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig, shell_paths_config
@@ -56,7 +57,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.planning.refine import RefineConfig, refine_field
+from cspace_geodesic.planning.refine import RefineConfig
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
@@ -211,12 +212,9 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     """Train and measure one lever."""
     config, train, descent = lever_configs(args, lever)
     run = train_robot(domain, config, train, workers=args.workers, progress=True)
-    field, seconds, refined = run.field, dict(run.seconds), None
     if "refine" in lever_parts(lever):
-        t0 = time.perf_counter()
-        field, _, refined = refine_field(field, run.training_domain, run.data.dataset, train,
-                                         refine_config(args), descent)
-        seconds["refine"] = time.perf_counter() - t0
+        run = refined_run(run, train, refine_config(args), descent)
+    field, seconds, refined = run.field, run.seconds, run.refine
     planner = NeuralPlanner(field, descent)
     goal = field.goal
     t0 = time.perf_counter()

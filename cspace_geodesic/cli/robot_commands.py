@@ -207,16 +207,17 @@ REFINE_ROUNDS = 0
 """``train ROBOT.toml``'s rounds of refinement from failures without --refine-rounds."""
 
 
-def refined_run(run, train: TrainConfig, config, progress: bool = True):
-    """``run`` (a RobotRun) after ``refine_field`` (planning/refine.py): the refined field, its
-    data with the new paths' points, the rounds and their time."""
+def refined_run(run, train: TrainConfig, config, descent=None, progress: bool = True):
+    """``run`` (a RobotRun) after ``refine_field`` (planning/refine.py; ``descent``: its
+    planner's DescentConfig, default the planner's): the refined field, its data with the new
+    paths' points, the rounds and their time."""
     import time
 
     from cspace_geodesic.planning.refine import refine_field
 
     t0 = time.perf_counter()
     field, dataset, rounds = refine_field(run.field, run.training_domain, run.data.dataset,
-                                          train, config, progress=progress)
+                                          train, config, descent, progress=progress)
     return replace(run, field=field, data=replace(run.data, dataset=dataset), refine=rounds,
                    seconds={**run.seconds, "refine": time.perf_counter() - t0})
 
