@@ -206,6 +206,11 @@ class OmplPlanner:
             if config.interpolate:
                 sol.interpolate()
             path = np.array([[s[i] for i in range(self.dim)] for s in sol.getStates()])
+        if exact and not (len(path) and np.allclose(path[0], start, atol=1e-9)
+                          and np.allclose(path[-1], goal, atol=1e-9)):
+            # AORRTC can report an exact zero-length path made of the goal alone ("Zero-length
+            # path found"): a path that does not join start and goal is not a solution
+            exact = False
         seconds = time.perf_counter() - t0
         text = status.asString()
         del setup, space, status, keep
