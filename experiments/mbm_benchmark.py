@@ -51,10 +51,11 @@ from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.roadmap import RoadmapConfig
-from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig
+from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
@@ -161,14 +162,10 @@ def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConf
     return config
 
 
-def certified(domain: CSpaceDomain, path: np.ndarray) -> bool:
-    """The proof of reported paths: subdivision 4 and the clearance/motion-bound proof."""
-    return len(path) > 1 and first_invalid_segment(domain, path, 4, True) is None
-
-
 def ompl_queries(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray,
                  config: OmplConfig, workers: int, ray: str | None) -> list[dict]:
-    """One OMPL query per start, each path re-certified: [{ok, length, seconds}]."""
+    """One OMPL query per start, each path re-certified like the neural ones
+    (``baseline_record``): [{ok, exact, length, seconds}]."""
     meta = domain.to_metadata()
     tasks = [(k, meta, s, goal, OmplConfig(**{**asdict(config), "seed": config.seed + k}))
              for k, s in enumerate(starts)]
@@ -176,11 +173,25 @@ def ompl_queries(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray,
     for outcome in run_parallel(plan_task, tasks, workers, ray):
         if not outcome.ok:
             raise RuntimeError(f"OMPL worker failed:\n{outcome.error}")
-        r = outcome.value
-        ok = bool(r.exact and np.allclose(r.path[-1], goal) and certified(domain, r.path))
-        out[outcome.task[0]] = {"ok": ok, "exact": bool(r.exact),
-                                "length": r.length if ok else None, "seconds": r.seconds}
+        rec = baseline_record(domain, outcome.value, DescentConfig())
+        out[outcome.task[0]] = {"ok": rec["success"], "exact": bool(outcome.value.exact),
+                                "length": rec["length"] if rec["success"] else None,
+                                "seconds": rec["seconds"]}
     return out
+
+
+def ompl_ok(rec: dict) -> bool:
+    """A recorded OMPL query's success. Rows recorded before OmplPlanner required an exact
+    path to join start and goal hold AORRTC's zero-length 'exact' paths (the goal state alone)
+    as successes; a path between a start and a goal that differ is never of length 0, so
+    those are failures."""
+    return bool(rec["ok"] and rec["length"] is not None and rec["length"] > 1e-9)
+
+
+def best_ompl(q: dict) -> float | None:
+    """The shortest successful OMPL path of a recorded query, or None."""
+    lengths = [q[m]["length"] for m in ("rrtconnect", "ao") if ompl_ok(q[m])]
+    return min(lengths) if lengths else None
 
 
 def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
@@ -229,7 +240,6 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
         seed=args.seed * 7919 + 5000), args.workers, args.ray)
     queries = []
     for k, r in enumerate(raw):
-        best = [q["length"] for q in (connect[k], ao[k]) if q["ok"]]
         queries.append({
             "start": starts[k].tolist(), "request": k == 0,
             "raw": {"ok": r.success, "length": r.length if r.success else None,
@@ -240,22 +250,26 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
                 "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
                 "length": hybrid[k].length if hybrid[k].success else None,
                 "seconds": hybrid[k].seconds},
-            "rrtconnect": connect[k], "ao": ao[k],
-            "best_ompl": min(best) if best else None})
+            "rrtconnect": connect[k], "ao": ao[k]})
+        queries[-1]["best_ompl"] = best_ompl(queries[-1])
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
             "from_cache": {"bank": run.bank.from_cache, "data": run.data.from_cache},
             "data": run.data.summary(), "field": str(work / "field")}
 
 
+def _ok(q: dict, method: str) -> bool:
+    return ompl_ok(q[method]) if method in ("rrtconnect", "ao") else bool(q[method]["ok"])
+
+
 def _rate(qs: list[dict], method: str) -> float | None:
-    vals = [q[method]["ok"] for q in qs if q[method] is not None]
+    vals = [_ok(q, method) for q in qs if q[method] is not None]
     return float(np.mean(vals)) if vals else None
 
 
 def _ratio(qs: list[dict]) -> float | None:
-    r = [q["raw"]["length"] / q["best_ompl"] for q in qs
-         if q["raw"]["ok"] and q["best_ompl"]]
+    r = [q["raw"]["length"] / best for q in qs
+         if q["raw"]["ok"] and (best := best_ompl(q)) is not None]
     return float(np.median(r)) if r else None
 
 
@@ -302,8 +316,8 @@ def summarise(rows: list[dict]) -> list[dict]:
             "not_ok": {r["problem"]: r["status"] for r in rs if r["status"] != "ok"},
             "request_raw": sum(q["raw"]["ok"] for q in request),
             "request_hybrid": sum(bool(q["hybrid"] and q["hybrid"]["ok"]) for q in request),
-            "request_rrtconnect": sum(q["rrtconnect"]["ok"] for q in request),
-            "request_ao": sum(q["ao"]["ok"] for q in request), "requests": len(request),
+            "request_rrtconnect": sum(_ok(q, "rrtconnect") for q in request),
+            "request_ao": sum(_ok(q, "ao") for q in request), "requests": len(request),
             "random_queries": len(rand), "raw": _rate(rand, "raw"),
             "hybrid": _rate(rand, "hybrid"), "rrtconnect": _rate(rand, "rrtconnect"),
             "ao": _rate(rand, "ao"), "length_ratio": _ratio(rand + request),
