@@ -14,11 +14,17 @@ from dataclasses import dataclass, fields
 import fcl
 import numpy as np
 
+from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
-from cspace_geodesic.robot.broad_phase import SphereFilter, bounding_box, bounding_sphere
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.broad_phase import Candidates, SphereFilter, bounding_box, \
+    bounding_sphere
 from cspace_geodesic.robot.kinematics import Kinematics
+from cspace_geodesic.robot.link_spheres import DEFAULT_SPHERES, ShapeSpheres, \
+    cached_shape_spheres, check_containment
 from cspace_geodesic.robot.motion_bound import object_motion_radii
 from cspace_geodesic.robot.scene import Obstacle, fcl_geometry, load_mesh, scene_objects
+from cspace_geodesic.robot.sphere_checker import ScenePrimitive, SphereChecker
 from cspace_geodesic.robot.urdf_model import UrdfModel
 
 
@@ -101,6 +107,8 @@ class RobotCollision:
         self._objects: list[fcl.CollisionObject] = []
         self._owner: list[int] = []  # link index of each object
         origins, spheres = [], []
+        self.object_spheres: list[ShapeSpheres] = []
+        """Covering spheres of each robot object (object frame, robot/link_spheres.py), [M]."""
         self._shape_kind: list[str] = []  # box | sphere | cylinder | mesh, per object
         self._label: dict[int, tuple[str, bool]] = {}  # id(geometry) -> (name, is robot link)
         for s in model.shapes:
@@ -116,6 +124,12 @@ class RobotCollision:
             self._label[id(geom)] = (s.link, True)
             origins.append(s.origin)
             spheres.append(bounding_sphere(s.shape, s.params, mesh))
+            cover = cached_shape_spheres(s.shape, s.params, mesh, DEFAULT_SPHERES,
+                                         default_cache_dir())
+            if not check_containment(s.shape, s.params, cover, mesh):
+                raise InputError(f"{model.path}: link {s.link!r}: its covering spheres do not "
+                                 f"contain its {s.shape} (a bug in robot/link_spheres.py)")
+            self.object_spheres.append(cover)
             self._shape_kind.append(s.shape)
         self._origins = np.stack(origins) if origins else np.zeros((0, 4, 4))
         self.obstacles = obstacles
@@ -158,7 +172,16 @@ class RobotCollision:
             moving=[k for k, m in enumerate(self._moving) if m], pairs=self.self_pairs,
             box_poses=[ob.pose() for ob in obstacles], box_centers=[c for c, _ in boxes],
             box_halves=[h for _, h in boxes])
-        """Vectorised bounding-sphere broad phase of ``in_collision`` (robot/broad_phase.py)."""
+        """One bounding sphere per object against the obstacles' bounding boxes
+        (robot/broad_phase.py): the broad phase before issue 16, kept for ``two_level=False``
+        and as a second lower bound in ``pair_lower_bounds``."""
+        self.spheres = SphereChecker(
+            self.object_spheres, self._filter.moving, self.self_pairs,
+            [_primitive(ob, box) for ob, box in zip(obstacles, boxes, strict=True)])
+        """Covering spheres against exact primitives, batched in torch (robot/sphere_checker.py)."""
+        self.two_level = True
+        """Certification's first level is ``spheres`` (False: the single bounding spheres of
+        ``_filter``, the code before issue 16; the answers are FCL's either way)."""
         self.motion_radii = object_motion_radii(
             model, kinematics.active, travel, [self.links[k] for k in self._owner], self._origins,
             np.array([c for c, _ in spheres]).reshape(-1, 3), np.array([r for _, r in spheres]))
@@ -205,7 +228,7 @@ class RobotCollision:
 
     def _in_collision(self, q: np.ndarray) -> np.ndarray:
         poses = self.object_poses(q)
-        cand = self._filter.candidates(poses)
+        cand = self.candidates(poses)
         out = np.zeros(len(poses), dtype=bool)
         n_scene, k_scene, o_scene = np.nonzero(cand.scene)
         n_self, p_self = np.nonzero(cand.self_pairs)
@@ -230,6 +253,26 @@ class RobotCollision:
                 out[n], done = True, n
         return out
 
+    def candidates(self, poses: np.ndarray) -> Candidates:
+        """The pairs of each configuration (object poses [N, M, 4, 4]) that FCL must decide:
+        those whose bounding sphere and box overlap and (``two_level``) whose covering spheres
+        overlap too."""
+        cand = self._filter.candidates(poses)
+        if not self.two_level:
+            return cand
+        n_scene, k_scene, o_scene = np.nonzero(cand.scene)
+        n_self, p_self = np.nonzero(cand.self_pairs)
+        pairs = np.asarray(self.self_pairs, dtype=np.int64).reshape(-1, 2)
+        gap = self.spheres.pair_gaps(
+            poses, np.concatenate([n_scene, n_self]),
+            np.concatenate([self._filter.moving[k_scene], pairs[p_self, 0]]),
+            np.concatenate([~o_scene, pairs[p_self, 1]])).cpu().numpy()
+        touch = gap <= 0
+        scene, self_pairs = np.zeros_like(cand.scene), np.zeros_like(cand.self_pairs)
+        scene[n_scene, k_scene, o_scene] = touch[:len(n_scene)]
+        self_pairs[n_self, p_self] = touch[len(n_scene):]
+        return Candidates(scene, self_pairs)
+
     def checked_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Every pair a query checks, as (robot object [P], other [P]: object >= 0 or
         ~obstacle < 0): the self pairs first, then each moving object against each obstacle
@@ -253,6 +296,17 @@ class RobotCollision:
         bounding spheres and boxes, [N, P], for object poses [N, M, 4, 4]."""
         self_gap, scene_gap = self._filter.gaps(poses)
         return np.maximum(np.concatenate([self_gap, scene_gap.reshape(len(poses), -1)], 1), 0.0)
+
+    def sphere_lower_bounds(self, poses: np.ndarray, config: np.ndarray, pair: np.ndarray
+                            ) -> np.ndarray:
+        """Lower bounds (m, clamped at 0) from the covering spheres of ``checked_pairs`` pair
+        ``pair[i]`` at configuration ``config[i]`` of the object poses [N, M, 4, 4]; [I].
+        Tighter than ``pair_lower_bounds`` where the shapes are not round, dearer per pair:
+        the second level of the segment proof."""
+        first, other = self.checked_pairs()
+        pair = np.asarray(pair, dtype=np.int64)
+        gap = self.spheres.pair_gaps(poses, config, first[pair], other[pair])
+        return np.maximum(gap.cpu().numpy(), 0.0)
 
     def pair_distances(self, poses: np.ndarray, config: np.ndarray, first: np.ndarray,
                        other: np.ndarray) -> np.ndarray:
@@ -380,6 +434,16 @@ class RobotCollision:
                                                           strict=True)),
             self_pairs=tuple(self.self_pairs), adjacent=frozenset(self._adjacent),
             disabled=frozenset(self.disabled))
+
+
+def _primitive(ob: Obstacle, box: tuple[np.ndarray, np.ndarray]) -> ScenePrimitive:
+    """An obstacle as an exact primitive; a mesh obstacle by its bounding box (centre, half
+    extents in its frame) ``box``."""
+    if ob.shape != "mesh":
+        return ScenePrimitive(ob.shape, ob.params, ob.pose())
+    offset = np.eye(4)
+    offset[:3, 3] = box[0]
+    return ScenePrimitive("box", tuple(2.0 * box[1]), ob.pose() @ offset)
 
 
 def _moving_links(model: UrdfModel, active: set[str]) -> set[str]:

@@ -5,8 +5,10 @@ take its distance at the segment's ends, d(a) and d(b), and the most the pair ca
 along the segment, B = |b − a| · (R_i + R_j) (robot/motion_bound.py; R_j = 0 for an obstacle). If
 d(a) + d(b) > B + 2·margin the pair cannot touch anywhere on the segment (the test of Schwarzer,
 Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are first bounded
-below by the bounding spheres and boxes (numpy, every pair of every configuration at once);
-only the pairs those bounds do not prove get FCL's exact distance; a segment still unproven is
+below by the bounding spheres and boxes (numpy, every pair of every configuration at once),
+then, for the pairs those do not prove, by the covering spheres against the exact obstacle
+primitives (robot/sphere_checker.py; ``collision.two_level``); only the pairs still unproven
+get FCL's exact distance; a segment still unproven is
 halved, down to ``min_length``. Unlike checking points ``resolution`` apart, this cannot miss a
 contact between two checks: what it accepts is free, up to FCL's distance accuracy, which the
 margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL distances were measured up to
@@ -35,6 +37,8 @@ class Proof:
     """Configurations evaluated (segment ends and the midpoints of halved segments)."""
     distances: int
     """Exact FCL pair distances computed."""
+    sphere_bounds: int = 0
+    """Pair bounds computed from the covering spheres (``collision.two_level``)."""
 
 
 def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
@@ -57,15 +61,16 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     free = np.ones(n_seg, dtype=bool)
     halvings = np.zeros(n_seg, dtype=np.int64)
     if n_seg == 0 or n_pair == 0:
-        return Proof(free, 0, 0)
+        return Proof(free, 0, 0, 0)
     q = np.concatenate([a, b])
     poses = collision.object_poses(q)
     bound = collision.pair_lower_bounds(poses)
     exact = np.zeros_like(bound, dtype=bool)
+    refined = np.zeros_like(bound, dtype=bool)
     seg = np.repeat(np.arange(n_seg), n_pair)
     pair = np.tile(np.arange(n_pair), n_seg)
     ia, ib = seg.copy(), seg + n_seg
-    n_dist = 0
+    n_dist = n_sphere = 0
 
     def proven() -> np.ndarray:
         da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
@@ -75,9 +80,20 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     while len(seg):
         keep = ~proven()
         seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
-        # exact distances where the bounding volumes did not decide
         ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
                          axis=0)
+        if collision.two_level:  # the covering spheres where the bounding volumes did not decide
+            fine = ends[~refined[ends[:, 0], ends[:, 1]]]
+            if len(fine):
+                d = collision.sphere_lower_bounds(poses, fine[:, 0], fine[:, 1])
+                bound[fine[:, 0], fine[:, 1]] = np.maximum(bound[fine[:, 0], fine[:, 1]], d)
+                refined[fine[:, 0], fine[:, 1]] = True
+                n_sphere += len(fine)
+                keep = ~proven()
+                seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+                ends = np.unique(np.concatenate([np.stack([ia, pair], 1),
+                                                 np.stack([ib, pair], 1)]), axis=0)
+        # exact distances where the spheres did not decide
         ends = ends[~exact[ends[:, 0], ends[:, 1]]]
         if len(ends):
             d = collision.pair_distances(poses, ends[:, 0], first[ends[:, 1]], other[ends[:, 1]])
@@ -108,6 +124,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         poses = np.concatenate([poses, mid_poses])
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
         exact = np.concatenate([exact, np.zeros((len(mid), n_pair), dtype=bool)])
+        refined = np.concatenate([refined, np.zeros((len(mid), n_pair), dtype=bool)])
         seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
         ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
-    return Proof(free, len(q), n_dist)
+    return Proof(free, len(q), n_dist, n_sphere)
