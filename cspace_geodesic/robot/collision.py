@@ -17,11 +17,19 @@ import numpy as np
 from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.robot.broad_phase import Candidates, SphereFilter, bounding_box, \
-    bounding_sphere
+from cspace_geodesic.robot.broad_phase import (
+    Candidates,
+    SphereFilter,
+    bounding_box,
+    bounding_sphere,
+)
 from cspace_geodesic.robot.kinematics import Kinematics
-from cspace_geodesic.robot.link_spheres import DEFAULT_SPHERES, ShapeSpheres, \
-    cached_shape_spheres, check_containment
+from cspace_geodesic.robot.link_spheres import (
+    DEFAULT_SPHERES,
+    ShapeSpheres,
+    cached_shape_spheres,
+    check_containment,
+)
 from cspace_geodesic.robot.motion_bound import object_motion_radii
 from cspace_geodesic.robot.scene import Obstacle, fcl_geometry, load_mesh, scene_objects
 from cspace_geodesic.robot.sphere_checker import ScenePrimitive, SphereChecker

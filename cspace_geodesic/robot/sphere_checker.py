@@ -83,14 +83,15 @@ class SphereChecker:
                                                if ob.shape == "box"]).reshape(-1, 3), **t)
         self._sph_r = torch.as_tensor([ob.params[0] for ob in scene if ob.shape == "sphere"],
                                       **t)
-        size = np.zeros((len(scene), 3))  # box: half sizes; sphere: (r, ·, ·); cylinder: (r, l/2, ·)
+        size = np.zeros((len(scene), 3))  # box: half sizes; sphere: (r, ·, ·); cylinder: (r, l/2)
         code = np.zeros(len(scene), dtype=np.int64)  # 0 box, 1 sphere, 2 cylinder
         for o, ob in enumerate(scene):
             code[o] = ("box", "sphere", "cylinder").index(ob.shape)
             size[o] = (0.5 * np.asarray(ob.params) if ob.shape == "box" else
                        (ob.params[0], 0.0, 0.0) if ob.shape == "sphere" else
                        (ob.params[0], 0.5 * ob.params[1], 0.0))
-        self._size, self._kind = torch.as_tensor(size, **t), torch.as_tensor(code, device=self.device)
+        self._size = torch.as_tensor(size, **t)
+        self._kind = torch.as_tensor(code, device=self.device)
         self._cyl_rl = torch.as_tensor(np.array([(ob.params[0], 0.5 * ob.params[1])
                                                  for ob in scene if ob.shape == "cylinder"]
                                                 ).reshape(-1, 2), **t)
@@ -134,7 +135,7 @@ class SphereChecker:
         if bool(is_self.any()):
             e, j = is_self.nonzero()[:, 0], b[is_self]
             xb = self._place(poses[cfg[e], j], j)
-            d2 = sum((u[e][:, :, None] - v[:, None, :]) ** 2 for u, v in zip(xa, xb))
+            d2 = sum((u[e][:, :, None] - v[:, None, :]) ** 2 for u, v in zip(xa, xb, strict=True))
             reach = self._r[a[e]][:, :, None] + self._r[j][:, None, :]
             out[e] = (d2.sqrt() - reach).flatten(1).amin(dim=1)
         if not bool(is_self.all()):

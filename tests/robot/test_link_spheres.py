@@ -8,7 +8,12 @@ from robot_fixtures import ROBOT_NAMES, robot_domain
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.link_spheres import (
-    ShapeSpheres, cached_shape_spheres, check_containment, shape_spheres, triangle_pieces)
+    ShapeSpheres,
+    cached_shape_spheres,
+    check_containment,
+    shape_spheres,
+    triangle_pieces,
+)
 from cspace_geodesic.robot.scene import load_mesh
 
 
