@@ -79,16 +79,17 @@ def shape_spheres(shape: str, params: tuple[float, ...], mesh: Any = None,
     faces = np.asarray(mesh.faces, dtype=np.int64)
     piece = _piece_length(verts, count)
     pieces = triangle_pieces(verts[faces], piece)  # [T, 3, 3]
-    best = None
-    for start in (_kmeans_centers(pieces.mean(axis=1), count), _axis_centers(verts, count)):
-        fit = _fit_balls(pieces, start)
-        if best is None or (fit[1] ** 3).sum() < (best[1] ** 3).sum():
-            best = fit
-    centers, radii = best
+    fits = [_fit_balls(pieces, _kmeans_centers(pieces.mean(axis=1), count)),
+            _fit_balls(pieces, _axis_centers(verts, count))]
+    inner = _interior_points(mesh, 4000)
+    if len(inner) >= count:  # centres inside, around which the surface pieces gather
+        fits.append(_fit_balls(pieces, _kmeans_centers(inner, count), iterations=0))
+    volumes = [union_volume(ShapeSpheres(c, r, ()), 20_000) for c, r in fits]
+    centers, radii = fits[int(np.argmin(volumes))]
     return ShapeSpheres(centers, radii + MARGIN, (piece,))
 
 
-_VERSION = 1
+_VERSION = 2
 """Bumped when the construction changes (the cache key includes it)."""
 
 
@@ -234,6 +235,16 @@ def _kmeans_centers(x: np.ndarray, k: int, iterations: int = 30) -> np.ndarray:
             break
         c = new
     return c
+
+
+def _interior_points(mesh: Any, n: int, seed: int = 0) -> np.ndarray:
+    """Points inside a watertight mesh (uniform in its box, kept when inside; fixed seed),
+    [n', 3]; none for a mesh that is not watertight."""
+    if not getattr(mesh, "is_watertight", False):
+        return np.zeros((0, 3))
+    low, high = mesh.bounds
+    pts = np.random.default_rng(seed).uniform(low, high, size=(n, 3))
+    return pts[mesh.contains(pts)]
 
 
 def _axis_centers(verts: np.ndarray, k: int) -> np.ndarray:

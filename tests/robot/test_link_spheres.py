@@ -6,8 +6,10 @@ import pytest
 import trimesh
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
+from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.link_spheres import (
+    DEFAULT_SPHERES,
     ShapeSpheres,
     cached_shape_spheres,
     check_containment,
@@ -31,7 +33,7 @@ def _inside(points, spheres):
 def test_every_robot_shape_is_contained(name):
     rng = np.random.default_rng(0)
     for s, mesh in _robot_shapes(name):
-        sp = shape_spheres(s.shape, s.params, mesh)
+        sp = cached_shape_spheres(s.shape, s.params, mesh, DEFAULT_SPHERES, default_cache_dir())
         assert check_containment(s.shape, s.params, sp, mesh), (s.link, s.shape)
         # independently of the pieces: points sampled on the surface (and the vertices)
         if mesh is not None:
@@ -57,7 +59,7 @@ def _primitive_points(shape, params, rng, n=3000):
 @pytest.mark.parametrize("name", ["panda", "ur5"])
 def test_check_catches_a_shrunk_sphere(name):
     for s, mesh in _robot_shapes(name):
-        sp = shape_spheres(s.shape, s.params, mesh)
+        sp = cached_shape_spheres(s.shape, s.params, mesh, DEFAULT_SPHERES, default_cache_dir())
         k = int(np.argmax(sp.radii))
         radii = sp.radii.copy()
         radii[k] *= 0.9
