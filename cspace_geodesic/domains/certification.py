@@ -32,19 +32,27 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
                      prove: bool = False) -> np.ndarray:
     """Whether each segment a[i] → b[i] (both [N, dim]) is free when checked at points at most
     ``domain.resolution / subdivision`` apart (an exact domain: by its ``segment_valid``) and,
-    with ``prove``, proven free by ``domain.prove_segments``; bool [N]."""
+    with ``prove``, proven free by ``domain.prove_segments``; bool [N]. With ``prove``, the
+    segments ``domain.prove_segments_fast`` proves are accepted first, without those checks
+    (they could only pass them: the two levels of robots, docs/sphere-geometry.md)."""
     if subdivision < 1:
         raise InputError(f"certification subdivision must be >= 1, got {subdivision}")
     resolution = domain.resolution
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if len(a) == 0:
         return np.ones(0, dtype=bool)
+    fast = domain.prove_segments_fast(a, b) if prove else np.zeros(len(a), dtype=bool)
+    ok = fast.copy()
+    rest = ~fast
+    if not rest.any():
+        return ok
     if resolution is None or subdivision == 1:
-        ok = domain.segment_valid(a, b)
+        ok[rest] = domain.segment_valid(a[rest], b[rest])
     else:
-        ok = sampled_segment_valid(domain, a, b, resolution / subdivision)
-    if prove and ok.any():
-        ok[ok] = domain.prove_segments(a[ok], b[ok])
+        ok[rest] = sampled_segment_valid(domain, a[rest], b[rest], resolution / subdivision)
+    check = rest & ok
+    if prove and check.any():
+        ok[check] = domain.prove_segments(a[check], b[check])
     return ok
 
 

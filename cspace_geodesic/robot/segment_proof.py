@@ -43,11 +43,15 @@ class Proof:
 
 def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
                         margin: float = 1e-4, cylinder_margin: float = 1e-3,
-                        min_length: float = 1e-6, max_halvings: int = 4096) -> Proof:
+                        min_length: float = 1e-6, max_halvings: int = 4096,
+                        exact: bool = True) -> Proof:
     """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).
     ``margin`` (m; ``cylinder_margin`` for pairs with a cylinder) is subtracted from every
     distance; a segment whose pieces get shorter than ``min_length`` (rad) or that needs more
-    than ``max_halvings`` midpoints stays unproven (the others are not affected)."""
+    than ``max_halvings`` midpoints stays unproven (the others are not affected). Without
+    ``exact`` no FCL distance is computed: only the spheres prove (a subset of what the full
+    proof accepts: its bounds are never lower), and a segment whose spheres touch stays
+    unproven."""
     if not (margin >= 0 and cylinder_margin >= 0 and min_length > 0 and max_halvings > 0):
         raise InputError(f"proof margin {margin} and cylinder_margin {cylinder_margin} must be "
                          f">= 0, min_length {min_length} and max_halvings {max_halvings} > 0")
@@ -65,7 +69,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     q = np.concatenate([a, b])
     poses = collision.object_poses(q)
     bound = collision.pair_lower_bounds(poses)
-    exact = np.zeros_like(bound, dtype=bool)
+    done = np.zeros_like(bound, dtype=bool)  # exact distance known
     refined = np.zeros_like(bound, dtype=bool)
     seg = np.repeat(np.arange(n_seg), n_pair)
     pair = np.tile(np.arange(n_pair), n_seg)
@@ -94,11 +98,11 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
                 ends = np.unique(np.concatenate([np.stack([ia, pair], 1),
                                                  np.stack([ib, pair], 1)]), axis=0)
         # exact distances where the spheres did not decide
-        ends = ends[~exact[ends[:, 0], ends[:, 1]]]
-        if len(ends):
+        ends = ends[~done[ends[:, 0], ends[:, 1]]]
+        if exact and len(ends):
             d = collision.pair_distances(poses, ends[:, 0], first[ends[:, 1]], other[ends[:, 1]])
             bound[ends[:, 0], ends[:, 1]] = np.maximum(bound[ends[:, 0], ends[:, 1]], d)
-            exact[ends[:, 0], ends[:, 1]] = True
+            done[ends[:, 0], ends[:, 1]] = True
             n_dist += len(ends)
             keep = ~proven()
             seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
@@ -123,7 +127,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         q = np.concatenate([q, mid])
         poses = np.concatenate([poses, mid_poses])
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
-        exact = np.concatenate([exact, np.zeros((len(mid), n_pair), dtype=bool)])
+        done = np.concatenate([done, np.zeros((len(mid), n_pair), dtype=bool)])
         refined = np.concatenate([refined, np.zeros((len(mid), n_pair), dtype=bool)])
         seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
         ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])

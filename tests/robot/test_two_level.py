@@ -7,6 +7,7 @@ from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
 
 import cspace_geodesic.robot.collision as collision_module
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.certification import certify_segments
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.robot.link_spheres import ShapeSpheres, shape_spheres
 from cspace_geodesic.robot.segment_proof import prove_segments_free
@@ -103,3 +104,25 @@ def test_loading_refuses_spheres_that_do_not_contain_their_shape(monkeypatch):
     monkeypatch.setattr(collision_module, "cached_shape_spheres", shrunk)
     with pytest.raises(InputError, match="covering spheres do not contain"):
         CSpaceDomain.from_toml(ROBOTS_DIR / "panda.toml")
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_certification_is_the_same_with_both_levels(name):
+    dom = robot_domain(name)
+    col = dom.robot.collision
+    q, rng = _near(dom, 300, 11)
+    q = q[dom.contains(q)]
+    step = rng.normal(size=q.shape)
+    b = np.clip(q + rng.uniform(0.01, 0.1, (len(q), 1)) * step
+                / np.linalg.norm(step, axis=1, keepdims=True), *dom.bounds)
+    b[::7] = rng.uniform(dom.bounds[0], dom.bounds[1], size=b[::7].shape)  # long ones too
+    try:
+        col.two_level = False
+        old = certify_segments(dom, q, b, subdivision=4, prove=True)
+        assert not dom.prove_segments_fast(q, b).any()
+    finally:
+        col.two_level = True
+    fast = dom.prove_segments_fast(q, b)
+    assert np.array_equal(certify_segments(dom, q, b, subdivision=4, prove=True), old)
+    assert fast.any() and np.all(old[fast])  # what the spheres prove alone, the full check does
+    assert np.all(certify_segments(dom, q[fast], b[fast], subdivision=16))
