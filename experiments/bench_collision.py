@@ -126,19 +126,25 @@ def mbm_toml() -> Path:
 
 def sphere_report(dom: CSpaceDomain) -> dict:
     """Covering spheres of a robot: count, their union's volume against the shapes' (Monte
-    Carlo, seed 0), and the containment check (run at load; repeated here)."""
-    from cspace_geodesic.robot.link_spheres import check_containment
+    Carlo, seed 0), the containment check (run at load; repeated here, with the cached spheres
+    equal to freshly built ones) and the time to build them without the cache."""
+    from cspace_geodesic.robot.link_spheres import DEFAULT_SPHERES, check_containment, shape_spheres
     col, model = dom.robot.collision, dom.robot.model
-    union = geometry = 0.0
+    union = geometry = build = 0.0
     contained = True
     for s, sp in zip(model.shapes, col.object_spheres, strict=True):
         mesh = load_mesh(s.mesh_file, s.params, s.link) if s.shape == "mesh" else None
+        t0 = time.perf_counter()
+        again = shape_spheres(s.shape, s.params, mesh, DEFAULT_SPHERES)  # uncached
+        build += time.perf_counter() - t0
+        contained &= np.array_equal(again.radii, sp.radii)  # the cache holds the same spheres
         union += union_volume(sp, 100_000)
         geometry += shape_volume(s.shape, s.params, mesh)
         contained &= check_containment(s.shape, s.params, sp, mesh)
     return {"objects": len(col.object_spheres),
             "spheres": int(sum(len(sp.radii) for sp in col.object_spheres)),
-            "volume_ratio": union / geometry, "contained": bool(contained)}
+            "volume_ratio": union / geometry, "contained": bool(contained),
+            "build_seconds_uncached": build}
 
 
 def near_obstacles(dom: CSpaceDomain, n: int, rng: np.random.Generator,
@@ -227,11 +233,13 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
 def two_level_markdown(rows: list[dict], command: str) -> str:
     table = md_table(
         ["robot (toml)", "spheres (objects)", "union / shape volume", "contained",
+         "build s (cached load s)",
          "checks/s random: old → new (×)", "checks/s near: old → new (×)",
          "proof segments/s: old → new (×)", "points segments/s: old → new (×)",
          "FCL distances in the proof: old → new"],
         [[f"{r['robot']} (`{r['toml']}`)", f"{r['spheres']} ({r['objects']})",
           f"{r['volume_ratio']:.2f}", "yes" if r["contained"] else "**no**",
+          f"{r['build_seconds_uncached']:.1f} ({r['load_seconds_cached']:.2f})",
           *[f"{r['rates_per_s']['old_' + k]:.0f} → {r['rates_per_s']['new_' + k]:.0f} "
             f"(**{r['ratios'][m]:.2f}**)" for k, m in (("uniform", "checks_uniform"),
                                                        ("near", "checks_near"),

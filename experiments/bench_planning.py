@@ -9,9 +9,13 @@ in float32, the FCL broad phase per configuration (``fcl_broadphase_in_collision
 experiments/collision_reference.py) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
 certifies 4x finer and proves every segment free, domains/certification.py), the code the first
-comparison tables were made with. Sequential and batched plans are compared
-query by query; the time of descent and certification is split; cProfile shows where a query's
-time goes. Writes experiments/results/bench_planning.json and .md.
+comparison tables were made with. "old checker" is today's planner with the certification before
+issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py);
+OMPL RRTConnect (the comparison's configuration) plans the first ``--ompl`` starts to the same
+goal with each checker, so the neural/RRTConnect time ratio is on the same checker. Sequential
+and batched plans are compared query by query; the time of descent and certification is
+split; cProfile shows where a query's time goes. Writes experiments/results/bench_planning.json
+and .md.
 
     OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_planning.py [--device cuda]
 """
@@ -37,6 +41,7 @@ from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import descend_batch
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,6 +101,27 @@ def split(planner: NeuralPlanner, starts: np.ndarray) -> dict:
             "batched_certification_s": t4 - t3, "configurations_checked_sequential": checked}
 
 
+def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
+    """OMPL RRTConnect (the comparison's configuration) from each start to the field's goal,
+    with the new checker and with the old one (interleaved query by query): median seconds,
+    successes."""
+    ompl = OmplPlanner(planner.domain)
+    col = planner.domain.robot.collision
+    out: dict[str, list] = {"new": [], "old": []}
+    for i, s in enumerate(starts):
+        for name in ("new", "old"):
+            col.two_level = name == "new"
+            try:
+                out[name].append(ompl.plan(s, planner.field.goal,
+                                           OmplConfig(planner="RRTConnect", budget=5.0, seed=i)))
+            finally:
+                col.two_level = True
+    return {k: {"queries": len(v), "exact": int(sum(r.exact for r in v)),
+                "seconds_median": median([r.seconds for r in v]),
+                "seconds_mean": float(np.mean([r.seconds for r in v]))}
+            for k, v in out.items()}
+
+
 def profile(fn, top: int = 12) -> list[dict]:
     """cProfile of fn(): the functions with the largest cumulative time."""
     prof = cProfile.Profile()
@@ -128,6 +154,7 @@ def main() -> None:
     p.add_argument("--before", type=int, default=30, help="starts for 'before issue 7'")
     p.add_argument("--batch1", type=int, default=30, help="starts planned in batches of 1")
     p.add_argument("--rounds", type=int, default=2, help="interleaved rounds")
+    p.add_argument("--ompl", type=int, default=20, help="starts planned by RRTConnect")
     p.add_argument("--out", type=Path, default=OUT / "bench_planning.json")
     args = p.parse_args()
     capture()
@@ -149,26 +176,42 @@ def main() -> None:
         finally:
             del col.in_collision
 
+    def old_checker(fn):
+        def run(s: np.ndarray) -> tuple[float, list]:
+            col.two_level = False
+            try:
+                return fn(s)
+            finally:
+                col.two_level = True
+        return run
+
     planner.plan_batch(starts[:5])  # warm-up
-    times: dict[str, list[float]] = {"sequential": [], "sequential, before issue 7": [],
-                                     "batch 1": [], "batch 100": []}
+    variants = (("sequential", lambda s: sequential(planner, s), starts[:args.sequential]),
+                ("batch 100", lambda s: batched(planner, s, 100), starts[:args.sequential]),
+                ("batch 10", lambda s: batched(planner, s, 10), starts[:args.sequential]),
+                ("batch 1", lambda s: batched(planner, s, 1), starts[:args.batch1]),
+                ("sequential, old checker", old_checker(lambda s: sequential(planner, s)),
+                 starts[:args.sequential]),
+                ("batch 100, old checker", old_checker(lambda s: batched(planner, s, 100)),
+                 starts[:args.sequential]),
+                ("sequential, before issue 7", before, starts[:args.before]))
+    times: dict[str, list[float]] = {name: [] for name, _, _ in variants}
     plans: dict[str, list] = {}
     for _ in range(args.rounds):
-        for name, fn, s in (("sequential", lambda s: sequential(planner, s),
-                             starts[:args.sequential]),
-                            ("batch 100", lambda s: batched(planner, s, 100),
-                             starts[:args.sequential]),
-                            ("batch 1", lambda s: batched(planner, s, 1), starts[:args.batch1]),
-                            ("sequential, before issue 7", before, starts[:args.before])):
+        for name, fn, s in variants:
             seconds, plans[name] = fn(s)
             times[name].append(seconds / len(s))
             print(f"{name}: {len(s) / seconds:.2f} queries/s", flush=True)
     seconds, plans["batch 1000"] = batched(planner, starts, 1000)
     times["batch 1000"] = [seconds / len(starts)]
+    seconds, plans["batch 1000, old checker"] = old_checker(
+        lambda s: batched(planner, s, 1000))(starts)
+    times["batch 1000, old checker"] = [seconds / len(starts)]
     rate = {k: 1 / median(v) for k, v in times.items()}
     seq = plans["sequential"]
     agree = {k: int(sum(same(a, b) for a, b in zip(seq, plans[k], strict=False)))
-             for k in ("batch 1", "batch 100", "batch 1000", "sequential, before issue 7")}
+             for k in plans if k != "sequential"}
+    ompl = rrt_connect(planner, starts[:args.ompl])
     compared = {k: min(len(seq), len(plans[k])) for k in agree}
     parts = split(planner, starts[:args.sequential])
     prof = {"sequential (20 queries)": profile(lambda: sequential(planner, starts[:20])),
@@ -185,7 +228,12 @@ def main() -> None:
         "success_rate": {k: float(np.mean([r.success for r in v])) for k, v in plans.items()},
         "failures_batch_1000": {str(f): sum(r.failure == f for r in plans["batch 1000"])
                                 for f in {r.failure for r in plans["batch 1000"]}},
-        "time_split": parts, "profiles": prof}
+        "time_split": parts, "profiles": prof, "rrt_connect": ompl,
+        "neural_over_rrt_connect_time": {
+            "new checker, sequential": (1 / rate["sequential"]) / ompl["new"]["seconds_median"],
+            "new checker, batch 100": (1 / rate["batch 100"]) / ompl["new"]["seconds_median"],
+            "old checker, sequential": (1 / rate["sequential, old checker"])
+            / ompl["old"]["seconds_median"]}}
     save_results(args.out, result, markdown(result))
 
 
@@ -207,6 +255,14 @@ def markdown(r: dict) -> str:
            f"certification {s['sequential_certification_s']:.2f} s; batched descent "
            f"{s['batched_descent_s']:.2f} s + certification {s['batched_certification_s']:.2f} s.",
            ""]
+    o, ratio = r["rrt_connect"], r["neural_over_rrt_connect_time"]
+    out += [f"OMPL RRTConnect (5 s budget, {o['new']['queries']} of the starts, same goal): "
+            f"new checker {o['new']['seconds_median']:.3f} s median ({o['new']['exact']} exact), "
+            f"old checker {o['old']['seconds_median']:.3f} s ({o['old']['exact']} exact). "
+            f"Certified neural query / RRTConnect time on the same checker: new, sequential "
+            f"{ratio['new checker, sequential']:.2f}; new, batch 100 "
+            f"{ratio['new checker, batch 100']:.3f}; old, sequential "
+            f"{ratio['old checker, sequential']:.2f}.", ""]
     for name, rows_ in r["profiles"].items():
         out += [f"cProfile, {name} (cumulative share of the run):", ""]
         out += [f"- {row['function']}: {100 * row['cumulative_share']:.0f}% "

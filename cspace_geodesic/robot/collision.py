@@ -35,6 +35,10 @@ from cspace_geodesic.robot.scene import Obstacle, fcl_geometry, load_mesh, scene
 from cspace_geodesic.robot.sphere_checker import ScenePrimitive, SphereChecker
 from cspace_geodesic.robot.urdf_model import UrdfModel
 
+SPHERE_MIN_PAIRS = 24
+"""``in_collision`` asks the covering spheres only when the bounding spheres leave at least this
+many pairs of a chunk undecided (fewer go straight to FCL; the answer is FCL's either way)."""
+
 
 @dataclass(frozen=True)
 class Clearance:
@@ -270,6 +274,8 @@ class RobotCollision:
             return cand
         n_scene, k_scene, o_scene = np.nonzero(cand.scene)
         n_self, p_self = np.nonzero(cand.self_pairs)
+        if len(n_scene) + len(n_self) < SPHERE_MIN_PAIRS:
+            return cand  # FCL decides a few pairs sooner than the tensor calls start
         pairs = np.asarray(self.self_pairs, dtype=np.int64).reshape(-1, 2)
         gap = self.spheres.pair_gaps(
             poses, np.concatenate([n_scene, n_self]),

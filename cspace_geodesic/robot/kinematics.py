@@ -41,6 +41,7 @@ class Kinematics:
         for j, v in fixed.items():
             self._template[names.index(j)] = v
         self._serial: dict[str, tuple[pk.SerialChain, torch.Tensor, torch.Tensor]] = {}
+        self._frames: dict[tuple[str, ...], list[int]] = {}  # frame indices of link lists
 
     @property
     def dof(self) -> int:
@@ -66,7 +67,10 @@ class Kinematics:
         with torch.no_grad():
             all_t = self.chain.forward_kinematics_tensor(self.full_joints(q))  # [F, N, 4, 4]
         if links is not None:
-            all_t = all_t[[self.frame_index(k) for k in links]]
+            key = tuple(links)
+            if key not in self._frames:
+                self._frames[key] = [self.frame_index(k) for k in links]
+            all_t = all_t[self._frames[key]]
         return all_t.permute(1, 0, 2, 3).numpy()
 
     def point_jacobian(self, q: np.ndarray, link: str, points: np.ndarray) -> np.ndarray:

@@ -15,9 +15,12 @@ from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
 
 class Unprovable(CSpaceDomain):
-    """A robot C-space whose proof refuses every segment."""
+    """A robot C-space whose proof refuses every segment (its fast proof too)."""
 
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.zeros(len(a), dtype=bool)
+
+    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.zeros(len(a), dtype=bool)
 
 
