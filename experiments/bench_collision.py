@@ -39,6 +39,7 @@ from collision_reference import fcl_broadphase_in_collision, naive_in_collision
 
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.provenance import capture, stamped
+from cspace_geodesic.domains.certification import certify_segments
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.robot.link_spheres import shape_volume, union_volume
 from cspace_geodesic.robot.scene import load_mesh
@@ -196,6 +197,11 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
     end = np.clip(start + step, dom.bounds[0], dom.bounds[1])
     proof_new = prove_segments_free(col, start, end)
     proof_old = with_level(col, False, lambda: prove_segments_free(col, start, end))()
+    fast = dom.prove_segments_fast(start, end)  # the spheres alone, no FCL
+    fast_refused = int(np.sum(~certify_segments(dom, start[fast], end[fast], subdivision=4)))
+    certified_new = certify_segments(dom, start, end, subdivision=4, prove=True)
+    certified_old = with_level(col, False, lambda: certify_segments(dom, start, end,
+                                                                    subdivision=4, prove=True))()
     t = np.linspace(0, 1, 10)[1:-1]  # FCL at 8 inner points of every segment proven free
     ok = np.flatnonzero(proof_new.free)
     inner = (start[ok, None] + t[:, None] * (end - start)[ok, None]).reshape(-1, dom.dim)
@@ -205,7 +211,9 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
         "old_proof": with_level(col, False, lambda: prove_segments_free(col, s, e)),
         "new_proof": lambda: prove_segments_free(col, s, e),
         "old_points": with_level(col, False, lambda: dom.segment_valid(s, e)),
-        "new_points": lambda: dom.segment_valid(s, e)}, rounds)
+        "new_points": lambda: dom.segment_valid(s, e),
+        "old_certify": with_level(col, False, lambda: certify_segments(dom, s, e, 4, True)),
+        "new_certify": lambda: certify_segments(dom, s, e, 4, True)}, rounds)
     rate_of = {k: (n_time if "uniform" in k or "near" in k else len(s)) / median(v)
                for k, v in {**times, **seg_times}.items()}
     return {"robot": dom.name, "toml": str(toml.relative_to(ROOT)), "dof": dom.dim,
@@ -221,13 +229,17 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
             "proof_new_not_old": int(np.sum(proof_new.free & ~proof_old.free)),
             "proof_old_not_new": int(np.sum(proof_old.free & ~proof_new.free)),
             "proven_segments_colliding_at_inner_points": int(inner_hit.sum()),
+            "fast_proven": int(fast.sum()), "fast_proven_refused_by_points": fast_refused,
+            "certified_new": int(certified_new.sum()), "certified_old": int(certified_old.sum()),
+            "certified_differ": int(np.sum(certified_new != certified_old)),
             "fcl_distances_old": proof_old.distances, "fcl_distances_new": proof_new.distances,
             "sphere_bounds_new": proof_new.sphere_bounds,
             "rates_per_s": rate_of,
             "ratios": {"checks_uniform": rate_of["new_uniform"] / rate_of["old_uniform"],
                        "checks_near": rate_of["new_near"] / rate_of["old_near"],
                        "proof_segments": rate_of["new_proof"] / rate_of["old_proof"],
-                       "points_segments": rate_of["new_points"] / rate_of["old_points"]}}
+                       "points_segments": rate_of["new_points"] / rate_of["old_points"],
+                       "certify_segments": rate_of["new_certify"] / rate_of["old_certify"]}}
 
 
 def two_level_markdown(rows: list[dict], command: str) -> str:
@@ -236,6 +248,7 @@ def two_level_markdown(rows: list[dict], command: str) -> str:
          "build s (cached load s)",
          "checks/s random: old → new (×)", "checks/s near: old → new (×)",
          "proof segments/s: old → new (×)", "points segments/s: old → new (×)",
+         "certified segments/s (points 4× + proof): old → new (×)",
          "FCL distances in the proof: old → new"],
         [[f"{r['robot']} (`{r['toml']}`)", f"{r['spheres']} ({r['objects']})",
           f"{r['volume_ratio']:.2f}", "yes" if r["contained"] else "**no**",
@@ -244,21 +257,27 @@ def two_level_markdown(rows: list[dict], command: str) -> str:
             f"(**{r['ratios'][m]:.2f}**)" for k, m in (("uniform", "checks_uniform"),
                                                        ("near", "checks_near"),
                                                        ("proof", "proof_segments"),
-                                                       ("points", "points_segments"))],
+                                                       ("points", "points_segments"),
+                                                       ("certify", "certify_segments"))],
           f"{r['fcl_distances_old']} → {r['fcl_distances_new']}"] for r in rows])
     agree = md_table(
         ["robot", "configurations (near obstacles)", "in collision (FCL)",
          "new free, FCL colliding", "new colliding, FCL free", "old ≠ FCL",
          "near configurations decided by spheres alone", "segments near obstacles",
          "proven: old / new", "proven by one only (new, old)",
-         "proven, colliding at 8 inner points"],
+         "proven, colliding at 8 inner points",
+         "proven by spheres alone (of them refused by the points check)",
+         "certified (points 4× + proof): old / new (differ)"],
         [[r["robot"], f"{r['configurations']} ({r['near_obstacles']})",
           f"{100 * r['collision_fraction']:.1f}%", r["new_free_fcl_colliding"],
           r["new_colliding_fcl_free"], r["old_disagrees_with_fcl"],
           f"{100 * r['near_decided_by_spheres_alone']:.1f}%", r["segments"],
           f"{r['segments_proven_old']} / {r['segments_proven_new']}",
           f"{r['proof_new_not_old']}, {r['proof_old_not_new']}",
-          r["proven_segments_colliding_at_inner_points"]] for r in rows])
+          r["proven_segments_colliding_at_inner_points"],
+          f"{r['fast_proven']} ({r['fast_proven_refused_by_points']})",
+          f"{r['certified_old']} / {r['certified_new']} ({r['certified_differ']})"]
+         for r in rows])
     return (f"# Two-level certification: covering spheres before FCL\n\nRe-run: `{command}`"
             f"\n\n{table}\n\nAgreement (FCL: every object placed, every pair, no sphere; "
             f"`fcl_broadphase_in_collision`):\n\n{agree}\n")

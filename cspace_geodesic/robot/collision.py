@@ -191,6 +191,16 @@ class RobotCollision:
             self.object_spheres, self._filter.moving, self.self_pairs,
             [_primitive(ob, box) for ob, box in zip(obstacles, boxes, strict=True)])
         """Covering spheres against exact primitives, batched in torch (robot/sphere_checker.py)."""
+        mesh = np.array(self._shape_kind + [ob.shape for ob in obstacles], dtype=object) == "mesh"
+        first, other = self.checked_pairs()
+        self.pair_has_mesh = mesh[first] | mesh[np.where(other >= 0, other,
+                                                          len(self._shape_kind) + ~other)]
+        """bool [P] (``checked_pairs`` order): a mesh is in the pair, whose FCL queries cost
+        enough for the covering spheres to pay."""
+        n_self = len(self.self_pairs)
+        self._mesh_self = self.pair_has_mesh[:n_self]
+        self._mesh_scene = self.pair_has_mesh[n_self:].reshape(len(self._filter.moving),
+                                                               len(obstacles))
         self.two_level = True
         """Certification's first level is ``spheres`` (False: the single bounding spheres of
         ``_filter``, the code before issue 16; the answers are FCL's either way)."""
@@ -267,13 +277,14 @@ class RobotCollision:
 
     def candidates(self, poses: np.ndarray) -> Candidates:
         """The pairs of each configuration (object poses [N, M, 4, 4]) that FCL must decide:
-        those whose bounding sphere and box overlap and (``two_level``) whose covering spheres
-        overlap too."""
+        those whose bounding sphere and box overlap and (``two_level``, pairs with a mesh)
+        whose covering spheres overlap too. Pairs of primitives go to FCL, which decides them
+        in microseconds."""
         cand = self._filter.candidates(poses)
         if not self.two_level:
             return cand
-        n_scene, k_scene, o_scene = np.nonzero(cand.scene)
-        n_self, p_self = np.nonzero(cand.self_pairs)
+        n_scene, k_scene, o_scene = np.nonzero(cand.scene & self._mesh_scene)
+        n_self, p_self = np.nonzero(cand.self_pairs & self._mesh_self)
         if len(n_scene) + len(n_self) < SPHERE_MIN_PAIRS:
             return cand  # FCL decides a few pairs sooner than the tensor calls start
         pairs = np.asarray(self.self_pairs, dtype=np.int64).reshape(-1, 2)
@@ -282,7 +293,7 @@ class RobotCollision:
             np.concatenate([self._filter.moving[k_scene], pairs[p_self, 0]]),
             np.concatenate([~o_scene, pairs[p_self, 1]])).cpu().numpy()
         touch = gap <= 0
-        scene, self_pairs = np.zeros_like(cand.scene), np.zeros_like(cand.self_pairs)
+        scene, self_pairs = cand.scene.copy(), cand.self_pairs.copy()
         scene[n_scene, k_scene, o_scene] = touch[:len(n_scene)]
         self_pairs[n_self, p_self] = touch[len(n_scene):]
         return Candidates(scene, self_pairs)

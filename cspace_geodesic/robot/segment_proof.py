@@ -86,8 +86,11 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
         ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
                          axis=0)
-        if collision.two_level:  # the covering spheres where the bounding volumes did not decide
-            fine = ends[~refined[ends[:, 0], ends[:, 1]]]
+        if collision.two_level:  # covering spheres where the bounding volumes did not decide
+            # (pairs with a mesh, or all without ``exact``; FCL's distances of primitives cost
+            # about as much)
+            wanted = collision.pair_has_mesh[ends[:, 1]] | (not exact)
+            fine = ends[~refined[ends[:, 0], ends[:, 1]] & wanted]
             if len(fine):
                 d = collision.sphere_lower_bounds(poses, fine[:, 0], fine[:, 1])
                 bound[fine[:, 0], fine[:, 1]] = np.maximum(bound[fine[:, 0], fine[:, 1]], d)
