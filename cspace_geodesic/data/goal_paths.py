@@ -254,16 +254,22 @@ def roadmap_paths(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig
                   ) -> tuple[tuple[np.ndarray, ...], int, float]:
     """``config.paths`` paths to ``goal`` from one lazy roadmap (data/roadmap.py), shortcut
     (data/shortcut.py, every shortcut proven) and certified with the proof of reported paths
-    (``first_invalid_segment`` at subdivision 4, ``prove``); starts the roadmap cannot connect
-    are drawn again, more than ``config.max_failures`` of them raise InputError naming them.
-    Deterministic for a seed: no time budget is involved. Returns (paths, failures, seconds)."""
+    (``first_invalid_segment`` at subdivision 4, ``prove``). Starts the roadmap cannot connect
+    (e.g. in a pocket of the free space cut off from the goal) are replaced by nodes the
+    roadmap has already joined to the goal (``retry_starts``: spread out, or in the shell);
+    more than ``config.max_failures`` failures raise InputError naming them. Deterministic for
+    a seed: no time budget is involved. Returns (paths, failures, seconds)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 4]))
     roadmap = LazyRoadmap(domain, goal, rng, config.roadmap)
     found: list[np.ndarray] = []
     failed: list[np.ndarray] = []
     while len(found) < config.paths:
-        starts = endpoints(config.paths - len(found))[:, 0]
+        need = config.paths - len(found)
+        starts = (retry_starts(roadmap, goal, need, config, [p[0] for p in found], rng)
+                  if failed else None)
+        if starts is None:
+            starts = endpoints(need)[:, 0]
         routes = roadmap.paths_to_goal(roadmap.add_nodes(starts))
         failed += [s for s, r in zip(starts, routes, strict=True) if r is None]
         reached = [r for r in routes if r is not None]
@@ -285,20 +291,44 @@ def roadmap_paths(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig
     return tuple(found[:config.paths]), len(failed), time.perf_counter() - t0
 
 
-def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
-            rng: np.random.Generator) -> np.ndarray:
-    """n random free starts [n, dof]; with ``spread``, greedily the farthest (Euclidean) from
-    the goal and from each other among 50·n random candidates."""
-    if not spread:
-        return domain.sample_interior(n, rng)
-    cand = domain.sample_interior(50 * n, rng)
-    nearest = np.linalg.norm(cand - goal, axis=1)
+def retry_starts(roadmap: LazyRoadmap, goal: np.ndarray, n: int, config: PathDataConfig,
+                 taken: list[np.ndarray], rng: np.random.Generator) -> np.ndarray | None:
+    """n starts [n, dof] among the roadmap's nodes already joined to the goal
+    (``LazyRoadmap.settled_nodes``), within ``config.shell`` when set; spread out (the
+    farthest from the goal and from ``taken`` and each other) with ``config.spread_starts``,
+    else at random. None when fewer than n such nodes exist."""
+    cand = roadmap.nodes[roadmap.settled_nodes()]
+    if config.shell is not None:
+        gap = np.linalg.norm(cand - goal, axis=1)
+        cand = cand[(gap >= config.shell[0]) & (gap <= config.shell[1])]
+    for q in taken:
+        cand = cand[np.linalg.norm(cand - q, axis=1) > 1e-9]
+    if len(cand) < n:
+        return None
+    if not config.spread_starts or config.shell is not None:
+        return cand[rng.choice(len(cand), size=n, replace=False)]
+    return _farthest(cand, [goal, *taken], n)
+
+
+def _farthest(cand: np.ndarray, fixed: list[np.ndarray], n: int) -> np.ndarray:
+    """n rows of ``cand`` [m, dof] picked greedily, each the farthest (Euclidean) from the
+    ``fixed`` points and the rows picked before it."""
+    nearest = np.min([np.linalg.norm(cand - f, axis=1) for f in fixed], axis=0)
     chosen = []
     for _ in range(n):
         k = int(np.argmax(nearest))
         chosen.append(k)
         nearest = np.minimum(nearest, np.linalg.norm(cand - cand[k], axis=1))
     return cand[chosen]
+
+
+def _starts(domain: CSpaceDomain, goal: np.ndarray, n: int, spread: bool,
+            rng: np.random.Generator) -> np.ndarray:
+    """n random free starts [n, dof]; with ``spread``, greedily the farthest (Euclidean) from
+    the goal and from each other among 50·n random candidates."""
+    if not spread:
+        return domain.sample_interior(n, rng)
+    return _farthest(domain.sample_interior(50 * n, rng), [goal], n)
 
 
 def _shell_starts(domain: CSpaceDomain, goal: np.ndarray, n: int, shell: tuple[float, float],

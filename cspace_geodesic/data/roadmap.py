@@ -135,6 +135,16 @@ class LazyRoadmap:
                     done.count(False))
         return [self.nodes[r[0]] if ok else None for r, ok in zip(routes, done, strict=True)]
 
+    def settled_nodes(self) -> np.ndarray:
+        """Indices [k] of the nodes joined to the goal by edges already checked free (the goal
+        included): a start placed on one of them has its path without another check."""
+        a, b = self._ends[:, 0], self._ends[:, 1]
+        free = self._state == _FREE
+        length = np.linalg.norm(self.nodes[a[free]] - self.nodes[b[free]], axis=1)
+        graph = csr_matrix((np.maximum(length, 1e-12), (a[free], b[free])),
+                           shape=(len(self.nodes),) * 2)
+        return np.flatnonzero(np.isfinite(dijkstra(graph, directed=False, indices=0)))
+
     def _route(self, source: int, pred: np.ndarray) -> tuple[list[int], list[int]]:
         """The node indices from ``source`` to the goal and the edges between them."""
         nodes = [source]

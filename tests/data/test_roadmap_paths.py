@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig, ompl_path_data
+from cspace_geodesic.data.goal_paths import (
+    ROADMAP,
+    PathDataConfig,
+    ompl_path_data,
+    retry_starts,
+    roadmap_paths,
+)
 from cspace_geodesic.data.roadmap import LazyRoadmap, RoadmapConfig
 from cspace_geodesic.data.shortcut import shortcut_paths
 from cspace_geodesic.domains.certification import first_invalid_segment
@@ -108,3 +116,78 @@ def test_the_hybrid_repairs_a_polygon_field_through_the_roadmap():
     result = planner.plan_hybrid(np.array([0.8, -0.8]))
     assert result.success and result.repaired_by == "roadmap"
     assert first_invalid_segment(domain, result.path) is None
+
+
+ISLAND_SCENE = """
+name = "planar2_island"
+urdf = "{urdf}"
+joints = ["joint1", "joint2"]
+goal = "reach_left"
+
+[configurations]
+reach_left = [2.4, -0.6]
+in_the_island = [0.6, 0.0]
+
+[[scene.obstacles]]
+name = "post_a"
+type = "cylinder"
+radius = 0.08
+length = 0.4
+position = [1.112, 0.943, 0.0]
+
+[[scene.obstacles]]
+name = "post_b"
+type = "cylinder"
+radius = 0.08
+length = 0.4
+position = [1.282, 0.695, 0.0]
+
+[[scene.obstacles]]
+name = "box"
+type = "box"
+size = [0.4, 0.4, 0.4]
+position = [-0.2, 1.3, 0.0]
+"""
+"""Two posts either side of the straight arm at q = (0.6, 0): link 2 threads between them, in a
+pocket of the free space closed on every side (a flood fill of a 700² grid finds it closed)."""
+
+
+def test_starts_cut_off_from_the_goal_are_replaced_by_connected_nodes(tmp_path):
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+
+    urdf = Path(__file__).resolve().parents[2] / "robots" / "planar2.urdf"
+    (tmp_path / "island.toml").write_text(ISLAND_SCENE.format(urdf=urdf))
+    domain = CSpaceDomain.from_toml(tmp_path / "island.toml")
+    island = np.array(domain.robot.config.named("in_the_island"))
+    goal = domain.robot.goal
+    spread = np.random.default_rng(0)
+
+    def endpoints(need: int) -> np.ndarray:  # the island first, then spread-out free starts
+        starts = np.concatenate([island[None], domain.sample_interior(need - 1, spread)])
+        return np.stack([starts, np.broadcast_to(goal, starts.shape)], axis=1)
+
+    paths, failures, _ = roadmap_paths(domain, goal, _config(paths=4, max_failures=1),
+                                       endpoints)
+    assert failures == 1 and len(paths) == 4
+    for path in paths:
+        assert np.array_equal(path[-1], goal) and not np.allclose(path[0], island)
+        assert first_invalid_segment(domain, path, subdivision=4, prove=True) is None
+
+
+def test_retry_starts_are_settled_spread_and_in_the_shell():
+    domain = robot_domain("planar2")
+    goal = domain.robot.goal
+    rng = np.random.default_rng(2)
+    roadmap = LazyRoadmap(domain, goal, rng, SMALL)
+    roadmap.paths_to_goal(roadmap.add_nodes(domain.sample_interior(6, rng)))
+    settled = roadmap.nodes[roadmap.settled_nodes()]
+    assert len(settled) > 10 and np.array_equal(settled[0], goal)
+    picked = retry_starts(roadmap, goal, 3, _config(), [], rng)
+    assert all(np.any(np.all(settled == q, axis=1)) for q in picked)
+    far = np.linalg.norm(settled - goal, axis=1).max()
+    assert np.linalg.norm(picked[0] - goal) == pytest.approx(far)
+    shell = retry_starts(roadmap, goal, 2, _config(shell=(0.3, 1.5)), [], rng)
+    if shell is not None:
+        assert np.all((np.linalg.norm(shell - goal, axis=1) >= 0.3)
+                      & (np.linalg.norm(shell - goal, axis=1) <= 1.5))
+    assert retry_starts(roadmap, goal, len(settled) + 1, _config(), [], rng) is None
