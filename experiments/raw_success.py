@@ -21,7 +21,10 @@ and the K data paths with the descent not projected on the limits; every other l
 - ``refine``: after training, rounds of refinement from failures (planning/refine.py): fresh
   random starts (not the held-out ones) planned, roadmap paths from the failed ones added as
   data, the field fine-tuned (``--refine-rounds``, ``--refine-starts``,
-  ``--refine-iterations``).
+  ``--refine-iterations``);
+- ``descents``: with ``refine``, each round's failed descents also seed a bank of free and
+  boundary samples along their final stretch (samples/descent_bank.py) that supplies
+  ``--descent-share`` of every batch of the fine-tuning.
 
 Per lever: train (banks and data cached, so every lever sees the same uniform bank and the same
 K paths), plan the held-out random free starts (seed stream distinct from training's) by raw
@@ -60,6 +63,7 @@ from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+from cspace_geodesic.samples.descent_bank import DescentBankConfig
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.samples.margin import MarginConfig
 from cspace_geodesic.training.robot import RobotDataConfig, train_robot
@@ -67,7 +71,7 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
-PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight", "refine")
+PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight", "refine", "descents")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -78,6 +82,9 @@ def lever_parts(lever: str) -> set[str]:
     if not parts <= set(PARTS):
         raise argparse.ArgumentTypeError(f"lever {lever!r}: expected 'baseline' or a '+'-joined "
                                          f"set of {', '.join(PARTS)}")
+    if "descents" in parts and "refine" not in parts:
+        raise argparse.ArgumentTypeError(f"lever {lever!r}: 'descents' is a part of the "
+                                         f"refinement; add '+refine'")
     return parts | {"project"}
 
 
@@ -124,6 +131,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="'refine' lever: fresh random starts planned per round")
     p.add_argument("--refine-iterations", type=int, default=1000,
                    help="'refine' lever: fine-tuning iterations per round")
+    p.add_argument("--descent-share", type=float, default=DescentBankConfig().share,
+                   help="'descents' lever: share of every fine-tuning batch from the descent "
+                        "bank")
     p.add_argument("--no-hybrid", action="store_true",
                    help="skip the OMPL repair of failed descents (the slowest part of a lever)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
@@ -166,10 +176,13 @@ def lever_configs(args: argparse.Namespace, lever: str
     return config, train, DescentConfig(project_limits="project" in parts)
 
 
-def refine_config(args: argparse.Namespace) -> RefineConfig:
-    """The refinement of the 'refine' lever."""
+def refine_config(args: argparse.Namespace, lever: str) -> RefineConfig:
+    """The refinement of the 'refine' lever (with its descent bank for 'descents')."""
+    bank = (DescentBankConfig(share=args.descent_share)
+            if "descents" in lever_parts(lever) else None)
     return RefineConfig(rounds=args.refine_rounds, starts=args.refine_starts,
-                        iterations=args.refine_iterations, seed=args.train_seed)
+                        iterations=args.refine_iterations, seed=args.train_seed,
+                        descent_bank=bank)
 
 
 def _non_default(value: object) -> object:
@@ -213,7 +226,7 @@ def evaluate(args: argparse.Namespace, lever: str, domain: CSpaceDomain, starts:
     config, train, descent = lever_configs(args, lever)
     run = train_robot(domain, config, train, workers=args.workers, progress=True)
     if "refine" in lever_parts(lever):
-        run = refined_run(run, train, refine_config(args), descent)
+        run = refined_run(run, train, refine_config(args, lever), descent)
     field, seconds, refined = run.field, run.seconds, run.refine
     planner = NeuralPlanner(field, descent)
     goal = field.goal
@@ -339,7 +352,7 @@ def main(argv: list[str] | None = None) -> None:
         configs = {"data": config, "train": train, "descent": descent,
                    "queries": args.queries, "robot": domain.name}
         if "refine" in lever_parts(lever):
-            configs["refine"] = refine_config(args)
+            configs["refine"] = refine_config(args, lever)
         key = row_key(configs)
         name = lever if args.train_seed == args.seed else f"{lever}@seed{args.train_seed}"
         file = out / f"{name}.json"

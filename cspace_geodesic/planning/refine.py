@@ -7,7 +7,10 @@ path, labelled like every data path (``label_path``: d = arc length left, ∇d =
 from the goal); the field is then fine-tuned from its current weights for ``iterations`` on the
 old data plus the new. The paths come from the same shortest-path tree, so they agree with
 each other and with the roadmap data paths where they meet; no point of a failed descent
-becomes a boundary point (that naive leak mining made raw success worse: issue 15).
+becomes a boundary point by itself (that naive leak mining made raw success worse: issue 15).
+With ``RefineConfig.descent_bank``, the last stretch of every failed descent also seeds a bank of
+free and boundary samples (samples/descent_bank.py; boundary points found by rays, checked free,
+with clearance-gradient normals) that supplies a small share of every batch of the fine-tuning.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.samples.descent_bank import DescentBankConfig, descent_bank, merge_banks
 from cspace_geodesic.training.trainer import train_field
 
 
@@ -42,6 +47,8 @@ class RefineConfig:
     """Arc length between labelled points of the new paths (rad)."""
     seed: int = 0
     """Seed of the starts."""
+    descent_bank: DescentBankConfig | None = None
+    """Also sample along the failed descents' final stretch (None: data paths only)."""
 
     def __post_init__(self) -> None:
         for name in ("rounds", "starts", "iterations"):
@@ -63,21 +70,37 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
     planner = NeuralPlanner(field, descent)
     repair = planner.roadmap_repair(goal)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 31]))
+    bank_rng = np.random.default_rng(np.random.SeedSequence([config.seed, 32]))
+    if config.descent_bank is not None and not isinstance(training_domain, BankedDomain):
+        raise InputError("a descent bank extends a banked training domain (a robot run's); got "
+                         f"{type(training_domain).__name__}")
+    along = None
+    tuning_domain = training_domain
     rounds = []
     for k in range(config.rounds):
         starts = field.domain.sample_interior(config.starts, rng)
         raw = planner.plan_batch(starts)
         failed = [s for s, r in zip(starts, raw, strict=True) if not r.success]
+        if config.descent_bank is not None:
+            along = merge_banks(along, descent_bank(
+                field.domain, [r.path for r in raw if not r.success], config.descent_bank,
+                bank_rng))
+            if along is not None:
+                tuning_domain = BankedDomain(
+                    training_domain.inner, training_domain.bank,
+                    [*training_domain.regions, (along, config.descent_bank.share)])
         paths = [p for p in (repair.repair(s) for s in failed) if p is not None]
         labelled = [label_path(p, config.spacing) for p in paths]
         data = Dataset.concatenate([data, *labelled], data.points.shape[1])
         rounds.append({"round": k, "starts": len(starts), "failed": len(failed),
                        "paths": len(paths), "points": int(sum(len(d) for d in labelled)),
-                       "raw_success": float(np.mean([r.success for r in raw]))})
+                       "raw_success": float(np.mean([r.success for r in raw])),
+                       "descent_bank": None if along is None else
+                       {"free": len(along.free), "boundary": len(along.boundary)}})
         if not paths:
             break
         tune = train.replace(min_iterations=config.iterations, max_iterations=config.iterations)
-        tuned, _ = train_field(training_domain, goal, FixedData(data), tune, progress=progress,
+        tuned, _ = train_field(tuning_domain, goal, FixedData(data), tune, progress=progress,
                                initial=field.model)
         field = Field(model=tuned.model, domain=field.domain, goal=goal, config=field.config)
         planner = NeuralPlanner(field, descent, repairs=planner)  # the roadmap carries over

@@ -11,7 +11,9 @@ from robot_fixtures import CACHE_DIR, SMALL_RUN, robot_domain
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, refine_field
+from cspace_geodesic.samples.descent_bank import DescentBankConfig, descent_bank, path_tail
 from cspace_geodesic.training.robot import train_robot
 from cspace_geodesic.training.trainer import train_field
 
@@ -59,3 +61,42 @@ def test_bad_refine_config():
         RefineConfig(rounds=0)
     with pytest.raises(InputError, match="spacing"):
         RefineConfig(spacing=0)
+
+
+def test_descent_bank_samples_along_the_failed_descents(weak_run):
+    config = RefineConfig(rounds=1, starts=20, iterations=20, seed=1,
+                          descent_bank=DescentBankConfig(rays_per_path=10))
+    _, _, (r,) = refine_field(weak_run.field, weak_run.training_domain, weak_run.data.dataset,
+                              TrainConfig(seed=0), config, progress=False)
+    assert r["failed"] > 0 and r["descent_bank"]["boundary"] > 0
+    assert r["descent_bank"]["free"] >= r["failed"]
+
+
+def test_descent_bank_rows_are_free_obstacle_points_near_the_tails(weak_run):
+    domain = weak_run.field.domain
+    failed = [p.path for p in NeuralPlanner(weak_run.field).plan_batch(
+        domain.sample_interior(20, np.random.default_rng(3))) if not p.success]
+    assert failed
+    config = DescentBankConfig(tail=0.5, spread=0.02, rays_per_path=8)
+    bank = descent_bank(domain, failed, config, np.random.default_rng(0))
+    assert domain.contains(bank.free).all() and domain.contains(bank.boundary).all()
+    assert not bank.on_limits.any()
+    np.testing.assert_allclose(np.linalg.norm(bank.normals, axis=1), 1.0, atol=1e-9)
+    tails = np.concatenate([path_tail(p, 0.5) for p in failed])
+    gap = np.linalg.norm(bank.free[:, None] - tails[None], axis=2).min(axis=1)
+    assert gap.max() < 0.2  # seeds and their 0.02 rad perturbations
+
+
+def test_path_tail_keeps_the_final_arc_length():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.5, 0.0], [1.75, 0.0]])
+    np.testing.assert_array_equal(path_tail(path, 0.8), path[1:])
+    np.testing.assert_array_equal(path_tail(path, 0.1), path[3:])
+
+
+def test_descent_bank_needs_a_banked_domain(weak_run):
+    config = RefineConfig(rounds=1, starts=5, iterations=5, descent_bank=DescentBankConfig())
+    with pytest.raises(InputError, match="banked training domain"):
+        refine_field(weak_run.field, weak_run.field.domain, weak_run.data.dataset,
+                     TrainConfig(seed=0), config, progress=False)
+    with pytest.raises(InputError, match="share"):
+        DescentBankConfig(share=1.0)
