@@ -254,7 +254,9 @@ def roadmap_paths(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig
                   ) -> tuple[tuple[np.ndarray, ...], int, float]:
     """``config.paths`` paths to ``goal`` from one lazy roadmap (data/roadmap.py), shortcut
     (data/shortcut.py, every shortcut proven) and certified with the proof of reported paths
-    (``first_invalid_segment`` at subdivision 4, ``prove``). Starts the roadmap cannot connect
+    (``first_invalid_segment`` at subdivision 4, ``prove``); a path that fails it falls back
+    to its unshortened route, and a route edge the proof refuses is blocked in the roadmap (its
+    edges were checked at the Domain's resolution only). Starts the roadmap cannot connect
     (e.g. in a pocket of the free space cut off from the goal) are replaced by nodes the
     roadmap has already joined to the goal (``retry_starts``: spread out, or in the shell);
     more than ``config.max_failures`` failures raise InputError naming them. Deterministic for
@@ -266,19 +268,25 @@ def roadmap_paths(domain: CSpaceDomain, goal: np.ndarray, config: PathDataConfig
     failed: list[np.ndarray] = []
     while len(found) < config.paths:
         need = config.paths - len(found)
-        starts = (retry_starts(roadmap, goal, need, config, [p[0] for p in found], rng)
-                  if failed else None)
+        starts = (retry_starts(roadmap, goal, need, config, [p[0] for p in found] + failed,
+                               rng) if failed else None)
         if starts is None:
             starts = endpoints(need)[:, 0]
         routes = roadmap.paths_to_goal(roadmap.add_nodes(starts))
         failed += [s for s, r in zip(starts, routes, strict=True) if r is None]
         reached = [r for r in routes if r is not None]
-        for path in shortcut_paths(domain, reached, rng, rounds=config.shortcut_rounds,
-                                   prove=True):
+        for route, path in zip(reached, shortcut_paths(domain, reached, rng,
+                                                       rounds=config.shortcut_rounds,
+                                                       prove=True), strict=True):
             if first_invalid_segment(domain, path, subdivision=4, prove=True) is None:
                 found.append(path)
-            else:  # an unproven roadmap edge: counted as a failed start
-                failed.append(path[0])
+                continue
+            bad = first_invalid_segment(domain, route, subdivision=4, prove=True)
+            if bad is None:  # a shortcut failed the final proof, the route itself passes
+                found.append(route)
+            else:  # a roadmap edge the final proof refuses: blocked, the start counts failed
+                roadmap.block(route[bad], route[bad + 1])
+                failed.append(route[0])
         if len(failed) > config.max_failures:
             shown = "; ".join(str(np.round(q, 3).tolist()) for q in failed[:5])
             raise InputError(

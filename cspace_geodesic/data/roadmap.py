@@ -135,6 +135,19 @@ class LazyRoadmap:
                     done.count(False))
         return [self.nodes[r[0]] if ok else None for r, ok in zip(routes, done, strict=True)]
 
+    def block(self, a: np.ndarray, b: np.ndarray) -> int:
+        """Mark the edges between the nodes at configurations ``a`` and ``b`` [dof] blocked (a
+        segment of a route that a finer check refused); returns how many were marked."""
+        tree = cKDTree(self.nodes)
+        marked = 0
+        for u in tree.query_ball_point(np.asarray(a, dtype=np.float64), 1e-12):
+            for v in tree.query_ball_point(np.asarray(b, dtype=np.float64), 1e-12):
+                e = self._edges.get(min(u, v) * self._n_keyed + max(u, v))
+                if e is not None:
+                    self._state[e] = _BLOCKED
+                    marked += 1
+        return marked
+
     def settled_nodes(self) -> np.ndarray:
         """Indices [k] of the nodes joined to the goal by edges already checked free (the goal
         included): a start placed on one of them has its path without another check."""

@@ -191,3 +191,17 @@ def test_retry_starts_are_settled_spread_and_in_the_shell():
         assert np.all((np.linalg.norm(shell - goal, axis=1) >= 0.3)
                       & (np.linalg.norm(shell - goal, axis=1) <= 1.5))
     assert retry_starts(roadmap, goal, len(settled) + 1, _config(), [], rng) is None
+
+
+def test_a_blocked_route_edge_is_avoided_afterwards():
+    domain = robot_domain("planar2")
+    goal = domain.robot.goal
+    rng = np.random.default_rng(4)
+    roadmap = LazyRoadmap(domain, goal, rng, SMALL)
+    node = roadmap.add_nodes(domain.sample_interior(1, rng))
+    (route,) = roadmap.paths_to_goal(node)
+    assert route is not None and len(route) > 2
+    assert roadmap.block(route[0], route[1]) == 1
+    (again,) = roadmap.paths_to_goal(node)
+    assert again is None or not np.array_equal(again[1], route[1])
+    assert roadmap.block(route[0], route[0] + 1.0) == 0  # no node there: nothing marked
