@@ -15,6 +15,8 @@ and the K data paths with the descent not projected on the limits; every other l
 - ``region``: goal-region banks (samples/goal_region.py) supplying a share of every batch;
 - ``shell``: short RRT-Connect data paths from a shell around the goal (data/goal_paths.py);
 - ``margin``: the free space shrunk by a workspace margin (samples/margin.py);
+- ``pairmargin``: the margin per robot-object–obstacle pair, each capped at half the
+  ``--pair-quantile`` of the pair's distance over free configurations (``PairMargin``);
 - ``nolimits``: Soner points of obstacles only, none on the joint-limit faces;
 - ``dataweight``: the data loss weighted ``--data-weight`` (default 10) instead of 1, against
   the robots' Soner weight of 100;
@@ -71,7 +73,8 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
-PARTS = ("project", "region", "shell", "margin", "nolimits", "dataweight", "refine", "descents")
+PARTS = ("project", "region", "shell", "margin", "pairmargin", "nolimits", "dataweight", "refine",
+         "descents")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -121,6 +124,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="planner of the shell paths (the committed rows: RRTConnect; train's "
                         "default is now roadmap)")
     p.add_argument("--delta", type=float, default=0.03, help="workspace margin (m)")
+    p.add_argument("--pair-quantile", type=float, default=0.05,
+                   help="'pairmargin' lever: each pair's margin is capped at half this quantile "
+                        "of its distance over free configurations")
     p.add_argument("--taper", type=float, default=0.5,
                    help="distance from the goal over which the margin tapers (rad)")
     p.add_argument("--data-weight", type=float, default=10.0,
@@ -166,8 +172,10 @@ def lever_configs(args: argparse.Namespace, lever: str
         config = replace(config, shell=shell_paths_config(args.shell_paths, args.train_seed,
                                                           tuple(args.shell),
                                                           args.shell_planner))
-    if "margin" in parts:
-        config = replace(config, margin=MarginConfig(delta=args.delta, taper=args.taper))
+    if "margin" in parts or "pairmargin" in parts:
+        config = replace(config, margin=MarginConfig(
+            delta=args.delta, taper=args.taper,
+            pair_quantile=args.pair_quantile if "pairmargin" in parts else None))
     if "nolimits" in parts:
         config = replace(config, limit_soner=False)
     train = TrainConfig(seed=args.train_seed, min_iterations=args.iterations,

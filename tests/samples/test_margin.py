@@ -8,7 +8,13 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.margin_data import drop_within_margin
 from cspace_geodesic.samples.bank import load_or_create_bank
-from cspace_geodesic.samples.margin import MarginConfig, margin_at, scene_clearance, shrink_bank
+from cspace_geodesic.samples.margin import (
+    MarginConfig,
+    PairMargin,
+    margin_at,
+    scene_clearance,
+    shrink_bank,
+)
 
 
 def test_margin_tapers_to_half_the_goal_clearance():
@@ -70,3 +76,34 @@ def test_margin_is_the_clearance_to_the_scene():
     assert full.other_is_link.mean() > 0.5 and not scene.other_is_link.any()
     assert np.all(scene.distance >= full.distance - 1e-12)
     np.testing.assert_allclose(scene_clearance(dom, q), scene.distance)
+
+
+def test_pair_margins_are_capped_by_each_pairs_typical_distance():
+    """The UR5's shoulder is a constant 2.9 cm above its table: a 3 cm margin on the clearance
+    to the scene would exclude every configuration, the per-pair margin caps that pair."""
+    dom = robot_domain("ur5")
+    goal = dom.robot.goal
+    pairs = PairMargin(dom, goal, MarginConfig(delta=0.03, pair_quantile=0.05), samples=60)
+    assert pairs.delta.min() < 0.02 and pairs.delta.max() == pytest.approx(0.03)
+    assert np.all(pairs.floor <= pairs.delta)
+    q = dom.sample_interior(40, np.random.default_rng(5))
+    exact = pairs.distances(q)
+    np.testing.assert_array_equal(exact >= pairs.at(q),
+                                  pairs.distances(q, pairs.at(q)) >= pairs.at(q))
+    assert pairs.satisfied(q).mean() > 0.3
+    assert (scene_clearance(dom, q) >= 0.03).mean() == 0.0
+    with pytest.raises(InputError, match="pair_quantile"):
+        MarginConfig(pair_quantile=1.0)
+
+
+def test_shrunk_bank_with_pair_margins_keeps_every_pair_apart():
+    dom = robot_domain("planar2")
+    goal = dom.robot.goal
+    bank = load_or_create_bank(dom, 300, 400, cache_dir=CACHE_DIR, progress=False)
+    config = MarginConfig(delta=0.05, pair_quantile=0.05)
+    shrunk = shrink_bank(dom, bank, goal, config, progress=False)
+    pairs = PairMargin(dom, goal, config)
+    assert pairs.satisfied(shrunk.boundary[~shrunk.on_limits], 0.5).all()
+    data = Dataset(bank.free, np.ones(len(bank.free)), np.zeros_like(bank.free))
+    kept = drop_within_margin(dom, data, goal, config)
+    assert 0 < len(kept) < len(data) and pairs.satisfied(kept.points).all()
