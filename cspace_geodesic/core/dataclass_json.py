@@ -13,17 +13,23 @@ from cspace_geodesic.core.errors import InputError
 T = TypeVar("T")
 
 
+def field_hints(cls: type, values: Any, source: str) -> dict[str, Any]:
+    """The type hints of dataclass ``cls``'s fields, after checking that ``values`` is a table
+    naming only such fields (InputError naming ``source`` otherwise)."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(names)}")
+    return get_type_hints(cls)
+
+
 def dataclass_from_json(cls: type[T], values: Any, source: str) -> T:
     """A (nested) frozen dataclass from the JSON of its ``asdict``: a table becomes the
     dataclass its field is typed with (``X | None`` included), a list a tuple; InputError naming
     ``source`` and the field on any mismatch (a missing field takes its default)."""
-    if not isinstance(values, dict):
-        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
-    hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(names)}")
+    hints = field_hints(cls, values, source)
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         kinds = get_args(hints[name]) if get_origin(hints[name]) in (Union, UnionType) \

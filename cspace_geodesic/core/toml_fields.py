@@ -4,13 +4,13 @@ mismatch."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar, get_type_hints
+from typing import Any, TypeVar
 
+from cspace_geodesic.core.dataclass_json import field_hints
 from cspace_geodesic.core.errors import InputError
 
 T = TypeVar("T")
@@ -102,13 +102,7 @@ def get_table(table: dict[str, Any], key: str, where: str) -> dict[str, Any]:
 
 def dataclass_from_mapping(cls: type[T], values: dict[str, Any], source: str) -> T:
     """Build a frozen dataclass from a mapping, naming the source and field on any mismatch."""
-    if not isinstance(values, dict):
-        raise InputError(f"{source}: expected a table of {cls.__name__} fields, got {values!r}")
-    hints = get_type_hints(cls)
-    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(values) - fields)
-    if unknown:
-        raise InputError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
+    hints = field_hints(cls, values, source)
     for name, value in values.items():
         expected = hints[name]
         ok = (isinstance(value, bool) if expected is bool else
