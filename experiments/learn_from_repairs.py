@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from raw_success import held_out_queries
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
@@ -50,6 +51,7 @@ from cspace_geodesic.planning.refine import (
     learn_from_path,
     refine_field,
     repair_segment,
+    starts_rng,
 )
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
@@ -184,11 +186,9 @@ def main(argv: list[str] | None = None) -> None:
     train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, min_iterations=args.iterations,
                                        max_iterations=args.iterations)
     run = train_robot(domain, config, train, progress=True)
-    queries = domain.sample_interior(
-        args.queries, np.random.default_rng(np.random.SeedSequence([args.seed, 11])))
-    # refinement's first round draws exactly these starts (planning/refine.py's seed stream)
-    starts = domain.sample_interior(
-        args.starts, np.random.default_rng(np.random.SeedSequence([args.seed, 31])))
+    queries = held_out_queries(domain, args.queries, args.seed)
+    # the starts that refinement's first round draws
+    starts = domain.sample_interior(args.starts, starts_rng(args.seed))
     before = held_out(run.field, queries)
     print(f"[{domain.name}] before: held-out raw {100 * before:.0f}%", flush=True)
     rows = [{"name": "trained (before)", "iterations": 0, "paths": 0, "points": 0,

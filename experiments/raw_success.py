@@ -333,6 +333,12 @@ def all_rows(out: Path) -> list[dict]:
     return sorted(rows, key=lambda r: (order.get(r["lever"], len(LEVERS)), r["lever"]))
 
 
+def held_out_queries(domain: CSpaceDomain, n: int, seed: int) -> np.ndarray:
+    """The n held-out random free starts [n, dof] of seed ``seed`` (a stream of their own,
+    apart from training's and refinement's)."""
+    return domain.sample_interior(n, np.random.default_rng(np.random.SeedSequence([seed, 11])))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
@@ -341,8 +347,7 @@ def main(argv: list[str] | None = None) -> None:
     domain = CSpaceDomain.from_toml(args.robot)
     out = args.out or ROOT / "experiments" / "results" / "raw_success" / domain.name
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(np.random.SeedSequence([args.seed, 11]))
-    starts = domain.sample_interior(args.queries, rng)
+    starts = held_out_queries(domain, args.queries, args.seed)
     goal = domain.robot.goal
     ref_file = out / "ompl_reference.json"
     ref = json.loads(ref_file.read_text()) if ref_file.is_file() else None

@@ -63,6 +63,12 @@ class RefineConfig:
             raise InputError(f"refine spacing must be > 0, got {self.spacing}")
 
 
+def starts_rng(seed: int) -> np.random.Generator:
+    """The generator of the rounds' fresh starts (``RefineConfig.seed``): its own stream, never
+    the held-out queries of an evaluation."""
+    return np.random.default_rng(np.random.SeedSequence([seed, 31]))
+
+
 def refine_field(field: Field, training_domain: Domain, data: Dataset, train: TrainConfig,
                  config: RefineConfig = RefineConfig(), descent: DescentConfig | None = None,
                  progress: bool = True) -> tuple[Field, Dataset, list[dict]]:
@@ -73,7 +79,7 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
     goal = field.goal
     planner = NeuralPlanner(field, descent)
     repair = planner.roadmap_repair(goal)
-    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 31]))
+    rng = starts_rng(config.seed)
     bank_rng = np.random.default_rng(np.random.SeedSequence([config.seed, 32]))
     if config.descent_bank is not None and not isinstance(training_domain, BankedDomain):
         raise InputError("a descent bank extends a banked training domain (a robot run's); got "
