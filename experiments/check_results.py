@@ -207,6 +207,15 @@ def code_of(text: str | None, path: str) -> str | None:
 
 
 @functools.cache
+def commit_known(commit: str) -> bool:
+    """Whether ``commit`` is an object of this clone (a clean clone of main lacks commits
+    that were only ever on other branches)."""
+    done = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{commit}^{{commit}}"],
+                          capture_output=True, check=False)
+    return done.returncode == 0
+
+
+@functools.cache
 def touched_since(commit: str) -> frozenset[str]:
     """Tracked files whose content differs between ``commit`` and the working tree."""
     return frozenset(line for line in git("diff", "--name-only", commit).splitlines() if line)
@@ -255,7 +264,7 @@ def reset(root: Path) -> None:
     """Check another checkout (tests): a new root, cleared caches."""
     global ROOT, BLOBS
     ROOT, BLOBS = root, Blobs()
-    for f in (dependencies, touched_since, now_code, code_changed, last_commits):
+    for f in (dependencies, commit_known, touched_since, now_code, code_changed, last_commits):
         f.cache_clear()
 
 
@@ -275,7 +284,8 @@ def changed_dependencies(commit: str, deps: frozenset[str]) -> list[str]:
 class Report:
     path: str
     status: str
-    """'current', 'stale', 'no provenance' (never recorded) or 'no producer'."""
+    """'current', 'stale', 'no provenance' (never recorded), 'no producer' or 'unknown commit'
+    (the recorded commit is not in this clone)."""
     commit: str | None
     reason: str
     quoted: list[str]
@@ -376,6 +386,10 @@ def judge(path: str, tracked: set[str]) -> Report:
         return Report(path, "no provenance", commit, f"last written by {script} here; {why}",
                       quoted, [])
     commit = prov["git_commit"]
+    if not commit_known(commit):
+        return Report(path, "unknown commit", commit,
+                      f"its provenance commit {commit[:7]} is not in this clone's history "
+                      "(made on a branch that was not merged?)", quoted, [])
     reasons = []
     changed = changed_dependencies(commit, deps)
     if changed:

@@ -84,6 +84,18 @@ def test_a_result_run_on_uncommitted_changes_is_stale(checkout) -> None:
     assert report.status == "stale" and "uncommitted" in report.reason
 
 
+def test_a_commit_missing_from_the_clone_is_reported_not_a_crash(checkout) -> None:
+    """A result made on a branch that a clean clone of main lacks: reported, never current."""
+    path = checkout / "experiments" / "results" / "r.json"
+    obj = json.loads(path.read_text())
+    obj["provenance"]["git_commit"] = "0123456789abcdef0123456789abcdef01234567"
+    path.write_text(json.dumps(obj))
+    commit_all(checkout, "unknown commit")
+    r = status(checkout, "r.json")
+    assert r.status == "unknown commit"
+    assert "0123456" in r.reason
+
+
 def test_a_result_without_provenance_names_its_last_commit(checkout) -> None:
     check_results.PRODUCERS.insert(0, ("old.json", "experiments/s.py"))
     try:
