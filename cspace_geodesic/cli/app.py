@@ -1,7 +1,7 @@
 """The ``cspace-geodesic`` command line: train and query fields, sample and check robots, plan,
-compare with OMPL, view plans, and import MoveIt scenes. One module per command group
-(field_commands.py, robot_commands.py, view_commands.py, moveit_commands.py); what they share is
-in common.py."""
+compare with OMPL, refine from failures, view plans, and import MoveIt scenes. One module per
+command group (field_commands.py, robot_commands.py, learn_commands.py, view_commands.py,
+moveit_commands.py); what they share is in common.py."""
 
 from __future__ import annotations
 
@@ -10,7 +10,13 @@ import logging
 import sys
 from collections.abc import Callable
 
-from cspace_geodesic.cli import field_commands, moveit_commands, robot_commands, view_commands
+from cspace_geodesic.cli import (
+    field_commands,
+    learn_commands,
+    moveit_commands,
+    robot_commands,
+    view_commands,
+)
 from cspace_geodesic.cli.common import join_point_options, protect_negative_positionals
 from cspace_geodesic.core.errors import InputError
 
@@ -18,6 +24,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int | None]] = {
     "train": field_commands.command_train, "query": field_commands.command_query,
     "sample": robot_commands.command_sample, "check": robot_commands.command_check,
     "plan": robot_commands.command_plan, "compare": robot_commands.command_compare,
+    "refine": learn_commands.command_refine,
     "view": view_commands.command_view, "import-moveit": moveit_commands.command_import_moveit,
 }
 """Subcommand -> the function that runs it (its exit status; None means 0)."""
@@ -31,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     field_commands.add_query_parser(sub)
     robot_commands.add_sample_parser(sub)
     robot_commands.add_plan_parser(sub)
+    learn_commands.add_refine_parser(sub)
     robot_commands.add_compare_parser(sub)
     robot_commands.add_check_parser(sub)
     view_commands.add_view_parser(sub)

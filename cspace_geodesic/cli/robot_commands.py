@@ -11,6 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from cspace_geodesic.cli.common import parse_configuration, remove_checkpoint
+from cspace_geodesic.cli.learn_commands import (
+    add_learn_arguments,
+    check_learn_flags,
+    learn_from_plan,
+)
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.endpoints import check_endpoint
@@ -50,6 +55,7 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                     help="build the robot from this config (refused unless it is the free space "
                          "the field was trained for)")
     pl.add_argument("--out", type=Path, default=None, help="output .npz (default DIR/path.npz)")
+    add_learn_arguments(pl)
 
 
 def add_compare_parser(sub: argparse._SubParsersAction) -> None:
@@ -223,16 +229,20 @@ def refined_run(run, train: TrainConfig, config, descent=None, progress: bool = 
 
 
 def command_plan(args: argparse.Namespace) -> int:
-    """``cspace-geodesic plan DIR --start q [--goal q] [--hybrid]``."""
+    """``cspace-geodesic plan DIR --start q [--goal q] [--hybrid [--learn]]``."""
     from cspace_geodesic.planning.planner import NeuralPlanner
     from cspace_geodesic.training.robot import load_robot_field
+    from cspace_geodesic.training.run_folder import load_run_folder
 
-    field = load_robot_field(args.directory, args.robot)
+    check_learn_flags(args)
+    run = load_run_folder(args.directory, args.robot) if args.learn else None
+    field = run.field if run is not None else load_robot_field(args.directory, args.robot)
     robot = field.domain.robot
     start = parse_configuration(args.start, robot, "--start")
     goal = parse_configuration(args.goal, robot, "--goal") if args.goal else None
     planner = NeuralPlanner(field)
-    result = planner.plan_hybrid(start, goal) if args.hybrid else planner.plan(start, goal)
+    raw = planner.plan(start, goal)
+    result = planner.plan_hybrid(start, goal, raw=raw) if args.hybrid else raw
     out = args.out or args.directory / "path.npz"
 
     def _write(tmp: Path) -> None:
@@ -252,6 +262,8 @@ def command_plan(args: argparse.Namespace) -> int:
         print(f"{what} after descent failed ({result.descent_failure.value}): "
               f"{result.repair_seconds:.3f} s")
     print(f"path -> {out}")
+    if run is not None:
+        learn_from_plan(args, run, raw, result)
     return 0 if result.success else 1
 
 

@@ -8,6 +8,10 @@ from the goal); the field is then fine-tuned from its current weights for ``iter
 old data plus the new. The paths come from the same shortest-path tree, so they agree with
 each other and with the roadmap data paths where they meet; no point of a failed descent
 becomes a boundary point (that naive leak mining made raw success worse: issue 15).
+
+``learn_from_path`` is the same for one path (``plan --hybrid --learn``: the part of a hybrid
+plan its repair planned, ``repair_segment``): labelled, added, fine-tuned for a few hundred
+iterations.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.planning.results import DescentConfig, PlanResult
 from cspace_geodesic.training.trainer import train_field
 
 
@@ -58,7 +62,7 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
     """``field`` refined on ``training_domain`` (the banked domain it was trained on, so the
     physics points are the same) from ``data`` plus the paths from its failed starts. Returns
     the refined field (on ``field.domain``), all data, and per round {starts, failed, paths,
-    points, raw_success}."""
+    points, raw_success, iterations (of its fine-tuning, 0 when it found no path), seed}."""
     goal = field.goal
     planner = NeuralPlanner(field, descent)
     repair = planner.roadmap_repair(goal)
@@ -73,12 +77,53 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
         data = Dataset.concatenate([data, *labelled], data.points.shape[1])
         rounds.append({"round": k, "starts": len(starts), "failed": len(failed),
                        "paths": len(paths), "points": int(sum(len(d) for d in labelled)),
-                       "raw_success": float(np.mean([r.success for r in raw]))})
+                       "raw_success": float(np.mean([r.success for r in raw])),
+                       "iterations": config.iterations if paths else 0, "seed": config.seed})
         if not paths:
             break
-        tune = train.replace(min_iterations=config.iterations, max_iterations=config.iterations)
-        tuned, _ = train_field(training_domain, goal, FixedData(data), tune, progress=progress,
-                               initial=field.model)
-        field = Field(model=tuned.model, domain=field.domain, goal=goal, config=field.config)
+        field = fine_tune(field, training_domain, data, train, config.iterations, progress)
         planner = NeuralPlanner(field, descent, repairs=planner)  # the roadmap carries over
     return field, data, rounds
+
+
+def fine_tune(field: Field, training_domain: Domain, data: Dataset, train: TrainConfig,
+              iterations: int, progress: bool = True) -> Field:
+    """``field`` trained on for exactly ``iterations`` from its own weights (``train``'s
+    losses, batches and seed) on ``training_domain`` and ``data``; on ``field.domain``."""
+    tune = train.replace(min_iterations=iterations, max_iterations=iterations)
+    tuned, _ = train_field(training_domain, field.goal, FixedData(data), tune,
+                           progress=progress, initial=field.model)
+    return Field(model=tuned.model, domain=field.domain, goal=field.goal, config=field.config)
+
+
+LEARN_ITERATIONS = 300
+"""Fine-tuning iterations after learning one repaired path (``plan --hybrid --learn``)."""
+
+
+def repair_segment(raw: PlanResult, hybrid: PlanResult) -> np.ndarray | None:
+    """The part of ``hybrid`` (``plan_hybrid`` given ``raw``) that its repair planned: from the
+    descent's last certified configuration to the goal, [K, dof]; None when the descent
+    succeeded (nothing was repaired) or the repair failed."""
+    if not (hybrid.success and hybrid.repaired):
+        return None
+    k = len(raw.path) - 1
+    if not np.array_equal(hybrid.path[:k + 1], raw.path):
+        raise ValueError("the hybrid plan does not continue this raw descent")
+    return hybrid.path[k:]
+
+
+def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: np.ndarray,
+                    train: TrainConfig, iterations: int = LEARN_ITERATIONS,
+                    spacing: float = 0.05, progress: bool = True) -> tuple[Field, Dataset, int]:
+    """``path`` [K, dof] (a certified path to the field's goal, e.g. a repair) labelled every
+    ``spacing`` rad (``label_path``) and added to ``data``, then ``field`` fine-tuned from its
+    weights for ``iterations`` on all of it. Returns the field, all data and the new points."""
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise InputError(f"fine-tuning iterations must be an integer >= 1, got {iterations!r}")
+    if not np.allclose(path[-1], field.goal, atol=1e-6):
+        raise InputError(f"the path ends at {np.round(path[-1], 4).tolist()}, not at the "
+                         f"field's goal {np.round(field.goal, 4).tolist()}")
+    labelled = label_path(path, spacing)
+    data = Dataset.concatenate([data, labelled], field.dim)
+    return fine_tune(field, training_domain, data, train, iterations, progress), data, \
+        len(labelled)

@@ -159,6 +159,26 @@ def with_default_levers(domain: CSpaceDomain, config: RobotDataConfig) -> RobotD
     return replace(config, region=region, shell=shell_paths_config(40, config.data.seed))
 
 
+def training_domain(domain: CSpaceDomain, config: RobotDataConfig, goal: np.ndarray,
+                    cache_dir: str | Path | None = None, progress: bool = True) -> BankedDomain:
+    """The banked domain a run of ``config`` trains on toward ``goal`` [dof]: its uniform bank,
+    the goal-region banks (``config.region``) with their shares, both shrunk by
+    ``config.margin``, limit-face Soner points or not; from the cache, else built (the same
+    for the same config and seeds)."""
+    bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
+                               cache_dir, progress=progress)
+    regions: list[tuple[SampleBank, float]] = []
+    if config.region is not None:
+        share = config.region.share / len(config.region.radii)
+        regions = [(b, share) for b in goal_region_banks(domain, goal, config.region,
+                                                          config.bank_seed, cache_dir, progress)]
+    if config.margin is not None:
+        bank = shrink_bank(domain, bank, goal, config.margin, progress)
+        regions = [(shrink_bank(domain, b, goal, config.margin, progress), s)
+                   for b, s in regions]
+    return BankedDomain(domain, bank, regions, obstacles_only=not config.limit_soner)
+
+
 def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,
                 goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
                 cache_dir: str | Path | None = None, progress: bool = True,
@@ -173,17 +193,7 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
         raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
                          "not all-pairs")
     t0 = time.perf_counter()
-    bank = load_or_create_bank(domain, config.n_free, config.n_boundary, config.bank_seed,
-                               cache_dir, progress=progress)
-    regions: list[tuple[SampleBank, float]] = []
-    if config.region is not None:
-        share = config.region.share / len(config.region.radii)
-        regions = [(b, share) for b in goal_region_banks(domain, goal, config.region,
-                                                          config.bank_seed, cache_dir, progress)]
-    if config.margin is not None:
-        bank = shrink_bank(domain, bank, goal, config.margin, progress)
-        regions = [(shrink_bank(domain, b, goal, config.margin, progress), s)
-                   for b, s in regions]
+    banked = training_domain(domain, config, goal, cache_dir, progress)
     t1 = time.perf_counter()
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
@@ -199,13 +209,12 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     t2 = time.perf_counter()
     noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
-    banked = BankedDomain(domain, bank, regions, obstacles_only=not config.limit_soner)
     field, result = train_field(banked, goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,
                                 resume=resume)
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
-    return RobotRun(field, result, data, bank, domain_hash(domain),
+    return RobotRun(field, result, data, banked.bank, domain_hash(domain),
                     {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked)
 
 
