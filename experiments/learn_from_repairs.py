@@ -16,6 +16,8 @@ fixed ``--iterations``; banks and data from the cache), then, each from that sam
   and whose repair succeeded is learned before the next is planned (``learn_from_path`` on
   ``repair_segment``, ``--learn-iterations`` of fine-tuning: what ``plan --hybrid --learn``
   does); held-out success after every ``--every`` learned repairs;
+- **trained on** (the control): as many fine-tuning iterations as learn spent, on the old data
+  only: what the iterations alone do;
 - **refine**: ``refine_field`` with one round of the same starts and as many fine-tuning
   iterations as learn spent in all (learned repairs × ``--learn-iterations``);
 - **refine, defaults** (``--refine-default``): ``refine DIR``'s defaults (3 rounds of 100
@@ -44,6 +46,7 @@ from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import (
     RefineConfig,
+    fine_tune,
     learn_from_path,
     refine_field,
     repair_segment,
@@ -202,6 +205,16 @@ def main(argv: list[str] | None = None) -> None:
         print(f"[{domain.name}] learn ({label}): held-out raw {100 * success:.0f}%",
               flush=True)
     learn = learns[args.labels[0]]
+    if learn["iterations"]:  # the control: as many iterations, no new data
+        t0 = time.perf_counter()
+        field = fine_tune(run.field, run.training_domain, run.data.dataset, run.field.config,
+                          learn["iterations"], progress=False)
+        success = held_out(field, queries)
+        print(f"[{domain.name}] trained on, no new data: held-out raw {100 * success:.0f}%",
+              flush=True)
+        rows.append({"name": "trained on without new data, the same iterations",
+                     "iterations": learn["iterations"], "paths": 0, "points": 0,
+                     "held_out_raw_success": success, "seconds": time.perf_counter() - t0})
     budgets = []
     if learn["iterations"]:
         budgets.append(("refine: 1 round of the same starts, the same iterations",

@@ -9,9 +9,16 @@ import torch
 from robot_fixtures import CACHE_DIR, SMALL_RUN, robot_domain
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.goal_paths import label_path
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.field.config import TrainConfig
-from cspace_geodesic.planning.refine import RefineConfig, refine_field
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.refine import (
+    RefineConfig,
+    learn_from_path,
+    refine_field,
+    repair_segment,
+)
 from cspace_geodesic.training.robot import train_robot
 from cspace_geodesic.training.trainer import train_field
 
@@ -59,3 +66,31 @@ def test_bad_refine_config():
         RefineConfig(rounds=0)
     with pytest.raises(InputError, match="spacing"):
         RefineConfig(spacing=0)
+
+
+def test_repair_segment_is_the_repaired_part(weak_run):
+    planner = NeuralPlanner(weak_run.field)
+    start = np.array(weak_run.field.domain.robot.config.named("straight_right"))
+    raw = planner.plan(start)
+    hybrid = planner.plan_hybrid(start, raw=raw)
+    assert not raw.success and hybrid.success and hybrid.repaired
+    segment = repair_segment(raw, hybrid)
+    np.testing.assert_array_equal(segment[0], raw.path[-1])
+    np.testing.assert_array_equal(segment[-1], weak_run.field.goal)
+    assert len(raw.path) + len(segment) - 1 == len(hybrid.path)
+    assert repair_segment(raw, raw) is None  # nothing repaired
+    other = planner.plan(np.array([2.3, -0.5]))
+    with pytest.raises(ValueError, match="does not continue"):
+        repair_segment(other, hybrid)
+
+
+def test_learn_from_path_refuses_bad_input(weak_run):
+    field, domain, data = weak_run.field, weak_run.training_domain, weak_run.data.dataset
+    path = np.array([[0.0, 0.0], field.goal])
+    with pytest.raises(InputError, match="iterations must be an integer >= 1"):
+        learn_from_path(field, domain, data, path, TrainConfig(), 0)
+    with pytest.raises(InputError, match="not at the field's goal"):
+        learn_from_path(field, domain, data, path[::-1], TrainConfig(), 1)
+    tuned, more, n = learn_from_path(field, domain, data, path, TrainConfig(seed=0), 1,
+                                     progress=False)
+    assert n == len(label_path(path, 0.05)) and len(more) == len(data) + n
