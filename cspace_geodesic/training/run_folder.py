@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.dataclass_json import dataclass_from_json
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.core.toml_fields import dataclass_from_json
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.samples.banked_domain import BankedDomain

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from robot_fixtures import CACHE_DIR, SMALL_RUN, robot_domain
 
+from cspace_geodesic.core.dataclass_json import dataclass_from_json
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.core.toml_fields import dataclass_from_json
 from cspace_geodesic.data.goal_paths import shell_paths_config
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
