@@ -129,6 +129,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "of its distance over free configurations")
     p.add_argument("--taper", type=float, default=0.5,
                    help="distance from the goal over which the margin tapers (rad)")
+    p.add_argument("--method", default="soner",
+                   help="field method (TrainConfig.method): soner (the paper's factorisation) "
+                        "or additive (field/additive_model.py)")
     p.add_argument("--data-weight", type=float, default=10.0,
                    help="data loss weight of the 'dataweight' lever")
     p.add_argument("--refine-rounds", type=int, default=3,
@@ -180,7 +183,8 @@ def lever_configs(args: argparse.Namespace, lever: str
         config = replace(config, limit_soner=False)
     train = TrainConfig(seed=args.train_seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0,
-                        weight_data=args.data_weight if "dataweight" in parts else 1.0)
+                        weight_data=args.data_weight if "dataweight" in parts else 1.0,
+                        method=args.method)
     return config, train, DescentConfig(project_limits="project" in parts)
 
 

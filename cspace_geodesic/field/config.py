@@ -51,7 +51,8 @@ class TrainConfig:
     farthest-point placement from the goal)."""
     method: str = "soner"
     """How the boundary is encoded, a name in field/methods.py's METHODS: 'soner' (the Soner
-    condition, the paper's field) or 'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*,
+    condition, the paper's field), 'additive' (the same with d = r + (1 − exp(−r/ℓ))τ,
+    field/additive_model.py) or 'speed' (the NTField speed-model baseline: ‖∇T‖ = 1/S*,
     no Soner term)."""
     speed_s_const: float = 1.0
     """Speed model: s_const of S* = s_const / d_max · clip(obstacle distance, d_min, d_max)."""

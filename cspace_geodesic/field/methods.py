@@ -15,6 +15,7 @@ from typing import Protocol
 import torch
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.field.additive_model import AdditiveModel, additive_from_tau
 from cspace_geodesic.field.losses import TrainingBatch, eikonal_loss, soner_loss
 from cspace_geodesic.field.model import GeodesicModel, soner_from_tau
 from cspace_geodesic.field.speed_model import SpeedModel, speed_eikonal_loss, speed_from_tau
@@ -95,6 +96,9 @@ def _speed_terms(fields: Fields, batch: TrainingBatch, config: LossWeights
 METHODS: dict[str, FieldMethod] = {m.name: m for m in (
     FieldMethod("soner", "the Soner boundary condition (the paper's field)", GeodesicModel,
                 soner_from_tau, uses_speed=False, physics_terms=_soner_terms),
+    FieldMethod("additive", "the Soner boundary condition with the additive factorisation "
+                "d = r + (1 − exp(−r/ℓ))τ (field/additive_model.py)", AdditiveModel,
+                additive_from_tau, uses_speed=False, physics_terms=_soner_terms),
     FieldMethod("speed", "the NTField speed-model baseline: ‖∇T‖ = 1/S*, no Soner term",
                 SpeedModel, speed_from_tau, uses_speed=True, physics_terms=_speed_terms),
 )}

@@ -29,19 +29,19 @@ def plain(monkeypatch) -> FieldMethod:
 
 
 def test_registry_lists_the_methods_and_their_steps() -> None:
-    assert sorted(METHODS) == ["soner", "speed"]
+    assert sorted(METHODS) == ["additive", "soner", "speed"]
     for name, method in METHODS.items():
         assert method.name == name and field_method(name) is method
-        assert method.training_steps == TRAINING_STEPS  # both have a closed form
+        assert method.training_steps == TRAINING_STEPS  # all have a closed form
     assert METHODS["speed"].uses_speed and not METHODS["soner"].uses_speed
 
 
 def test_unknown_method_names_the_choices() -> None:
-    with pytest.raises(InputError, match=r"'method' must be one of \['soner', 'speed'\], "
-                                         r"got 'ntfield'"):
+    with pytest.raises(InputError, match=r"'method' must be one of \['additive', 'soner', "
+                                         r"'speed'\], got 'ntfield'"):
         TrainConfig(method="ntfield")
     with pytest.raises(InputError, match=r"unknown field method 'ntfield'; expected one of "
-                                         r"\['soner', 'speed'\]"):
+                                         r"\['additive', 'soner', 'speed'\]"):
         field_method("ntfield")
 
 
@@ -54,7 +54,7 @@ def test_unknown_step_names_the_choices() -> None:
 
 def test_a_registered_method_without_closed_form_refuses_it(plain) -> None:
     assert plain.training_steps == ("autograd",)
-    with pytest.raises(InputError, match=r"\['plain', 'soner', 'speed'\]"):
+    with pytest.raises(InputError, match=r"\['additive', 'plain', 'soner', 'speed'\]"):
         TrainConfig(method="ntfield")  # the choices come from the registry
     for step in ("closed_form", "compiled"):
         with pytest.raises(InputError, match=rf"'training_step' must be one of \['autograd'\] "
@@ -83,7 +83,7 @@ def test_a_model_of_no_registered_method_is_refused() -> None:
 
     x = torch.zeros(1, 2)
     with pytest.raises(InputError, match=r"Stray is no registered field method; expected one "
-                                         r"of \['GeodesicModel', 'SpeedModel'\]"):
+                                         r"of \['GeodesicModel', 'AdditiveModel', 'SpeedModel'\]"):
         distance_and_gradient(Stray(BOUNDS), x, x, "autograd")
 
 
