@@ -27,6 +27,7 @@ and graph overhead around them (experiments/bench_train.py measures it). Without
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Mapping
 
 import torch
@@ -153,9 +154,29 @@ def mlp_value_and_gradient(mlp: ResMLP, z: torch.Tensor) -> tuple[torch.Tensor, 
     params = mlp_parameters(mlp)
     if torch.is_grad_enabled() and any(q.requires_grad for q in params):
         return _ValueAndInputGradient.apply(z.detach(), *params)
-    value, grad_z, _ = _forward(z.detach(), tuple(q.detach().to(z.dtype) for q in params),
+    value, grad_z, _ = _forward(z.detach(), inference_parameters(mlp, params, z.dtype),
                                 keep=False)
     return value, grad_z
+
+
+_INFERENCE: weakref.WeakKeyDictionary[ResMLP, tuple[tuple, tuple[torch.Tensor, ...]]] = (
+    weakref.WeakKeyDictionary())
+
+
+def inference_parameters(mlp: ResMLP, params: list[torch.Tensor], dtype: torch.dtype
+                         ) -> tuple[torch.Tensor, ...]:
+    """``params`` (``mlp_parameters(mlp)``) detached and converted to ``dtype``, cached per
+    module: a planner's descent asks a small batch ~100 times a query and the conversion was a
+    tenth of each call. The cache is keyed on every parameter's identity, storage and version
+    counter (``_version``, bumped by every in-place change: an optimiser step, ``copy_``,
+    ``load_state_dict``), so weights changed in place since are converted again."""
+    key = (dtype, *((id(q), q.data_ptr(), q._version) for q in params))
+    hit = _INFERENCE.get(mlp)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    converted = tuple(q.detach().to(dtype) for q in params)  # views when already ``dtype``
+    _INFERENCE[mlp] = (key, converted)
+    return converted
 
 
 def symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor

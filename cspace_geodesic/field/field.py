@@ -66,11 +66,16 @@ class Field:
         which is what lets the batched planner repeat the sequential one."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
-        device = next(self.model.parameters()).device
+        device = self.model.center.device
         closed = method_of(self.model).from_tau is not None
         step = "closed_form" if closed else "autograd"
         dtype = torch.float64 if float64 and closed else torch.float32
-        y_t = torch.tensor(y, dtype=dtype, device=device)
+        y_t = torch.as_tensor(np.asarray(y, dtype=np.float64), dtype=dtype, device=device)
+        if len(x) <= batch:  # one chunk (the descent's calls): no copies into preallocated arrays
+            xs = torch.as_tensor(x, dtype=dtype, device=device)
+            with torch.no_grad():
+                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs), step)
+            return d.detach().cpu().double().numpy(), g.detach().cpu().double().numpy()
         dist, grad = np.empty(len(x)), np.empty_like(x)
         for s in range(0, len(x), batch):
             xs = torch.as_tensor(x[s:s + batch], dtype=dtype, device=device)

@@ -126,3 +126,34 @@ def test_trainer_closed_form_and_autograd_train_the_same_field(domains):
         assert rc.final_terms[k] == pytest.approx(ra.final_terms[k], rel=1e-3, abs=1e-6)
     pts = d.sample_interior(50, np.random.default_rng(5))
     np.testing.assert_allclose(fc.distance(pts), fa.distance(pts), rtol=1e-3, atol=1e-4)
+
+
+def test_inference_weights_follow_in_place_changes():
+    """Queries without grad use cached float64 copies of float32 weights; an optimiser step,
+    ``copy_`` or ``load_state_dict`` in place must not leave them stale."""
+    model = make(dtype=torch.float32)
+    x = torch.rand(5, 2, dtype=torch.float64)
+    y = torch.zeros(5, 2, dtype=torch.float64)
+
+    def fresh() -> torch.Tensor:  # the same float64 evaluation, from a new module (no cache)
+        other = make(dtype=torch.float32)
+        other.load_state_dict(model.state_dict())
+        with torch.no_grad():
+            return distance_and_gradient(other, x, y)[0]
+
+    with torch.no_grad():
+        before = distance_and_gradient(model, x, y)[0]
+    torch.testing.assert_close(before, fresh(), rtol=0, atol=0)
+    opt = torch.optim.SGD(model.parameters(), lr=0.1)
+    distance_and_gradient(model, x.float(), y.float())[0].sum().backward()
+    opt.step()
+    with torch.no_grad():
+        after_step = distance_and_gradient(model, x, y)[0]
+        assert not torch.equal(after_step, before)
+        torch.testing.assert_close(after_step, fresh(), rtol=0, atol=0)
+        model.f.head.bias.copy_(model.f.head.bias + 1.0)
+        torch.testing.assert_close(distance_and_gradient(model, x, y)[0], fresh(), rtol=0,
+                                   atol=0)
+        model.load_state_dict(make(dtype=torch.float32, seed=3).state_dict())
+        torch.testing.assert_close(distance_and_gradient(model, x, y)[0], fresh(), rtol=0,
+                                   atol=0)
