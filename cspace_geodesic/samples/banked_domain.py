@@ -86,6 +86,9 @@ class BankedDomain(Domain):
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.prove_segments(a, b)
 
+    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.inner.prove_segments_fast(a, b)
+
     def why_not_free(self, q: np.ndarray) -> str | None:
         return self.inner.why_not_free(q)
 
