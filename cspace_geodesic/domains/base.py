@@ -115,32 +115,49 @@ def rejection_sample(
 
 
 def sampled_segment_valid(domain: Domain, a: np.ndarray, b: np.ndarray,
-                          spacing: float) -> np.ndarray:
+                          spacing: float, screen: int = 1) -> np.ndarray:
     """Whether each segment a[i] → b[i] ([N, dim] each) is in ``domain`` at points at most
     ``spacing`` apart, both ends included (``domain.contains``); bool [N]. The segments go to
-    ``contains`` in groups of at most ``domain.chunk_size`` points (a longer segment alone)."""
+    ``contains`` in groups of at most ``domain.chunk_size`` points (a longer segment alone).
+
+    ``screen`` > 1 checks the same points in two passes: first every ``screen``-th point of
+    each segment (and its end), then the others of the segments still free. The answer is the
+    same (a subset of the same points, a colliding one refuses the segment either way); the
+    colliding segments, most of a planner's trial segments, cost a fraction of their points."""
     a = as_points(a, domain.dim, "segment starts")
     b = as_points(b, domain.dim, "segment ends")
     if a.shape != b.shape:
         raise InputError(f"segment starts {list(a.shape)} and ends {list(b.shape)} differ")
+    if screen < 1:
+        raise InputError(f"segment check screen must be >= 1, got {screen}")
     if len(a) == 0:
         return np.ones(0, dtype=bool)
     steps = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / spacing)).astype(np.int64)
     out = np.empty(len(a), dtype=bool)
     for g in weighted_groups(steps + 1, check_chunk(domain.chunk_size)):
-        out[g] = _segments_free_at_points(domain, a[g], b[g], steps[g])
+        out[g] = _segments_free_at_points(domain, a[g], b[g], steps[g], screen)
     return out
 
 
 def _segments_free_at_points(domain: Domain, a: np.ndarray, b: np.ndarray,
-                             steps: np.ndarray) -> np.ndarray:
+                             steps: np.ndarray, screen: int = 1) -> np.ndarray:
     """Segment i checked at the steps[i] + 1 points i·(1/steps[i]) of the way, the last
-    exactly at b (``np.linspace``'s points); bool [N]."""
+    exactly at b (``np.linspace``'s points), every ``screen``-th first; bool [N]."""
     counts = steps + 1
     seg = np.repeat(np.arange(len(a)), counts)
     local = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts)
     frac = local * (1.0 / steps[seg])
-    frac[np.cumsum(counts) - 1] = 1.0
+    last = np.cumsum(counts) - 1
+    frac[last] = 1.0
     pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
-    free = domain.contains(pts)
-    return np.bincount(seg[~free], minlength=len(a)) == 0
+    if screen == 1:
+        free = domain.contains(pts)
+        return np.bincount(seg[~free], minlength=len(a)) == 0
+    coarse = local % screen == 0
+    coarse[last] = True
+    ok = np.ones(len(a), dtype=bool)
+    for part in (coarse, ~coarse):
+        rows = np.flatnonzero(part & ok[seg])
+        if len(rows):
+            ok[seg[rows[~domain.contains(pts[rows])]]] = False
+    return ok

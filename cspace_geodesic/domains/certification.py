@@ -27,14 +27,30 @@ import numpy as np
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.base import Domain, sampled_segment_valid
 
+POINT_SCREEN = 4
+"""Certification checks every ``POINT_SCREEN``-th point of a segment first (``screen`` of
+``sampled_segment_valid``): the same answers, and a colliding segment costs a fraction of its
+points."""
+
 
 def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int = 4,
-                     prove: bool = False) -> np.ndarray:
+                     prove: bool = False, screen: int = POINT_SCREEN) -> np.ndarray:
     """Whether each segment a[i] → b[i] (both [N, dim]) is free when checked at points at most
     ``domain.resolution / subdivision`` apart (an exact domain: by its ``segment_valid``) and,
     with ``prove``, proven free by ``domain.prove_segments``; bool [N]. With ``prove``, the
     segments ``domain.prove_segments_fast`` proves are accepted first, without those checks
-    (they could only pass them: the two levels of robots, docs/sphere-geometry.md)."""
+    (they could only pass them: the two levels of robots, docs/sphere-geometry.md). ``screen``:
+    below the Domain's resolution, every ``screen``-th point is checked first (the same
+    answers; at ``subdivision=1`` the Domain's ``segment_valid`` decides how)."""
+    return _certify(domain, a, b, subdivision, prove, screen)
+
+
+def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, prove: bool,
+             screen: int, paths: np.ndarray | None = None) -> np.ndarray:
+    """``certify_segments``; with ``paths`` (int [N]: segment i belongs to path ``paths[i]``,
+    a path's segments in order) only each path's first refused segment is sought: segments
+    after a path's first one refused by the points are refused without their proof (the first
+    refused segment of every path is the one ``certify_segments`` gives)."""
     if subdivision < 1:
         raise InputError(f"certification subdivision must be >= 1, got {subdivision}")
     resolution = domain.resolution
@@ -49,43 +65,49 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
     if resolution is None or subdivision == 1:
         ok[rest] = domain.segment_valid(a[rest], b[rest])
     else:
-        ok[rest] = sampled_segment_valid(domain, a[rest], b[rest], resolution / subdivision)
+        ok[rest] = sampled_segment_valid(domain, a[rest], b[rest], resolution / subdivision,
+                                         screen)
     check = rest & ok
+    if paths is not None and check.any():
+        index = np.arange(len(a))
+        refused = np.flatnonzero(rest & ~ok)
+        first = np.full(int(paths.max()) + 1, len(a))
+        np.minimum.at(first, paths[refused], refused)
+        later = index > first[paths]
+        check &= ~later
+        ok[rest & later] = False
     if prove and check.any():
         ok[check] = domain.prove_segments(a[check], b[check])
     return ok
 
 
-def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False,
-                     screen: int = 8) -> np.ndarray:
-    """``certify_segments`` at the Domain's own resolution (``subdivision=1``), after a coarse
-    pass at ``screen`` times the resolution that rejects most colliding segments at a fraction
-    of the cost (the planners' many trial segments mostly collide). Accepts exactly what
-    ``certify_segments(domain, a, b, 1, prove)`` accepts; bool [N]."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    if domain.resolution is None or len(a) == 0 or screen <= 1:
-        return certify_segments(domain, a, b, 1, prove)
-    ok = sampled_segment_valid(domain, a, b, domain.resolution * screen)
-    if ok.any():
-        ok[ok] = certify_segments(domain, a[ok], b[ok], 1, prove)
-    return ok
+def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False
+                     ) -> np.ndarray:
+    """``certify_segments`` at the Domain's own resolution (``subdivision=1``: its
+    ``segment_valid``, which for a robot checks every ``segment_screen``-th point first and
+    refuses most colliding segments at a fraction of the cost; the planners' many trial
+    segments mostly collide); bool [N]."""
+    return certify_segments(domain, a, b, 1, prove)
 
 
 def first_invalid_segment(domain: Domain, path: np.ndarray, subdivision: int = 4,
                           prove: bool = False) -> int | None:
     """Index of the first segment of ``path`` [K, dim] (segment i: waypoint i → i + 1) that
-    ``certify_segments`` rejects, or None when every segment is certified (K <= 1 included)."""
+    ``certify_segments`` rejects, or None when every segment is certified (K <= 1 included).
+    Segments after the first one the points refuse are not proven (they cannot be first)."""
     path = np.asarray(path, dtype=np.float64)
     if len(path) < 2:
         return None
-    bad = np.flatnonzero(~certify_segments(domain, path[:-1], path[1:], subdivision, prove))
+    ok = _certify(domain, path[:-1], path[1:], subdivision, prove, POINT_SCREEN,
+                  np.zeros(len(path) - 1, dtype=np.int64))
+    bad = np.flatnonzero(~ok)
     return int(bad[0]) if len(bad) else None
 
 
 def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 32,
                            subdivision: int = 4, prove: bool = False) -> list[int | None]:
     """``first_invalid_segment`` of each path [K_p, dim], checking ``wave`` segments of every
-    unresolved path per ``certify_segments`` call (all paths together) and a path no further
+    unresolved path per certification call (all paths together) and a path no further
     than its first rejected segment. Certification answers per segment, so the indices are the
     ones ``first_invalid_segment`` gives path by path."""
     if wave < 1:
@@ -97,7 +119,8 @@ def first_invalid_segments(domain: Domain, paths: list[np.ndarray], wave: int = 
         parts = [(k, paths[k][offset:offset + wave + 1]) for k in todo]
         a = np.concatenate([p[:-1] for _, p in parts])
         b = np.concatenate([p[1:] for _, p in parts])
-        ok = certify_segments(domain, a, b, subdivision, prove)
+        owner = np.repeat(np.arange(len(parts)), [len(p) - 1 for _, p in parts])
+        ok = _certify(domain, a, b, subdivision, prove, POINT_SCREEN, owner)
         at, nxt = 0, []
         for k, p in parts:
             seg = ok[at:at + len(p) - 1]

@@ -24,6 +24,10 @@ from cspace_geodesic.robot.description import load_robot_description, robot_desc
 from cspace_geodesic.robot.resources import ERD_PREFIX
 from cspace_geodesic.robot.segment_proof import prove_segments_free
 
+SEGMENT_SCREEN = 8
+"""``CSpaceDomain.segment_screen``'s default: OMPL's motions, the roadmap's edges and the
+shortcuts are checked at every 8th point first (at 0.01 rad, 0.08 rad apart)."""
+
 FAST_HALVINGS = 16
 """Midpoints per segment ``prove_segments_fast`` may add before it leaves a segment to the full
 certification."""
@@ -61,6 +65,9 @@ class CSpaceDomain(Domain):
         self.config_path = config_path
         self.last_boundary_on_limits = np.zeros(0, dtype=bool)
         """For the last ``sample_boundary`` call: which points lie on a joint-limit face."""
+        self.segment_screen = SEGMENT_SCREEN
+        """``segment_valid`` checks every ``segment_screen``-th point of a segment first, then
+        the others of the segments still free (the same answers; 1: all at once)."""
 
     @classmethod
     def from_toml(cls, path: str | Path, **kwargs: Any) -> CSpaceDomain:
@@ -256,8 +263,9 @@ class CSpaceDomain(Domain):
         return self.robot.why_not_free(q)
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Each segment checked at points at most ``resolution`` apart (endpoints included)."""
-        return sampled_segment_valid(self, a, b, self.resolution)
+        """Each segment checked at points at most ``resolution`` apart (endpoints included),
+        every ``segment_screen``-th first."""
+        return sampled_segment_valid(self, a, b, self.resolution, self.segment_screen)
 
 
 def _config_dir(meta: dict[str, Any], folder: Path | None, where: str) -> Path:

@@ -206,3 +206,37 @@ def test_a_domain_that_does_not_say_what_it_certifies_cannot_be_built() -> None:
     for cls in (NoResolution, NoProof):
         with pytest.raises(TypeError, match="abstract"):
             cls()
+
+
+def test_screened_points_and_first_refused_segment_are_the_unscreened_ones(planar2) -> None:
+    """Every ``screen``-th point first, then the others: the same answers as all points at
+    once; and the first refused segment of a path (which skips the proof of the segments
+    after the first one the points refuse) is the first False of ``certify_segments``."""
+    rng = np.random.default_rng(3)
+    a = planar2.sample_interior(200, rng)
+    b = np.clip(a + rng.normal(scale=0.3, size=a.shape), *planar2.bounds)
+    every = sampled_segment_valid(planar2, a, b, planar2.resolution / 4)
+    assert every.any() and not every.all()
+    for screen in (2, 4, 7, 1000):
+        np.testing.assert_array_equal(
+            sampled_segment_valid(planar2, a, b, planar2.resolution / 4, screen), every)
+        for prove in (False, True):
+            np.testing.assert_array_equal(certify_segments(planar2, a, b, 4, prove, screen),
+                                          certify_segments(planar2, a, b, 4, prove, 1))
+    with pytest.raises(InputError, match="screen"):
+        sampled_segment_valid(planar2, a, b, 0.01, 0)
+    at_resolution = planar2.segment_valid(a, b)  # segment_screen: every 8th point first
+    plain = CSpaceDomain(planar2.robot, resolution=planar2.resolution)
+    plain.segment_screen = 1
+    assert planar2.segment_screen > 1
+    np.testing.assert_array_equal(at_resolution, plain.segment_valid(a, b))
+    paths = [np.concatenate([a[k:k + 1], np.clip(a[k] + np.cumsum(
+        rng.normal(scale=0.08, size=(n, 2)), axis=0), *planar2.bounds)])
+        for k, n in enumerate((1, 5, 20, 40, 40, 60))]
+    expected = []
+    for p in paths:
+        bad = np.flatnonzero(~certify_segments(planar2, p[:-1], p[1:], 4, True, 1))
+        expected.append(int(bad[0]) if len(bad) else None)
+    assert any(e is None for e in expected) and any(e is not None and e > 0 for e in expected)
+    assert [first_invalid_segment(planar2, p, 4, True) for p in paths] == expected
+    assert first_invalid_segments(planar2, paths, 7, 4, True) == expected
