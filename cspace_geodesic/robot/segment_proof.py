@@ -66,24 +66,33 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     halvings = np.zeros(n_seg, dtype=np.int64)
     if n_seg == 0 or n_pair == 0:
         return Proof(free, 0, 0, 0)
-    q = np.concatenate([a, b])
+    # a path's consecutive segments share their ends (b[s] = a[s + 1]): one row of q for both
+    shared = np.zeros(n_seg, dtype=bool)
+    shared[:-1] = np.all(b[:-1] == a[1:], axis=1)
+    end_row = np.where(shared, np.arange(n_seg) + 1, n_seg + np.cumsum(~shared) - 1)
+    q = np.concatenate([a, b[~shared]])
     poses = collision.object_poses(q)
     bound = collision.pair_lower_bounds(poses)
     done = np.zeros_like(bound, dtype=bool)  # exact distance known
     refined = np.zeros_like(bound, dtype=bool)
     seg = np.repeat(np.arange(n_seg), n_pair)
     pair = np.tile(np.arange(n_pair), n_seg)
-    ia, ib = seg.copy(), seg + n_seg
+    ia, ib = seg.copy(), end_row[seg]
     n_dist = n_sphere = 0
+
+    def closing_of(ia: np.ndarray, ib: np.ndarray, pair: np.ndarray) -> np.ndarray:
+        """The most each pair's distance closes in along its piece (m), [E]."""
+        return (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
+
+    closing = closing_of(ia, ib, pair)  # filtered along with seg, pair, ia, ib
 
     def proven() -> np.ndarray:
         da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
-        closing = (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
         return (da > m) & (db > m) & (da + db > closing + 2 * m)
 
     while len(seg):
         keep = ~proven()
-        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        seg, pair, ia, ib, closing = seg[keep], pair[keep], ia[keep], ib[keep], closing[keep]
         ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
                          axis=0)
         if collision.two_level:  # covering spheres where the bounding volumes did not decide
@@ -97,7 +106,8 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
                 refined[fine[:, 0], fine[:, 1]] = True
                 n_sphere += len(fine)
                 keep = ~proven()
-                seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+                seg, pair, ia, ib, closing = (seg[keep], pair[keep], ia[keep], ib[keep],
+                                              closing[keep])
                 ends = np.unique(np.concatenate([np.stack([ia, pair], 1),
                                                  np.stack([ib, pair], 1)]), axis=0)
         # exact distances where the spheres did not decide
@@ -108,7 +118,8 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
             done[ends[:, 0], ends[:, 1]] = True
             n_dist += len(ends)
             keep = ~proven()
-            seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+            seg, pair, ia, ib, closing = (seg[keep], pair[keep], ia[keep], ib[keep],
+                                          closing[keep])
         # contact at an end, or too short to halve, or out of budget: unproven
         short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
         m = pair_margin[pair]
@@ -134,4 +145,5 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         refined = np.concatenate([refined, np.zeros((len(mid), n_pair), dtype=bool)])
         seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
         ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
+        closing = closing_of(ia, ib, pair)
     return Proof(free, len(q), n_dist, n_sphere)

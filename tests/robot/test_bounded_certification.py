@@ -167,3 +167,21 @@ def test_a_link_origin_is_refused(tmp_path) -> None:
                                        '[configurations]\nhome = [1.5]\n')
     with pytest.raises(InputError, match="link 'link1' has an <origin>"):
         CSpaceDomain.from_toml(tmp_path / "odd.toml")
+
+
+@pytest.mark.parametrize("exact", [True, False])
+def test_a_path_s_shared_ends_are_evaluated_once(exact) -> None:
+    """Consecutive segments of a path (b[s] = a[s + 1]) share the configuration of their common
+    end: the same proof as the segments given in another order, with fewer configurations."""
+    domain = robot_domain("planar2")
+    rng = np.random.default_rng(7)
+    path = np.clip(domain.sample_interior(1, rng) + np.cumsum(
+        rng.normal(scale=0.15, size=(60, 2)), axis=0), *domain.bounds)
+    a, b = path[:-1], path[1:]
+    col = domain.robot.collision
+    along = prove_segments_free(col, a, b, exact=exact)
+    order = rng.permutation(len(a))
+    shuffled = prove_segments_free(col, a[order], b[order], exact=exact)
+    np.testing.assert_array_equal(along.free[order], shuffled.free)
+    assert 0 < along.free.sum() < len(a)
+    assert along.configurations < shuffled.configurations
