@@ -81,13 +81,21 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     return ok
 
 
-def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False
-                     ) -> np.ndarray:
-    """``certify_segments`` at the Domain's own resolution (``subdivision=1``: its
-    ``segment_valid``, which for a robot checks every ``segment_screen``-th point first and
-    refuses most colliding segments at a fraction of the cost; the planners' many trial
-    segments mostly collide); bool [N]."""
-    return certify_segments(domain, a, b, 1, prove)
+def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False,
+                     screen: int = 8) -> np.ndarray:
+    """``certify_segments`` at the Domain's own resolution (``subdivision=1``), after a coarse
+    pass at points ``screen`` times the resolution apart that rejects most colliding segments
+    at a fraction of the cost (the planners' many trial segments mostly collide). The coarse
+    points are not all among the fine ones, so a segment colliding only at one of them is
+    refused too (it collides); everything accepted is accepted by
+    ``certify_segments(domain, a, b, 1, prove)``; bool [N]."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if domain.resolution is None or len(a) == 0 or screen <= 1:
+        return certify_segments(domain, a, b, 1, prove)
+    ok = sampled_segment_valid(domain, a, b, domain.resolution * screen)
+    if ok.any():
+        ok[ok] = certify_segments(domain, a[ok], b[ok], 1, prove)
+    return ok
 
 
 def first_invalid_segment(domain: Domain, path: np.ndarray, subdivision: int = 4,

@@ -80,11 +80,9 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     ia, ib = seg.copy(), end_row[seg]
     n_dist = n_sphere = 0
 
-    def closing_of(ia: np.ndarray, ib: np.ndarray, pair: np.ndarray) -> np.ndarray:
-        """The most each pair's distance closes in along its piece (m), [E]."""
-        return (np.abs(q[ib] - q[ia]) * rates[pair]).sum(axis=1)
-
-    closing = closing_of(ia, ib, pair)  # filtered along with seg, pair, ia, ib
+    # the most each pair's distance closes in along its piece (m), per entry; filtered along
+    # with seg, pair, ia, ib (a piece's |Δq| @ rates for all pairs at once)
+    closing = (np.abs(b - a) @ rates.T)[seg, pair]
 
     def proven() -> np.ndarray:
         da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
@@ -143,7 +141,10 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
         done = np.concatenate([done, np.zeros((len(mid), n_pair), dtype=bool)])
         refined = np.concatenate([refined, np.zeros((len(mid), n_pair), dtype=bool)])
+        halves_closing = np.abs(np.concatenate([mid - q[halves[:, 0]], q[halves[:, 1]] - mid])
+                                ) @ rates.T  # [2 × halves, P]: left pieces, then right
+        closing = np.concatenate([halves_closing[where, pair],
+                                  halves_closing[len(halves) + where, pair]])
         seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
         ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
-        closing = closing_of(ia, ib, pair)
     return Proof(free, len(q), n_dist, n_sphere)
