@@ -10,7 +10,8 @@ experiments/collision_reference.py) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
 certifies 4x finer and proves every segment free, domains/certification.py), the code the first
 comparison tables were made with. "old checker" is today's planner with the certification before
-issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py);
+issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py;
+for OMPL also ``segment_screen = 1``: every point of a motion at once, cspace.py);
 OMPL RRTConnect (the comparison's configuration) plans the first ``--ompl`` starts to the same
 goal with each checker, so the neural/RRTConnect time ratio is on the same checker. Sequential
 and batched plans are compared query by query; the time of descent and certification is
@@ -37,6 +38,7 @@ from collision_reference import fcl_broadphase_in_collision
 from cspace_geodesic.core.errors import as_points
 from cspace_geodesic.core.provenance import capture
 from cspace_geodesic.domains.certification import first_invalid_segment, first_invalid_segments
+from cspace_geodesic.domains.cspace import SEGMENT_SCREEN
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import descend_batch
 from cspace_geodesic.planning.planner import NeuralPlanner
@@ -111,11 +113,13 @@ def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     for i, s in enumerate(starts):
         for name in ("new", "old"):
             col.two_level = name == "new"
+            planner.domain.segment_screen = SEGMENT_SCREEN if name == "new" else 1
             try:
                 out[name].append(ompl.plan(s, planner.field.goal,
                                            OmplConfig(planner="RRTConnect", budget=5.0, seed=i)))
             finally:
                 col.two_level = True
+                planner.domain.segment_screen = SEGMENT_SCREEN
     return {k: {"queries": len(v), "exact": int(sum(r.exact for r in v)),
                 "seconds_median": median([r.seconds for r in v]),
                 "seconds_mean": float(np.mean([r.seconds for r in v]))}

@@ -48,6 +48,7 @@ PRODUCERS: list[tuple[str, str]] = [
     ("bench_collision.*", "experiments/bench_collision.py"),
     ("bench_train.*", "experiments/bench_train.py"),
     ("bench_planning.*", "experiments/bench_planning.py"),
+    ("bench_ompl.*", "experiments/bench_ompl.py"),
     ("bench_memory.*", "experiments/bench_memory.py"),
     ("validation_*", "experiments/validation_square.py"),
     ("*/speed_vs_soner.*", "experiments/speed_vs_soner_robots.py"),
