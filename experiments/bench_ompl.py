@@ -31,7 +31,6 @@ from bench_common import machine, md_table, median, save_results
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
-COMMAND = "OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_ompl.py"
 TASKS = ("rrtconnect", "rrtstar", "data")
 
 
@@ -117,12 +116,13 @@ def main() -> None:
         queries = args.rrtconnect if args.child == "rrtconnect" else args.rrtstar
         print(json.dumps(child(args.child, args.robot, queries, args.rrtstar_budget)))
         return
-    from cspace_geodesic.core.provenance import capture
+    from cspace_geodesic.core.provenance import capture, rerun_command
 
     capture()
     commit = subprocess.run(["git", "rev-parse", "--short", args.baseline], cwd=ROOT,
                             capture_output=True, text=True, check=True).stdout.strip()
-    result: dict = {"machine": machine("cpu"), "command": COMMAND, "baseline": commit,
+    result: dict = {"machine": machine("cpu"), "command": rerun_command(__file__),
+                    "baseline": commit,
                     "args": {k: str(v) for k, v in vars(args).items() if k != "child"}}
     with tempfile.TemporaryDirectory() as tmp:
         archive = subprocess.run(["git", "archive", commit, "cspace_geodesic"], cwd=ROOT,
@@ -160,7 +160,8 @@ def markdown(r: dict) -> str:
         f"# OMPL and data paths (panda): {base} → this code; {m['cpu']}, "
         f"{m['torch_threads']} thread(s)", "", f"Re-run: `{r['command']}`", "",
         md_table(["task", "exact (or paths)", "median s per query (× faster)",
-                  "motion checks/s (×)", "configurations checked/s", "mean length (rad)"], rows), ""])
+                  "motion checks/s (×)", "configurations checked/s", "mean length (rad)"],
+                 rows), ""])
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ from bench_common import machine, md_table, median, save_results
 from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
-from cspace_geodesic.core.provenance import capture
+from cspace_geodesic.core.provenance import capture, rerun_command
 from cspace_geodesic.domains.certification import first_invalid_segment, first_invalid_segments
 from cspace_geodesic.domains.cspace import SEGMENT_SCREEN
 from cspace_geodesic.field.field import Field
@@ -48,7 +48,6 @@ from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
-COMMAND = "OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_planning.py"
 
 
 class AutogradField(Field):
@@ -221,7 +220,7 @@ def main() -> None:
     prof = {"sequential (20 queries)": profile(lambda: sequential(planner, starts[:20])),
             "batch 100": profile(lambda: batched(planner, starts[:100], 100))}
     result = {
-        "machine": machine(args.device), "command": COMMAND,
+        "machine": machine(args.device), "command": rerun_command(__file__),
         "args": {k: str(v) for k, v in vars(args).items()},
         "queries_per_second": rate,
         "speedup_over_sequential": {k: v / rate["sequential"] for k, v in rate.items()},
