@@ -1,16 +1,17 @@
-"""OMPL on the certification's checker, this code against a baseline commit: RRTConnect, RRT*
-and the data paths of one goal (panda).
+"""OMPL on the certification's checker, this code against a baseline commit: RRTConnect, RRT*,
+the data paths of one goal and the certified neural planner (panda).
 
 The queries of the comparisons: RRTConnect (5 s budget, simplified 0.5 s: the configuration of
 bench_planning.py and the comparison) and RRT* (``--rrtstar-budget`` s, simplified) from random
-free starts (seed 0) to the robot's goal, and the 10 data paths of that goal (the roadmap, the
-default of ``PathDataConfig``; nothing cached). Each (variant, task) runs in a process of its
-own, the baseline with ``git archive BASELINE cspace_geodesic`` first on ``PYTHONPATH``, the
-variants taking turns task by task, so both see the same machine. Counted per run: OMPL's
-motion checks (``segment_valid`` calls) and configurations checked (``contains``, the
-motions' points included) of the Domain, so
-RRT* under a fixed budget reports how many motions per second it checked. Writes
-experiments/results/bench_ompl.json and .md.
+free starts (seed 0) to the robot's goal; the 10 data paths of that goal (the roadmap, the
+default of ``PathDataConfig``; nothing cached); the neural planner of bench_planning.py
+(``runs/panda-pipeline``: ``--neural`` starts planned one by one, 100 as one batch; certified
+queries per second; plans compared with the baseline's). Each (variant, task) runs in a process
+of its own, the baseline with ``git archive BASELINE cspace_geodesic`` first on ``PYTHONPATH``,
+the variants taking turns task by task, so both see the same machine. Counted per OMPL run:
+the Domain's motion checks (``segment_valid`` calls) and configurations checked (``contains``,
+the motions' points included), so RRT* under a fixed budget reports how many motions per
+second it checked. Writes experiments/results/bench_ompl.json and .md.
 
     OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_ompl.py [--baseline 94fc2da]
 """
@@ -31,7 +32,7 @@ from bench_common import machine, md_table, median, save_results
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
-TASKS = ("rrtconnect", "rrtstar", "data")
+TASKS = ("neural", "rrtconnect", "rrtstar", "data")
 
 
 def child(task: str, robot: Path, queries: int, budget: float) -> dict:
@@ -55,6 +56,8 @@ def child(task: str, robot: Path, queries: int, budget: float) -> dict:
             self.states += len(x)
             return super().contains(x)
 
+    if task == "neural":
+        return neural(queries)
     domain = Counting.from_toml(robot)
     goal = domain.robot.goal
     if task == "data":
@@ -75,12 +78,33 @@ def child(task: str, robot: Path, queries: int, budget: float) -> dict:
     return {"queries": rows}
 
 
+def neural(sequential: int) -> dict:
+    """Certified neural queries per second, sequential and one batch of 100 (the field and starts
+    of bench_planning.py), and the plans' failures and lengths."""
+    from cspace_geodesic.planning.planner import NeuralPlanner
+    from cspace_geodesic.training.robot import load_robot_field
+
+    field = load_robot_field(ROOT / "runs" / "panda-pipeline", robot=ROOT / "robots" / "panda.toml")
+    starts = field.domain.sample_interior(100, np.random.default_rng(0))
+    planner = NeuralPlanner(field)
+    planner.plan_batch(starts[:5])  # warm-up
+    t0 = time.perf_counter()
+    seq = [planner.plan(s) for s in starts[:sequential]]
+    t1 = time.perf_counter()
+    bat = planner.plan_batch(starts)
+    t2 = time.perf_counter()
+    return {"sequential_per_second": sequential / (t1 - t0),
+            "batch_100_per_second": 100 / (t2 - t1),
+            "plans": [[str(r.failure), r.steps, round(r.length, 9)] for r in seq + bat]}
+
+
 def run_child(task: str, source: Path | None, args: argparse.Namespace) -> dict:
     """``child`` in a new process; ``source``: a folder holding the baseline package."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
     if source is not None:
         env["PYTHONPATH"] = str(source)
     cmd = [sys.executable, __file__, "--child", task, "--robot", str(args.robot),
+           "--neural", str(args.neural),
            "--rrtconnect", str(args.rrtconnect), "--rrtstar", str(args.rrtstar),
            "--rrtstar-budget", str(args.rrtstar_budget)]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True,
@@ -90,7 +114,7 @@ def run_child(task: str, source: Path | None, args: argparse.Namespace) -> dict:
 
 def summary(task: str, out: dict) -> dict:
     """Medians, successes and check rates of one variant's task."""
-    if task == "data":
+    if task in ("data", "neural"):
         return out
     q = out["queries"]
     seconds = sum(r["seconds"] for r in q)
@@ -106,6 +130,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", type=Path, default=ROOT / "robots" / "panda.toml")
     p.add_argument("--baseline", default="94fc2da", help="commit measured against this code")
+    p.add_argument("--neural", type=int, default=30, help="neural queries planned one by one")
     p.add_argument("--rrtconnect", type=int, default=10, help="RRTConnect queries")
     p.add_argument("--rrtstar", type=int, default=6, help="RRT* queries")
     p.add_argument("--rrtstar-budget", type=float, default=2.0, help="RRT* budget (s)")
@@ -113,7 +138,8 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=OUT / "bench_ompl.json")
     args = p.parse_args()
     if args.child:
-        queries = args.rrtconnect if args.child == "rrtconnect" else args.rrtstar
+        queries = {"neural": args.neural, "rrtconnect": args.rrtconnect,
+                   "rrtstar": args.rrtstar}.get(args.child, 0)
         print(json.dumps(child(args.child, args.robot, queries, args.rrtstar_budget)))
         return
     from cspace_geodesic.core.provenance import capture, rerun_command
@@ -133,12 +159,21 @@ def main() -> None:
             for name, source in ((f"baseline {commit}", Path(tmp)), ("this code", None)):
                 result[task][name] = summary(task, run_child(task, source, args))
                 print(task, name, result[task][name], flush=True)
+    plans = [v["plans"] for v in result["neural"].values()]
+    result["neural_plans_identical"] = sum(a == b for a, b in zip(*plans, strict=True))
+    result["neural_plans_compared"] = len(plans[0])
     save_results(args.out, result, markdown(result))
 
 
 def markdown(r: dict) -> str:
     m, base = r["machine"], f"baseline {r['baseline']}"
-    rows = []
+    old, new = r["neural"][base], r["neural"]["this code"]
+    rows = [[f"certified neural query, {label}", f"plans = baseline's: "
+             f"{r['neural_plans_identical']}/{r['neural_plans_compared']}",
+             f"{1 / old[key]:.4f} → {1 / new[key]:.4f} (**{new[key] / old[key]:.2f}×**)",
+             "–", "–", "–"]
+            for label, key in (("sequential", "sequential_per_second"),
+                               ("batch of 100", "batch_100_per_second"))]
     for task, label in (("rrtconnect", "RRTConnect 5 s (simplified 0.5 s)"),
                         ("rrtstar", f"RRT* {r['args']['rrtstar_budget']} s (simplified)")):
         old, new = r[task][base], r[task]["this code"]
