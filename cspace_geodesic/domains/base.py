@@ -11,6 +11,10 @@ import numpy as np
 from cspace_geodesic.core.chunking import check_chunk, weighted_groups
 from cspace_geodesic.core.errors import InputError, as_points
 
+SCREEN_MIN_STEPS = 4
+"""``sampled_segment_valid`` screens only segments of at least this many times ``screen``
+steps."""
+
 SEGMENT_POINTS = 65_536
 """Default number of sampled points a segment check hands ``contains`` at once."""
 
@@ -123,7 +127,9 @@ def sampled_segment_valid(domain: Domain, a: np.ndarray, b: np.ndarray,
     ``screen`` > 1 checks the same points in two passes: first every ``screen``-th point of
     each segment (and its end), then the others of the segments still free. The answer is the
     same (a subset of the same points, a colliding one refuses the segment either way); the
-    colliding segments, most of a planner's trial segments, cost a fraction of their points."""
+    colliding segments, most of a planner's trial segments, cost a fraction of their points.
+    Segments of fewer than ``SCREEN_MIN_STEPS * screen`` steps (RRT*'s short motions) are
+    checked whole in the first pass: a second call would cost more than their points."""
     a = as_points(a, domain.dim, "segment starts")
     b = as_points(b, domain.dim, "segment ends")
     if a.shape != b.shape:
@@ -153,7 +159,7 @@ def _segments_free_at_points(domain: Domain, a: np.ndarray, b: np.ndarray,
     if screen == 1:
         free = domain.contains(pts)
         return np.bincount(seg[~free], minlength=len(a)) == 0
-    coarse = local % screen == 0
+    coarse = (local % screen == 0) | (steps[seg] < SCREEN_MIN_STEPS * screen)  # short: at once
     coarse[last] = True
     ok = np.ones(len(a), dtype=bool)
     for part in (coarse, ~coarse):
