@@ -10,7 +10,8 @@ experiments/collision_reference.py) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
 certifies 4x finer and proves every segment free, domains/certification.py), the code the first
 comparison tables were made with. "old checker" is today's planner with the certification before
-issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py);
+issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py;
+for OMPL also ``segment_screen = 1``: every point of a motion at once, cspace.py);
 OMPL RRTConnect (the comparison's configuration) plans the first ``--ompl`` starts to the same
 goal with each checker, so the neural/RRTConnect time ratio is on the same checker. Sequential
 and batched plans are compared query by query; the time of descent and certification is
@@ -35,8 +36,9 @@ from bench_common import machine, md_table, median, save_results
 from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
-from cspace_geodesic.core.provenance import capture
+from cspace_geodesic.core.provenance import capture, rerun_command
 from cspace_geodesic.domains.certification import first_invalid_segment, first_invalid_segments
+from cspace_geodesic.domains.cspace import SEGMENT_SCREEN
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.batch import descend_batch
 from cspace_geodesic.planning.planner import NeuralPlanner
@@ -46,7 +48,6 @@ from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
-COMMAND = "OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_planning.py"
 
 
 class AutogradField(Field):
@@ -111,11 +112,13 @@ def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     for i, s in enumerate(starts):
         for name in ("new", "old"):
             col.two_level = name == "new"
+            planner.domain.segment_screen = SEGMENT_SCREEN if name == "new" else 1
             try:
                 out[name].append(ompl.plan(s, planner.field.goal,
                                            OmplConfig(planner="RRTConnect", budget=5.0, seed=i)))
             finally:
                 col.two_level = True
+                planner.domain.segment_screen = SEGMENT_SCREEN
     return {k: {"queries": len(v), "exact": int(sum(r.exact for r in v)),
                 "seconds_median": median([r.seconds for r in v]),
                 "seconds_mean": float(np.mean([r.seconds for r in v]))}
@@ -217,7 +220,7 @@ def main() -> None:
     prof = {"sequential (20 queries)": profile(lambda: sequential(planner, starts[:20])),
             "batch 100": profile(lambda: batched(planner, starts[:100], 100))}
     result = {
-        "machine": machine(args.device), "command": COMMAND,
+        "machine": machine(args.device), "command": rerun_command(__file__),
         "args": {k: str(v) for k, v in vars(args).items()},
         "queries_per_second": rate,
         "speedup_over_sequential": {k: v / rate["sequential"] for k, v in rate.items()},
