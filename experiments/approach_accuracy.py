@@ -2,9 +2,9 @@
 
 The question: why do pure descents on the arms collide in the last radian before the goal, and
 what accuracy would a field need? For each held-out query (the starts of raw_success.py, same
-seed) a certified reference path to the goal is planned (RRT-Connect + simplify, 5 s, as
-raw_success's "best OMPL"), then resampled every ``--spacing`` rad of arc length. At every
-sample q, with r the path length still to go:
+seed) a certified reference path to the goal is planned (AORRTC + simplify, 5 s: near-shortest;
+RRT-Connect's simplified paths were up to 5 times longer near the goal), then resampled every
+``--spacing`` rad of arc length. At every sample q, with r the path length still to go:
 
 - **descent from the path**: the raw certified descent started at q (plan_batch). Success
   from points *on* a certified path near the goal measures the final approach alone;
@@ -12,7 +12,8 @@ sample q, with r the path length still to go:
   path is near-shortest, so its tangent stands in for the geodesic's direction);
 - **distance error**: |d(q) − r| / r (r bounds the geodesic distance from above);
 - **off the paths**: descents from ``--near`` random free starts per shell around the goal
-  (distance uniform in the shell, direction uniform), with each start's distance to the nearest
+  (distance uniform in the shell, direction uniform), whether the straight segment from each to
+  the goal is certified free, each start's distance to the nearest
   sample of any reference path (the corridor the certified paths use), the detour of its own
   certified reference path (length L over the straight distance to the goal: how far behind
   an obstacle it sits) and the field's d / L (below 1: the field underestimates);
@@ -87,13 +88,21 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Nam
     return mine, theirs
 
 
-def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, seed: int
-                    ) -> list[np.ndarray | None]:
-    """The certified RRT-Connect + simplify path of each query (None when none was found)."""
+def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, seed: int,
+                    budget: float = 5.0) -> list[np.ndarray | None]:
+    """The certified AORRTC + simplify path of each query (``budget`` s; None when none was
+    found), or the straight segment where it is certified free. An asymptotically optimal
+    planner: RRT-Connect's simplified paths measured up to 5 times longer than AORRTC's on the
+    panda's near-goal starts."""
     ompl, descent = OmplPlanner(domain), DescentConfig()
     out: list[np.ndarray | None] = []
     for k, s in enumerate(tqdm(starts, desc="reference paths", leave=False)):
-        r = ompl.plan(s, goal, OmplConfig(planner="RRTConnect", budget=5.0, simplify=0.5,
+        line = np.stack([s, goal])
+        if first_invalid_segment(domain, line, descent.certify_subdivision,
+                                 descent.certify_proof) is None:
+            out.append(line)  # the straight way is free: it is the shortest (AORRTC refuses it)
+            continue
+        r = ompl.plan(s, goal, OmplConfig(planner="AORRTC", budget=budget, simplify=0.5,
                                           seed=seed * 7919 + k))
         ok = r.exact and first_invalid_segment(domain, r.path, descent.certify_subdivision,
                                                descent.certify_proof) is None
@@ -159,10 +168,11 @@ def measure(field: Field, paths: list[np.ndarray | None], spacing: float, direct
 
 
 def near_goal(field: Field, corridor: np.ndarray, n: int, seed: int) -> list[dict]:
-    """Per shell of ``SHELLS``: descent success from n random free starts in it; per start the
-    distance (rad) to the nearest ``corridor`` point [C, dim], the detour L / ‖x − g‖ of its
-    certified reference path (length L) and the field's d / L; medians over the starts whose
-    descents succeed and over those that fail."""
+    """Per shell of ``SHELLS``: descent success from n random free starts in it; the share of
+    starts whose straight segment to the goal is certified free; per start the distance (rad)
+    to the nearest ``corridor`` point [C, dim], the detour L / ‖x − g‖ of its certified
+    reference path (AORRTC 2 s, length L) and the field's d / L; shares and medians over the
+    starts whose descents succeed and over those that fail."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, 23]))
     rows = []
     for k, (lo, hi) in enumerate(SHELLS):
@@ -171,12 +181,20 @@ def near_goal(field: Field, corridor: np.ndarray, n: int, seed: int) -> list[dic
                                f"{lo}-{hi} rad")
         ok = np.array([r.success for r in NeuralPlanner(field).plan_batch(starts)])
         off = np.linalg.norm(starts[:, None] - corridor[None], axis=2).min(axis=1)
-        paths = reference_paths(field.domain, starts, field.goal, seed * 1000 + k + 1)
+        descent = DescentConfig()
+        straight = np.array([first_invalid_segment(field.domain, np.stack([q, field.goal]),
+                                                   descent.certify_subdivision,
+                                                   descent.certify_proof) is None
+                             for q in starts])
+        paths = reference_paths(field.domain, starts, field.goal, seed * 1000 + k + 1,
+                                budget=2.0)
         length = np.array([np.inf if p is None else path_length(p) for p in paths])
         detour = length / np.linalg.norm(starts - field.goal, axis=1)
         under = field(starts, float64=True)[0] / length
         row = {"from": lo, "to": hi, "starts": n, "descent_success": float(ok.mean()),
-               "with_reference": int(np.isfinite(length).sum())}
+               "with_reference": int(np.isfinite(length).sum()),
+               "straight_free_success": float(straight[ok].mean()) if ok.any() else None,
+               "straight_free_failure": float(straight[~ok].mean()) if (~ok).any() else None}
         for key, values in (("corridor_distance", off), ("detour", detour),
                             ("d_over_length", under)):
             for name, sel in (("success", ok), ("failure", ~ok)):
@@ -211,6 +229,10 @@ def _opt(value: float | None) -> str:
     return "–" if value is None else f"{value:.2f}"
 
 
+def _pct(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:.0f}%"
+
+
 def markdown(title: str, rows: list[dict], near: list[dict], command: str, extra: str) -> str:
     head = ("| path left r (rad) | samples | descent from the path | direction error θ (median) "
             "| room ρ: median direction / nearest (rad, medians) | allowed θ* = asin(ρ/r) "
@@ -228,11 +250,12 @@ def markdown(title: str, rows: list[dict], near: list[dict], command: str, extra
               "successes / failures, medians over the starts with a certified reference path "
               "(length L):", "",
               "| distance from the goal (rad) | starts (with reference) | descent success | "
-              "distance to the nearest reference-path point (rad) | detour L / ‖x − g‖ | "
-              "field d / L |", "|---|---|---|---|---|---|"]
+              "straight way to the goal free | distance to the nearest reference-path point "
+              "(rad) | detour L / ‖x − g‖ | field d / L |", "|---|---|---|---|---|---|---|"]
     for r in near:
         lines.append(f"| {r['from']:.2f}–{r['to']:.2f} | {r['starts']} ({r['with_reference']}) "
                      f"| {100 * r['descent_success']:.0f}% | "
+                     f"{_pct(r['straight_free_success'])} / {_pct(r['straight_free_failure'])} | "
                      f"{_opt(r['corridor_distance_success'])} / "
                      f"{_opt(r['corridor_distance_failure'])} | {_opt(r['detour_success'])} / "
                      f"{_opt(r['detour_failure'])} | {_opt(r['d_over_length_success'])} / "
