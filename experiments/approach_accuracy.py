@@ -31,9 +31,10 @@ enough where it has to be. planar2, where the descent succeeds, is the control.
         --path-planner roadmap --shell-planner roadmap --lever region+shell
     OMP_NUM_THREADS=1 .venv/bin/python experiments/approach_accuracy.py robots/planar2.toml
 
-Options after ``--lever``/``--queries``/``--spacing``/``--directions``/``--out`` are
-raw_success.py's (the same cached banks and data; the field is trained again, seeded, as that
-lever's row was). Writes experiments/results/approach_accuracy/<robot>[-<tag>].{json,md,png}.
+Besides ``--lever``, ``--spacing``, ``--directions``, ``--near``, ``--save``, ``--tag`` and
+``--results``, the options are raw_success.py's (the same cached banks and data; the field is
+trained again, seeded, as that lever's row was; raw_success's ``--levers`` is ignored). Writes
+experiments/results/approach_accuracy/<robot>[-<tag>].{json,md,png}.
 """
 
 from __future__ import annotations
@@ -44,9 +45,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import raw_success
 import torch
-from raw_success import held_out_queries, lever_configs, lever_parts
-from raw_success import parse_args as raw_success_args
+from raw_success import held_out_queries, lever_configs
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
@@ -68,24 +69,24 @@ SHELLS = ((0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0))
 
 
 def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Namespace]:
+    """This script's options and raw_success.py's (one parser, so --help lists both)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    raw_success.add_arguments(p)
     p.add_argument("--lever", default="region+shell", help="raw_success.py lever of the field")
     p.add_argument("--spacing", type=float, default=0.1, help="arc length between samples (rad)")
     p.add_argument("--directions", type=int, default=32, help="random directions for the room")
     p.add_argument("--near", type=int, default=50, help="random starts per shell near the goal")
     p.add_argument("--save", type=Path, default=None, help="save the trained run here")
     p.add_argument("--tag", default=None, help="suffix of the result files")
-    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results"
-                   / "approach_accuracy")
-    mine, rest = p.parse_known_args(argv)
-    if mine.spacing <= 0 or mine.directions < 1:
-        p.error(f"--spacing {mine.spacing} must be > 0 and --directions {mine.directions} >= 1")
-    theirs = raw_success_args(rest)
-    try:
-        lever_parts(mine.lever)
-    except argparse.ArgumentTypeError as exc:
-        p.error(str(exc))
-    return mine, theirs
+    p.add_argument("--results", type=Path, default=ROOT / "experiments" / "results"
+                   / "approach_accuracy", help="folder of the result files")
+    args = p.parse_args(argv)
+    if args.spacing <= 0 or args.directions < 1 or args.near < 1:
+        p.error(f"--spacing {args.spacing} must be > 0, --directions {args.directions} and "
+                f"--near {args.near} >= 1")
+    args.levers = [args.lever]
+    args = raw_success.finish_args(p, args)
+    return args, args
 
 
 def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, seed: int,
@@ -314,7 +315,7 @@ def main(argv: list[str] | None = None) -> None:
              f"certified reference path; raw success of the descents from the queries' own "
              f"starts {100 * raw:.0f}%; field trained {run.result.iterations} iterations.")
     text = markdown(title, rows, near, command, extra)
-    mine.out.mkdir(parents=True, exist_ok=True)
+    mine.results.mkdir(parents=True, exist_ok=True)
     result = stamped({"robot": domain.name, "lever": mine.lever, "raw_success": raw,
                       "bins": rows, "near_goal": near, "seconds": time.perf_counter() - t0,
                       "samples": {k: v.tolist() for k, v in m.items()}, "command": command},
@@ -322,9 +323,9 @@ def main(argv: list[str] | None = None) -> None:
                       "spacing": mine.spacing, "directions": mine.directions,
                       "near": mine.near,
                       "data": config, "train": train})
-    write_json(mine.out / f"{name}.json", result)
-    write_atomic(mine.out / f"{name}.md", lambda tmp: tmp.write_text(text))
-    figure(mine.out / f"{name}.png", title, m)
+    write_json(mine.results / f"{name}.json", result)
+    write_atomic(mine.results / f"{name}.md", lambda tmp: tmp.write_text(text))
+    figure(mine.results / f"{name}.png", title, m)
     print(text)
 
 

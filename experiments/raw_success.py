@@ -93,6 +93,12 @@ def lever_parts(lever: str) -> set[str]:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(p)
+    return finish_args(p, p.parse_args(argv))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """This script's options (the robot, the data, training and lever settings) on ``p``."""
     p.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
     p.add_argument("--levers", nargs="+", default=list(LEVERS),
                    help="levers to measure (see the module docstring)")
@@ -147,7 +153,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="skip the OMPL repair of failed descents (the slowest part of a lever)")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
     p.add_argument("--out", type=Path, default=None, help="results folder")
-    args = p.parse_args(argv)
+
+
+def finish_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.Namespace:
+    """``args`` with the training seed defaulted and every lever checked (``p.error``)."""
     if args.train_seed is None:
         args.train_seed = args.seed
     for lever in args.levers:
