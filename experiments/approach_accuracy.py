@@ -68,7 +68,7 @@ SHELLS = ((0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0))
 """Shells around the goal (rad) of the random near-goal starts."""
 
 
-def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Namespace]:
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """This script's options and raw_success.py's (one parser, so --help lists both)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     raw_success.add_arguments(p)
@@ -85,30 +85,31 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Nam
         p.error(f"--spacing {args.spacing} must be > 0, --directions {args.directions} and "
                 f"--near {args.near} >= 1")
     args.levers = [args.lever]
-    args = raw_success.finish_args(p, args)
-    return args, args
+    return raw_success.finish_args(p, args)
 
 
 def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, seed: int,
-                    budget: float = 5.0) -> list[np.ndarray | None]:
+                    budget: float = 5.0) -> tuple[list[np.ndarray | None], np.ndarray]:
     """The certified AORRTC + simplify path of each query (``budget`` s; None when none was
-    found), or the straight segment where it is certified free. An asymptotically optimal
-    planner: RRT-Connect's simplified paths measured up to 5 times longer than AORRTC's on the
-    panda's near-goal starts."""
+    found), or the straight segment where it is certified free; and which starts [n] have that
+    free straight way. An asymptotically optimal planner: RRT-Connect's simplified paths
+    measured up to 5 times longer than AORRTC's on the panda's near-goal starts."""
     ompl, descent = OmplPlanner(domain), DescentConfig()
     out: list[np.ndarray | None] = []
+    straight = np.zeros(len(starts), dtype=bool)
     for k, s in enumerate(tqdm(starts, desc="reference paths", leave=False)):
         line = np.stack([s, goal])
         if first_invalid_segment(domain, line, descent.certify_subdivision,
                                  descent.certify_proof) is None:
             out.append(line)  # the straight way is free: it is the shortest (AORRTC refuses it)
+            straight[k] = True
             continue
         r = ompl.plan(s, goal, OmplConfig(planner="AORRTC", budget=budget, simplify=0.5,
                                           seed=seed * 7919 + k))
         ok = r.exact and first_invalid_segment(domain, r.path, descent.certify_subdivision,
                                                descent.certify_proof) is None
         out.append(r.path if ok else None)
-    return out
+    return out, straight
 
 
 def resample(path: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -182,13 +183,8 @@ def near_goal(field: Field, corridor: np.ndarray, n: int, seed: int) -> list[dic
                                f"{lo}-{hi} rad")
         ok = np.array([r.success for r in NeuralPlanner(field).plan_batch(starts)])
         off = np.linalg.norm(starts[:, None] - corridor[None], axis=2).min(axis=1)
-        descent = DescentConfig()
-        straight = np.array([first_invalid_segment(field.domain, np.stack([q, field.goal]),
-                                                   descent.certify_subdivision,
-                                                   descent.certify_proof) is None
-                             for q in starts])
-        paths = reference_paths(field.domain, starts, field.goal, seed * 1000 + k + 1,
-                                budget=2.0)
+        paths, straight = reference_paths(field.domain, starts, field.goal,
+                                          seed * 1000 + k + 1, budget=2.0)
         length = np.array([np.inf if p is None else path_length(p) for p in paths])
         detour = length / np.linalg.norm(starts - field.goal, axis=1)
         under = field(starts, float64=True)[0] / length
@@ -291,7 +287,7 @@ def figure(path: Path, title: str, m: dict[str, np.ndarray]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
-    mine, args = parse_args(argv)
+    args = parse_args(argv)
     capture()
     torch.set_num_threads(1)
     command = rerun_command(__file__, argv)
@@ -299,33 +295,33 @@ def main(argv: list[str] | None = None) -> None:
     starts = held_out_queries(domain, args.queries, args.seed)
     goal = domain.robot.goal
     t0 = time.perf_counter()
-    paths = reference_paths(domain, starts, goal, args.seed)
-    config, train, descent = lever_configs(args, mine.lever)
+    paths, _ = reference_paths(domain, starts, goal, args.seed)
+    config, train, descent = lever_configs(args, args.lever)
     run = train_robot(domain, config, train, workers=args.workers, progress=True)
     raw = float(np.mean([r.success for r in NeuralPlanner(run.field, descent).plan_batch(starts)]))
-    if mine.save is not None:
-        run.save(mine.save, config)
-    m = measure(run.field, paths, mine.spacing, mine.directions, args.seed)
+    if args.save is not None:
+        run.save(args.save, config)
+    m = measure(run.field, paths, args.spacing, args.directions, args.seed)
     rows = binned(m)
-    corridor = np.concatenate([resample(p, mine.spacing)[0] for p in paths if p is not None])
-    near = near_goal(run.field, corridor, mine.near, args.seed)
-    name = domain.name + (f"-{mine.tag}" if mine.tag else "")
-    title = f"{domain.name}, lever {mine.lever}: room and accuracy along certified paths"
+    corridor = np.concatenate([resample(p, args.spacing)[0] for p in paths if p is not None])
+    near = near_goal(run.field, corridor, args.near, args.seed)
+    name = domain.name + (f"-{args.tag}" if args.tag else "")
+    title = f"{domain.name}, lever {args.lever}: room and accuracy along certified paths"
     extra = (f"{sum(p is not None for p in paths)} of {len(paths)} held-out queries with a "
              f"certified reference path; raw success of the descents from the queries' own "
              f"starts {100 * raw:.0f}%; field trained {run.result.iterations} iterations.")
     text = markdown(title, rows, near, command, extra)
-    mine.results.mkdir(parents=True, exist_ok=True)
-    result = stamped({"robot": domain.name, "lever": mine.lever, "raw_success": raw,
+    args.results.mkdir(parents=True, exist_ok=True)
+    result = stamped({"robot": domain.name, "lever": args.lever, "raw_success": raw,
                       "bins": rows, "near_goal": near, "seconds": time.perf_counter() - t0,
                       "samples": {k: v.tolist() for k, v in m.items()}, "command": command},
-                     {"queries": args.queries, "seed": args.seed, "lever": mine.lever,
-                      "spacing": mine.spacing, "directions": mine.directions,
-                      "near": mine.near,
+                     {"queries": args.queries, "seed": args.seed, "lever": args.lever,
+                      "spacing": args.spacing, "directions": args.directions,
+                      "near": args.near,
                       "data": config, "train": train})
-    write_json(mine.results / f"{name}.json", result)
-    write_atomic(mine.results / f"{name}.md", lambda tmp: tmp.write_text(text))
-    figure(mine.results / f"{name}.png", title, m)
+    write_json(args.results / f"{name}.json", result)
+    write_atomic(args.results / f"{name}.md", lambda tmp: tmp.write_text(text))
+    figure(args.results / f"{name}.png", title, m)
     print(text)
 
 
