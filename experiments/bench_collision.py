@@ -161,11 +161,8 @@ def near_obstacles(dom: CSpaceDomain, n: int, rng: np.random.Generator,
 
 def with_level(col, two_level: bool, fn):
     def run():
-        col.two_level = two_level
-        try:
+        with col.levels(two_level):
             return fn()
-        finally:
-            col.two_level = True
     return run
 
 

@@ -111,13 +111,12 @@ def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
     out: dict[str, list] = {"new": [], "old": []}
     for i, s in enumerate(starts):
         for name in ("new", "old"):
-            col.two_level = name == "new"
             planner.domain.segment_screen = SEGMENT_SCREEN if name == "new" else 1
             try:
-                out[name].append(ompl.plan(s, planner.field.goal,
-                                           OmplConfig(planner="RRTConnect", budget=5.0, seed=i)))
+                with col.levels(name == "new"):
+                    out[name].append(ompl.plan(s, planner.field.goal, OmplConfig(
+                        planner="RRTConnect", budget=5.0, seed=i)))
             finally:
-                col.two_level = True
                 planner.domain.segment_screen = SEGMENT_SCREEN
     return {k: {"queries": len(v), "exact": int(sum(r.exact for r in v)),
                 "seconds_median": median([r.seconds for r in v]),
@@ -181,11 +180,8 @@ def main() -> None:
 
     def old_checker(fn):
         def run(s: np.ndarray) -> tuple[float, list]:
-            col.two_level = False
-            try:
+            with col.levels(False):
                 return fn(s)
-            finally:
-                col.two_level = True
         return run
 
     planner.plan_batch(starts[:5])  # warm-up

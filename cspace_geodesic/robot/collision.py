@@ -9,6 +9,8 @@ every query uses a fresh ``DistanceResult`` (a reused one keeps its old minimum)
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, fields
 
 import fcl
@@ -224,6 +226,16 @@ class RobotCollision:
         return list(dict.fromkeys(hits))
 
     # --- placing the robot ---------------------------------------------------------------
+    @contextmanager
+    def levels(self, two_level: bool) -> Iterator[None]:
+        """``two_level`` for the duration of a ``with`` block, then the previous setting (how
+        the benchmarks and tests run the certification before issue 16 beside today's)."""
+        previous, self.two_level = self.two_level, two_level
+        try:
+            yield
+        finally:
+            self.two_level = previous
+
     def object_poses(self, q: np.ndarray, chunk: int = 1024) -> np.ndarray:
         """World pose of every robot collision object, [N, M, 4, 4] (FK ``chunk``
         configurations at a time: large batches would leave the cache)."""

@@ -45,11 +45,8 @@ def test_in_collision_is_the_same_with_both_levels(name):
     dom = robot_domain(name)
     col = dom.robot.collision
     q, _ = _near(dom, 3000, 5)
-    try:
-        col.two_level = False
+    with col.levels(False):
         old = col.in_collision(q)
-    finally:
-        col.two_level = True
     assert np.array_equal(col.in_collision(q), old)
     assert 0 < old.sum() < len(q)
 
@@ -62,11 +59,8 @@ def test_segment_proof_is_the_same_with_both_levels(name):
     q = q[dom.contains(q)]
     step = rng.normal(size=q.shape)
     b = np.clip(q + 0.08 * step / np.linalg.norm(step, axis=1, keepdims=True), *dom.bounds)
-    try:
-        col.two_level = False
+    with col.levels(False):
         old = prove_segments_free(col, q, b)
-    finally:
-        col.two_level = True
     new = prove_segments_free(col, q, b)
     assert np.array_equal(new.free, old.free)
     assert 0 < old.free.sum() < len(q)
@@ -116,13 +110,22 @@ def test_certification_is_the_same_with_both_levels(name):
     b = np.clip(q + rng.uniform(0.01, 0.1, (len(q), 1)) * step
                 / np.linalg.norm(step, axis=1, keepdims=True), *dom.bounds)
     b[::7] = rng.uniform(dom.bounds[0], dom.bounds[1], size=b[::7].shape)  # long ones too
-    try:
-        col.two_level = False
+    with col.levels(False):
         old = certify_segments(dom, q, b, subdivision=4, prove=True)
         assert not dom.prove_segments_fast(q, b).any()
-    finally:
-        col.two_level = True
+    assert col.two_level
     fast = dom.prove_segments_fast(q, b)
     assert np.array_equal(certify_segments(dom, q, b, subdivision=4, prove=True), old)
     assert fast.any() and np.all(old[fast])  # what the spheres prove alone, the full check does
     assert np.all(certify_segments(dom, q[fast], b[fast], subdivision=16))
+
+
+def test_levels_restores_the_previous_setting_even_on_error():
+    col = robot_domain("planar2").robot.collision
+    with pytest.raises(RuntimeError), col.levels(False):
+        assert not col.two_level
+        with col.levels(True):
+            assert col.two_level
+        assert not col.two_level
+        raise RuntimeError("inside")
+    assert col.two_level
