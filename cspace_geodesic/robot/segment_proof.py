@@ -88,11 +88,19 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         da, db, m = bound[ia, pair], bound[ib, pair], pair_margin[pair]
         return (da > m) & (db > m) & (da + db > closing + 2 * m)
 
-    while len(seg):
-        keep = ~proven()
+    def keep_rows(keep: np.ndarray) -> None:
+        """Filter the parallel per-entry arrays (seg, pair, ia, ib, closing) together."""
+        nonlocal seg, pair, ia, ib, closing
         seg, pair, ia, ib, closing = seg[keep], pair[keep], ia[keep], ib[keep], closing[keep]
-        ends = np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
+
+    def open_ends() -> np.ndarray:
+        """The distinct (configuration row, pair) ends of the entries left, [E, 2]."""
+        return np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
                          axis=0)
+
+    while len(seg):
+        keep_rows(~proven())
+        ends = open_ends()
         if collision.two_level:  # covering spheres where the bounding volumes did not decide
             # (pairs with a mesh, or all without ``exact``; FCL's distances of primitives cost
             # about as much)
@@ -103,11 +111,8 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
                 bound[fine[:, 0], fine[:, 1]] = np.maximum(bound[fine[:, 0], fine[:, 1]], d)
                 refined[fine[:, 0], fine[:, 1]] = True
                 n_sphere += len(fine)
-                keep = ~proven()
-                seg, pair, ia, ib, closing = (seg[keep], pair[keep], ia[keep], ib[keep],
-                                              closing[keep])
-                ends = np.unique(np.concatenate([np.stack([ia, pair], 1),
-                                                 np.stack([ib, pair], 1)]), axis=0)
+                keep_rows(~proven())
+                ends = open_ends()
         # exact distances where the spheres did not decide
         ends = ends[~done[ends[:, 0], ends[:, 1]]]
         if exact and len(ends):
@@ -115,17 +120,14 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
             bound[ends[:, 0], ends[:, 1]] = np.maximum(bound[ends[:, 0], ends[:, 1]], d)
             done[ends[:, 0], ends[:, 1]] = True
             n_dist += len(ends)
-            keep = ~proven()
-            seg, pair, ia, ib, closing = (seg[keep], pair[keep], ia[keep], ib[keep],
-                                          closing[keep])
+            keep_rows(~proven())
         # contact at an end, or too short to halve, or out of budget: unproven
         short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
         m = pair_margin[pair]
         touching = (bound[ia, pair] <= m) | (bound[ib, pair] <= m)
         free[np.unique(seg[short | touching])] = False
         free[halvings > max_halvings] = False
-        keep = free[seg]
-        seg, pair, ia, ib = seg[keep], pair[keep], ia[keep], ib[keep]
+        keep_rows(free[seg])
         if not len(seg):
             break
         # halve the unproven segments (one midpoint per distinct segment)
