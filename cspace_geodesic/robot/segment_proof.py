@@ -94,9 +94,10 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         seg, pair, ia, ib, closing = seg[keep], pair[keep], ia[keep], ib[keep], closing[keep]
 
     def open_ends() -> np.ndarray:
-        """The distinct (configuration row, pair) ends of the entries left, [E, 2]."""
-        return np.unique(np.concatenate([np.stack([ia, pair], 1), np.stack([ib, pair], 1)]),
-                         axis=0)
+        """The distinct (configuration row, pair) ends of the entries left, [E, 2], in
+        (row, pair) order (one integer key per end: a 1-D sort, not ``unique(axis=0)``'s)."""
+        key = np.unique(np.concatenate([ia, ib]) * n_pair + np.concatenate([pair, pair]))
+        return np.stack([key // n_pair, key % n_pair], 1)
 
     while len(seg):
         keep_rows(~proven())
@@ -131,8 +132,8 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         if not len(seg):
             break
         # halve the unproven segments (one midpoint per distinct segment)
-        halves, one, where = np.unique(np.stack([ia, ib], 1), axis=0, return_index=True,
-                                       return_inverse=True)
+        key, one, where = np.unique(ia * len(q) + ib, return_index=True, return_inverse=True)
+        halves = np.stack([key // len(q), key % len(q)], 1)
         where = where.reshape(-1)
         np.add.at(halvings, seg[one], 1)
         mid = 0.5 * (q[halves[:, 0]] + q[halves[:, 1]])
