@@ -48,9 +48,10 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
 def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, prove: bool,
              screen: int, paths: np.ndarray | None = None) -> np.ndarray:
     """``certify_segments``; with ``paths`` (int [N]: segment i belongs to path ``paths[i]``,
-    a path's segments in order) only each path's first refused segment is sought: segments
-    after a path's first one refused by the points are refused without their proof (the first
-    refused segment of every path is the one ``certify_segments`` gives)."""
+    a path's segments in order) only each path's first refused segment is sought: the ends of
+    the segments the fast proof left are checked first, and segments after a path's first
+    refused one (by its end, then by the points) are refused without their points or proof
+    (the first refused segment of every path is the one ``certify_segments`` gives)."""
     if subdivision < 1:
         raise InputError(f"certification subdivision must be >= 1, got {subdivision}")
     resolution = domain.resolution
@@ -62,23 +63,38 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     rest = ~fast
     if not rest.any():
         return ok
-    if resolution is None or subdivision == 1:
+    if paths is not None:
+        # descents run on through an obstacle once they enter it: the segment ends alone
+        # show where each path first collides, and the segments after that cannot be its
+        # first refused one
+        ends = np.flatnonzero(rest)
+        hit = ends[~domain.contains(b[ends])]
+        ok[hit] = rest[hit] = False
+        later = _after_first(paths, hit, len(a)) & rest
+        ok[later] = rest[later] = False
+    if not rest.any():
+        pass
+    elif resolution is None or subdivision == 1:
         ok[rest] = domain.segment_valid(a[rest], b[rest])
     else:
         ok[rest] = sampled_segment_valid(domain, a[rest], b[rest], resolution / subdivision,
                                          screen)
     check = rest & ok
     if paths is not None and check.any():
-        index = np.arange(len(a))
-        refused = np.flatnonzero(rest & ~ok)
-        first = np.full(int(paths.max()) + 1, len(a))
-        np.minimum.at(first, paths[refused], refused)
-        later = index > first[paths]
+        later = _after_first(paths, np.flatnonzero(~fast & ~ok), len(a)) & ~fast
         check &= ~later
-        ok[rest & later] = False
+        ok[later] = False
     if prove and check.any():
         ok[check] = domain.prove_segments(a[check], b[check])
     return ok
+
+
+def _after_first(paths: np.ndarray, refused: np.ndarray, n: int) -> np.ndarray:
+    """bool [n]: segment i comes after the first of ``refused`` (indices) in its path
+    ``paths[i]`` (a path's segments in order)."""
+    first = np.full(int(paths.max()) + 1, n)
+    np.minimum.at(first, paths[refused], refused)
+    return np.arange(n) > first[paths]
 
 
 def checked_segments(domain: Domain, a: np.ndarray, b: np.ndarray, prove: bool = False,
