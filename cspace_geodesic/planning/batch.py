@@ -3,7 +3,8 @@
 The same plans as ``NeuralPlanner.plan`` start by start (planning/planner.py), up to float rounding:
 every descent step is one field call for all unfinished starts (one forward and closed-form
 gradient, field/closed_form.py, evaluated in float64 so that a start's numbers do not depend on
-the batch), with each start's own step size, stall counter and stopping rule.
+the batch), with each start's own step size, step cap, stall counter and stopping rule. The
+sequential planner runs this same descent with one start.
 Certification (``first_invalid_segments``, domains/certification.py) checks the segments of
 every path in waves of ``wave`` segments per path (one certification call per wave, all paths
 together) and stops checking a path at its first invalid segment; the path is cut there, as in
@@ -39,6 +40,10 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
     failure: list[Failure | None] = [Failure.STEP_LIMIT] * n
     trajectory = [q.copy()]
     active = np.arange(n)
+    cap = np.full(n, c.step)  # each start's largest step: grows on straight stretches
+    heading = np.zeros_like(q)  # each start's last descent direction
+    straight = np.cos(np.radians(c.straight_angle))
+    top = max(c.step, c.straight_step)
     for _ in range(c.max_steps):
         if not len(active):
             break
@@ -60,11 +65,14 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
             failure[k] = Failure.LOCAL_MINIMUM
         keep = ~stop
         active, gap, d, g, norm = active[keep], gap[keep], d[keep], g[keep], norm[keep]
-        h = np.clip(c.step_fraction * d, c.min_step, c.step)
+        u = g / norm[:, None]
+        on = np.einsum("ij,ij->i", u, heading[active]) >= straight
+        cap[active] = np.where(on, np.minimum(2.0 * cap[active], top), c.step)
+        heading[active] = u
+        h = np.clip(c.step_fraction * d, c.min_step, cap[active])
         h = np.minimum(h, np.maximum(gap, c.min_step))
         q = q.copy()
-        q[active] = next_step(field.domain, q[active], q[active] - h[:, None] * g / norm[:, None],
-                              c, low, high)
+        q[active] = next_step(field.domain, q[active], q[active] - h[:, None] * u, c, low, high)
         steps[active] += 1
         trajectory.append(q)
     stacked = np.stack(trajectory)  # [T, B, dim]; a finished start keeps its last waypoint

@@ -1,8 +1,9 @@
 """Plan by gradient descent on a learned field, certify every segment, repair with OMPL if asked.
 
 Raw descent: from the start, step along −∇d/‖∇d‖ by h = clip(step_fraction · d(q), min_step,
-step) rad (so steps shrink near the goal), projected onto the joint-limit box, until within
-``goal_tolerance`` of the goal, then join the goal with a straight segment. It stops at
+cap) rad (so steps shrink near the goal; the cap is ``step`` where the descent turns and
+doubles up to ``straight_step`` while it runs straight), projected onto the joint-limit box,
+until within ``goal_tolerance`` of the goal, then join the goal with a straight segment. It stops at
 ``max_steps`` or when d has not decreased for ``stall_steps`` steps (a local minimum). The path
 is then certified (domains/certification.py, at the Domain's resolution /
 ``certify_subdivision`` and, with ``certify_proof``, proven) and cut at its first invalid
@@ -22,10 +23,9 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.field import Field
-from cspace_geodesic.planning.batch import plan_batch
+from cspace_geodesic.planning.batch import descend_batch, plan_batch
 from cspace_geodesic.planning.results import DescentConfig, Failure, PlanResult
 from cspace_geodesic.planning.roadmap_repair import RoadmapRepair
-from cspace_geodesic.planning.steps import next_step
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
 
 
@@ -123,27 +123,8 @@ class NeuralPlanner:
                           Failure.REPAIR_FAILED, raw.steps, True, raw.failure, spent)
 
     def _descend(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, Failure | None]:
-        c = self.config
-        low, high = self.domain.bounds
-        q = start.copy()
-        path = [q.copy()]
-        best, stall = np.inf, 0
-        for _ in range(c.max_steps):
-            if np.linalg.norm(q - goal) <= c.goal_tolerance:
-                if np.linalg.norm(q - goal) > 0:
-                    path.append(goal.copy())
-                return np.array(path), None
-            d, g = self.field(q[None], goal, float64=True)  # batch-independent: see plan_batch
-            d, g = float(d[0]), g[0]
-            norm = np.linalg.norm(g)
-            if d < best - 1e-6:
-                best, stall = d, 0
-            else:
-                stall += 1
-            if stall >= c.stall_steps or not norm > 1e-12:
-                return np.array(path), Failure.LOCAL_MINIMUM
-            h = float(np.clip(c.step_fraction * d, c.min_step, c.step))
-            h = min(h, max(np.linalg.norm(q - goal), c.min_step))
-            q = next_step(self.domain, q[None], (q - h * g / norm)[None], c, low, high)[0]
-            path.append(q.copy())
-        return np.array(path), Failure.STEP_LIMIT
+        """The raw descent from ``start`` [dof]: waypoints [K, dof] and the failure (None:
+        reached the goal); ``descend_batch`` with one start (the same rule, the same numbers)."""
+        paths, failures = descend_batch(self.field.for_goal(goal), start[None], goal,
+                                        self.config)
+        return paths[0], failures[0]

@@ -31,11 +31,18 @@ class DescentConfig:
     """Gradient-descent planning and its repair."""
 
     step: float = 0.05
-    """Largest step (rad)."""
+    """Largest step (rad) where the descent turns (and its first)."""
+    straight_step: float = 0.2
+    """Largest step (rad) on straight stretches: while the descent direction turns by less
+    than ``straight_angle`` from one step to the next, the cap on the step doubles, up to this;
+    a larger turn sets it back to ``step``. At or below ``step``: the fixed cap ``step``."""
+    straight_angle: float = 5.0
+    """The turn (degrees) between successive descent directions below which a stretch counts
+    as straight."""
     min_step: float = 0.005
     """Smallest step (rad)."""
     step_fraction: float = 0.5
-    """Step = this fraction of the learned distance, clipped to [min_step, step]."""
+    """Step = this fraction of the learned distance, clipped to [min_step, the cap]."""
     goal_tolerance: float = 0.05
     """Within this Euclidean distance (rad) of the goal, connect straight to it."""
     max_steps: int = 2000
@@ -70,11 +77,15 @@ class DescentConfig:
     (robot/segment_proof.py), which no contact between check points escapes."""
 
     def __post_init__(self) -> None:
-        for name in ("step", "min_step", "step_fraction", "goal_tolerance", "repair_budget"):
+        for name in ("step", "straight_step", "min_step", "step_fraction", "goal_tolerance",
+                     "repair_budget"):
             if not getattr(self, name) > 0:
                 raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
         if self.min_step > self.step:
             raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
+        if not 0 <= self.straight_angle < 90:
+            raise InputError(f"planner field 'straight_angle' must be in [0, 90) degrees, got "
+                             f"{self.straight_angle}")
         for name in ("max_steps", "stall_steps", "certify_subdivision", "repair_attempts"):
             if getattr(self, name) < 1:
                 raise InputError(f"planner field {name!r} must be >= 1, got {getattr(self, name)}")

@@ -100,6 +100,10 @@ def test_bad_planner_config():
         DescentConfig(step=0.01, min_step=0.1)
     with pytest.raises(InputError, match="repair_attempts"):
         DescentConfig(repair_attempts=0)
+    with pytest.raises(InputError, match="straight_angle"):
+        DescentConfig(straight_angle=90)
+    with pytest.raises(InputError, match="straight_step"):
+        DescentConfig(straight_step=0)
 
 
 def test_hybrid_repairs_through_the_goal_roadmap_before_ompl(run):
