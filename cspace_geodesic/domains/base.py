@@ -71,6 +71,12 @@ class Domain(ABC):
         proven free between the points, bool [N]. An exact domain has nothing to prove (its
         ``segment_valid`` has decided: all True); robots prove (robot/segment_proof.py)."""
 
+    proof_suffices: bool = False
+    """``prove_segments`` accepts a segment whose ends are in the domain only when it is free
+    (robots: clearance and the motion bound): certification with a proof then checks the
+    ends and the proof, not the points between, which could only pass. False: the points
+    decide first (an exact domain, whose proof is the default all True)."""
+
     def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Segments a[i]→b[i] ([N, dim] each) proven free, ends included, by a conservative
         bound alone (robots: covering spheres and the motion bound, no FCL), bool [N]: what

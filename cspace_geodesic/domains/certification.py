@@ -17,7 +17,11 @@ Why finer than the resolution: a grazing contact shorter than it can slip betwee
 repair paths are certified with each segment cut into pieces at most ``resolution /
 subdivision`` long. Points, however dense, can still straddle a contact (the 2000-query soak
 found one finger grazing the shelf for 0.0007 rad); with ``prove`` (the planner's default) a
-segment that passes the points must also be proven free, which cannot miss a contact.
+segment must also be proven free, which cannot miss a contact. Where the Domain's proof
+suffices on its own (``proof_suffices``: robots, whose proof checks every pair the points do),
+a proven segment with free ends passes every point, so with ``prove`` only the ends and the
+proof are checked: the same answers, without the points (issue 16: they were a third of a
+batched certification).
 """
 
 from __future__ import annotations
@@ -39,7 +43,9 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
     ``domain.resolution / subdivision`` apart (an exact domain: by its ``segment_valid``) and,
     with ``prove``, proven free by ``domain.prove_segments``; bool [N]. With ``prove``, the
     segments ``domain.prove_segments_fast`` proves are accepted first, without those checks
-    (they could only pass them: the two levels of robots, docs/sphere-geometry.md). ``screen``:
+    (they could only pass them: the two levels of robots, docs/sphere-geometry.md); where the
+    Domain's ``proof_suffices``, the rest are checked at their ends and proven, without the
+    points between (they could only pass them too). ``screen``:
     below the Domain's resolution, every ``screen``-th point is checked first (the same
     answers; at ``subdivision=1`` the Domain's ``segment_valid`` decides how)."""
     return _certify(domain, a, b, subdivision, prove, screen)
@@ -48,10 +54,10 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
 def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, prove: bool,
              screen: int, paths: np.ndarray | None = None) -> np.ndarray:
     """``certify_segments``; with ``paths`` (int [N]: segment i belongs to path ``paths[i]``,
-    a path's segments in order) only each path's first refused segment is sought: the ends of
-    the segments the fast proof left are checked first, and segments after a path's first
-    refused one (by its end, then by the points) are refused without their points or proof
-    (the first refused segment of every path is the one ``certify_segments`` gives)."""
+    a path's segments in order) only each path's first refused segment is sought: segments
+    after a path's first refused one (by an end, then by the points) are refused without their
+    points or proof (the first refused segment of every path is the one ``certify_segments``
+    gives)."""
     if subdivision < 1:
         raise InputError(f"certification subdivision must be >= 1, got {subdivision}")
     resolution = domain.resolution
@@ -61,19 +67,18 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     fast = domain.prove_segments_fast(a, b) if prove else np.zeros(len(a), dtype=bool)
     ok = fast.copy()
     rest = ~fast
+    alone = prove and domain.proof_suffices
+    if rest.any() and (alone or paths is not None):
+        # the ends first (descents run on through an obstacle once inside, so a path's first
+        # colliding end bounds its first refused segment); with a proof that suffices, they
+        # are all that is checked besides the proof
+        rest &= _ends_inside(domain, a, b, rest, fast)
+        if paths is not None:
+            rest &= ~_after_first(paths, np.flatnonzero(~fast & ~rest), len(a))
     if not rest.any():
         return ok
-    if paths is not None:
-        # descents run on through an obstacle once they enter it: the segment ends alone
-        # show where each path first collides, and the segments after that cannot be its
-        # first refused one
-        ends = np.flatnonzero(rest)
-        hit = ends[~domain.contains(b[ends])]
-        ok[hit] = rest[hit] = False
-        later = _after_first(paths, hit, len(a)) & rest
-        ok[later] = rest[later] = False
-    if not rest.any():
-        pass
+    if alone:
+        ok[rest] = True
     elif resolution is None or subdivision == 1:
         ok[rest] = domain.segment_valid(a[rest], b[rest])
     else:
@@ -89,11 +94,33 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     return ok
 
 
+def _ends_inside(domain: Domain, a: np.ndarray, b: np.ndarray, rows: np.ndarray,
+                 fast: np.ndarray) -> np.ndarray:
+    """bool [N]: both ends of segment i (a ``rows`` one) are in the domain. A start that is
+    the previous segment's end (a path) is not checked again: that end was checked, or the
+    previous segment was proven by ``fast``, ends included."""
+    inside = np.ones(len(a), dtype=bool)
+    at = np.flatnonzero(rows)
+    end_ok = domain.contains(b[at])
+    inside[at] = end_ok
+    chained = np.zeros(len(a), dtype=bool)
+    chained[1:] = np.all(a[1:] == b[:-1], axis=1)
+    starts = at[~chained[at]]
+    if len(starts):
+        inside[starts] &= domain.contains(a[starts])
+    follow = at[chained[at]]
+    prev_ok = fast.copy()
+    prev_ok[at] = end_ok
+    inside[follow] &= prev_ok[follow - 1]
+    return inside
+
+
 def _after_first(paths: np.ndarray, refused: np.ndarray, n: int) -> np.ndarray:
     """bool [n]: segment i comes after the first of ``refused`` (indices) in its path
     ``paths[i]`` (a path's segments in order)."""
     first = np.full(int(paths.max()) + 1, n)
-    np.minimum.at(first, paths[refused], refused)
+    if len(refused):
+        np.minimum.at(first, paths[refused], refused)
     return np.arange(n) > first[paths]
 
 

@@ -232,6 +232,11 @@ class CSpaceDomain(Domain):
         Joint limits are not obstacles here (NTFields do not encode them either)."""
         return self.robot.collision.clearance(as_points(x, self.dim)).distance
 
+    proof_suffices = True
+    """The proof checks every pair the point checks do (``collision.checked_pairs``), with a
+    margin, and cannot miss a contact between two checks: with free ends, what it accepts is
+    free, so certification with a proof skips the points (domains/certification.py)."""
+
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Which segments a[i] → b[i] ([N, dof] each, ends free) are proven collision-free by
         clearance and the arm's motion bound (robot/segment_proof.py); bool [N]."""

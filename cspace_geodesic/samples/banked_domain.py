@@ -89,6 +89,10 @@ class BankedDomain(Domain):
     def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.prove_segments_fast(a, b)
 
+    @property
+    def proof_suffices(self) -> bool:  # type: ignore[override]
+        return self.inner.proof_suffices
+
     def why_not_free(self, q: np.ndarray) -> str | None:
         return self.inner.why_not_free(q)
 

@@ -191,6 +191,42 @@ def test_banked_domain_certifies_as_its_robot(planar2) -> None:
     np.testing.assert_array_equal(fast, planar2.prove_segments_fast(a, b))
     assert fast.any()
     assert banked.why_not_free([0.8, 0.2]) == planar2.why_not_free([0.8, 0.2])
+    assert banked.proof_suffices and planar2.proof_suffices
+
+
+def test_a_proof_that_suffices_replaces_the_points(planar2, monkeypatch) -> None:
+    """A robot's proof checks every pair the points do: with ``prove`` the certification
+    checks the ends and the proof only, and accepts exactly what points then proof accept."""
+    import cspace_geodesic.domains.certification as certification
+
+    rng = np.random.default_rng(5)
+    a = planar2.sample_interior(300, rng)
+    b = np.clip(a + rng.normal(scale=0.3, size=a.shape), *planar2.bounds)
+    a[:20] = b[20:40]  # some segments start in collision
+    ends = planar2.contains(a) & planar2.contains(b)
+    points = sampled_segment_valid(planar2, a, b, planar2.resolution / 4)
+    both = points.copy()
+    both[points] = planar2.prove_segments(a[points], b[points])
+    assert (~ends).any() and both.any() and not both.all()
+    paths = [np.concatenate([a[k:k + 1], np.clip(a[k] + np.cumsum(
+        rng.normal(scale=0.08, size=(n, 2)), axis=0), *planar2.bounds)])
+        for k, n in enumerate((1, 5, 20, 40, 40, 60))]
+    expected = []
+    for p in paths:
+        ok = sampled_segment_valid(planar2, p[:-1], p[1:], planar2.resolution / 4)
+        ok[ok] = planar2.prove_segments(p[:-1][ok], p[1:][ok])
+        expected.append(int(np.flatnonzero(~ok)[0]) if (~ok).any() else None)
+    assert None in expected and any(e is not None and e > 0 for e in expected)
+
+    def no_points(*args, **kwargs):
+        raise AssertionError("the points were checked")
+
+    monkeypatch.setattr(certification, "sampled_segment_valid", no_points)
+    np.testing.assert_array_equal(certify_segments(planar2, a, b, 4, True), both)
+    assert [first_invalid_segment(planar2, p, 4, True) for p in paths] == expected
+    assert first_invalid_segments(planar2, paths, 7, 4, True) == expected
+    with pytest.raises(AssertionError, match="points"):
+        certify_segments(planar2, a, b, 4, False)
 
 
 def test_a_domain_that_does_not_say_what_it_certifies_cannot_be_built() -> None:
