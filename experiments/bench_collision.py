@@ -19,7 +19,9 @@ robot/sphere_checker.py) against the certification before them (``two_level=Fals
 bounding sphere per object, then FCL), on the same configurations and segments, for planar2,
 ur5, panda and a MotionBenchMaker scene (bookshelf_small 0001, imported into runs/mbm/): the
 spheres per robot (count, volume against the shapes', containment check), checks/s, proof
-segments/s and points-check segments/s, and agreement with FCL over random configurations and
+segments/s, points-check segments/s and certified segments/s (the old certification also
+checked the points before the proof; today's checks the ends and the proof,
+``proof_suffices``), and agreement with FCL over random configurations and
 configurations near obstacles (perturbed boundary samples) and over segments near obstacles.
 Writes experiments/results/bench_collision_two_level.json and .md.
 
@@ -34,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import interleaved, machine, md_table, median, save_results
+from bench_common import interleaved, machine, md_table, median, old_certification, save_results
 from collision_reference import fcl_broadphase_in_collision, naive_in_collision
 
 from cspace_geodesic.core.atomic_io import write_json
@@ -166,6 +168,13 @@ def with_level(col, two_level: bool, fn):
     return run
 
 
+def with_old_certification(dom, fn):
+    def run():
+        with old_certification(dom):
+            return fn()
+    return run
+
+
 def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) -> dict:
     """Old (bounding spheres, FCL) against new (+ covering spheres) on one robot's scene."""
     dom = CSpaceDomain.from_toml(toml)
@@ -197,8 +206,8 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
     fast = dom.prove_segments_fast(start, end)  # the spheres alone, no FCL
     fast_refused = int(np.sum(~certify_segments(dom, start[fast], end[fast], subdivision=4)))
     certified_new = certify_segments(dom, start, end, subdivision=4, prove=True)
-    certified_old = with_level(col, False, lambda: certify_segments(dom, start, end,
-                                                                    subdivision=4, prove=True))()
+    certified_old = with_old_certification(dom, lambda: certify_segments(
+        dom, start, end, subdivision=4, prove=True))()
     t = np.linspace(0, 1, 10)[1:-1]  # FCL at 8 inner points of every segment proven free
     ok = np.flatnonzero(proof_new.free)
     inner = (start[ok, None] + t[:, None] * (end - start)[ok, None]).reshape(-1, dom.dim)
@@ -209,7 +218,7 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
         "new_proof": lambda: prove_segments_free(col, s, e),
         "old_points": with_level(col, False, lambda: dom.segment_valid(s, e)),
         "new_points": lambda: dom.segment_valid(s, e),
-        "old_certify": with_level(col, False, lambda: certify_segments(dom, s, e, 4, True)),
+        "old_certify": with_old_certification(dom, lambda: certify_segments(dom, s, e, 4, True)),
         "new_certify": lambda: certify_segments(dom, s, e, 4, True)}, rounds)
     rate_of = {k: (n_time if "uniform" in k or "near" in k else len(s)) / median(v)
                for k, v in {**times, **seg_times}.items()}
@@ -245,7 +254,7 @@ def two_level_markdown(rows: list[dict], command: str) -> str:
          "build s (cached load s)",
          "checks/s random: old → new (×)", "checks/s near: old → new (×)",
          "proof segments/s: old → new (×)", "points segments/s: old → new (×)",
-         "certified segments/s (points 4× + proof): old → new (×)",
+         "certified segments/s: old (points 4× + proof) → new (ends + proof) (×)",
          "FCL distances in the proof: old → new"],
         [[f"{r['robot']} (`{r['toml']}`)", f"{r['spheres']} ({r['objects']})",
           f"{r['volume_ratio']:.2f}", "yes" if r["contained"] else "**no**",
@@ -264,7 +273,7 @@ def two_level_markdown(rows: list[dict], command: str) -> str:
          "proven: old / new", "proven by one only (new, old)",
          "proven, colliding at 8 inner points",
          "proven by spheres alone (of them refused by the points check)",
-         "certified (points 4× + proof): old / new (differ)"],
+         "certified: old (points 4× + proof) / new (ends + proof) (differ)"],
         [[r["robot"], f"{r['configurations']} ({r['near_obstacles']})",
           f"{100 * r['collision_fraction']:.1f}%", r["new_free_fcl_colliding"],
           r["new_colliding_fcl_free"], r["old_disagrees_with_fcl"],

@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -78,3 +79,16 @@ def save_results(out: Path, result: dict, text: str) -> None:
     write_atomic(out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
     print(text)
     print(f"-> {out}")
+
+
+@contextmanager
+def old_certification(domain) -> Iterator[None]:
+    """The certification of a robot's ``CSpaceDomain`` as before issue 16 for a ``with``
+    block: no covering spheres (``collision.levels(False)``) and the points checked before
+    the proof (``proof_suffices`` False); today's again after it."""
+    domain.proof_suffices = False  # the instance's, over the class's True
+    try:
+        with domain.robot.collision.levels(False):
+            yield
+    finally:
+        del domain.proof_suffices

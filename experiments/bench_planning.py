@@ -10,7 +10,8 @@ experiments/collision_reference.py) and
 certification at the Domain's own resolution (``certify_subdivision=1``; the planner now
 certifies 4x finer and proves every segment free, domains/certification.py), the code the first
 comparison tables were made with. "old checker" is today's planner with the certification before
-issue 16 (``RobotCollision.two_level = False``: no covering spheres, robot/link_spheres.py;
+issue 16 (``old_certification`` of bench_common.py: ``RobotCollision.two_level = False``, no
+covering spheres, robot/link_spheres.py, and the points checked before the proof;
 for OMPL also ``segment_screen = 1``: every point of a motion at once, cspace.py);
 OMPL RRTConnect (the comparison's configuration) plans the first ``--ompl`` starts to the same
 goal with each checker, so the neural/RRTConnect time ratio is on the same checker. Sequential
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import machine, md_table, median, save_results
+from bench_common import machine, md_table, median, old_certification, save_results
 from collision_reference import fcl_broadphase_in_collision
 
 from cspace_geodesic.core.errors import as_points
@@ -113,7 +114,7 @@ def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
         for name in ("new", "old"):
             planner.domain.segment_screen = SEGMENT_SCREEN if name == "new" else 1
             try:
-                with col.levels(name == "new"):
+                with col.levels(name == "new"):  # OMPL's motions are points only
                     out[name].append(ompl.plan(s, planner.field.goal, OmplConfig(
                         planner="RRTConnect", budget=5.0, seed=i)))
             finally:
@@ -180,7 +181,7 @@ def main() -> None:
 
     def old_checker(fn):
         def run(s: np.ndarray) -> tuple[float, list]:
-            with col.levels(False):
+            with old_certification(planner.domain):
                 return fn(s)
         return run
 
