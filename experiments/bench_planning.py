@@ -100,7 +100,7 @@ def split(planner: NeuralPlanner, starts: np.ndarray) -> dict:
                   for p in paths if len(p) > 1)
     return {"queries": len(starts), "sequential_descent_s": t1 - t0,
             "sequential_certification_s": t2 - t1, "batched_descent_s": t3 - t2,
-            "batched_certification_s": t4 - t3, "configurations_checked_sequential": checked}
+            "batched_certification_s": t4 - t3, "points_along_paths": checked}
 
 
 def rrt_connect(planner: NeuralPlanner, starts: np.ndarray) -> dict:
@@ -250,8 +250,9 @@ def markdown(r: dict) -> str:
            f"{m['torch']}, device {m['device']}", "", f"Re-run: `{r['command']}`", "",
            md_table(["planner", "certified queries/s", "× sequential",
                      "× sequential before issue 7", "plans = sequential", "success"], rows), "",
-           f"Time split over {s['queries']} queries ({s['configurations_checked_sequential']} "
-           f"configurations certified): sequential descent {s['sequential_descent_s']:.2f} s + "
+           f"Time split over {s['queries']} queries (paths {s['points_along_paths']} points "
+           f"long at the certification's resolution / 4, which the proof covers without "
+           f"checking them): sequential descent {s['sequential_descent_s']:.2f} s + "
            f"certification {s['sequential_certification_s']:.2f} s; batched descent "
            f"{s['batched_descent_s']:.2f} s + certification {s['batched_certification_s']:.2f} s.",
            ""]
