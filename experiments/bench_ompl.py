@@ -168,8 +168,10 @@ def main() -> None:
 def markdown(r: dict) -> str:
     m, base = r["machine"], f"baseline {r['baseline']}"
     old, new = r["neural"][base], r["neural"]["this code"]
+    wins = [sum(p[0] == "None" for p in v["plans"]) for v in (old, new)]
     rows = [[f"certified neural query, {label}", f"plans = baseline's: "
-             f"{r['neural_plans_identical']}/{r['neural_plans_compared']}",
+             f"{r['neural_plans_identical']}/{r['neural_plans_compared']}; successes of them "
+             f"{wins[0]} → {wins[1]}",
              f"{1 / old[key]:.4f} → {1 / new[key]:.4f} (**{new[key] / old[key]:.2f}×**)",
              "–", "–", "–"]
             for label, key in (("sequential", "sequential_per_second"),
