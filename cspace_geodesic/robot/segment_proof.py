@@ -8,13 +8,15 @@ Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are fi
 below by the bounding spheres and boxes (numpy, every pair of every configuration at once),
 then, for the pairs those do not prove, by the covering spheres against the exact obstacle
 primitives (robot/sphere_checker.py; ``collision.two_level``); only the pairs still unproven
-get FCL's exact distance; a segment still unproven is
-halved, down to ``min_length``. Unlike checking points ``resolution`` apart, this cannot miss a
-contact between two checks: what it accepts is free, up to FCL's distance accuracy, which the
-margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL distances were measured up to
-0.5 mm too large). The motion bound uses the configured joint ranges (robot/motion_bound.py); that
-the segment stays within them is not this proof's business (the box of limits is convex: the
-sampled check of the endpoints covers it).
+get FCL's exact distance; a segment still unproven is cut into parts and tried again, down to
+``min_length``: into as many parts (2 to ``MAX_SPLIT``) as its worst pair would need if the new
+points were as far from the obstacle as its nearer end, so a segment near an obstacle takes a
+few rounds rather than one per halving. Unlike checking points ``resolution`` apart, this
+cannot miss a contact between two checks: what it accepts is free, up to FCL's distance
+accuracy, which the margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL
+distances were measured up to 0.5 mm too large). The motion bound uses the configured joint
+ranges (robot/motion_bound.py); that the segment stays within them is not this proof's business
+(the box of limits is convex: the check of the endpoints covers it).
 """
 
 from __future__ import annotations
@@ -23,8 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cspace_geodesic.core.chunking import check_chunk, chunk_slices
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.collision import RobotCollision
+
+MAX_SPLIT = 8
+"""The most parts an unproven piece is cut into in one round (2: halving)."""
 
 
 @dataclass(frozen=True)
@@ -34,7 +40,7 @@ class Proof:
     free: np.ndarray
     """bool [S]: segment s is proven collision-free."""
     configurations: int
-    """Configurations evaluated (segment ends and the midpoints of halved segments)."""
+    """Configurations evaluated (segment ends and the points that cut unproven pieces)."""
     distances: int
     """Exact FCL pair distances computed."""
     sphere_bounds: int = 0
@@ -48,7 +54,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).
     ``margin`` (m; ``cylinder_margin`` for pairs with a cylinder) is subtracted from every
     distance; a segment whose pieces get shorter than ``min_length`` (rad) or that needs more
-    than ``max_halvings`` midpoints stays unproven (the others are not affected). Without
+    than ``max_halvings`` points cutting it stays unproven (the others are not affected). Without
     ``exact`` no FCL distance is computed: only the spheres prove (a subset of what the full
     proof accepts: its bounds are never lower), and a segment whose spheres touch stays
     unproven."""
@@ -122,7 +128,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
             done[ends[:, 0], ends[:, 1]] = True
             n_dist += len(ends)
             keep_rows(~proven())
-        # contact at an end, or too short to halve, or out of budget: unproven
+        # contact at an end, or too short to cut, or out of budget: unproven
         short = np.linalg.norm(q[ib] - q[ia], axis=1) < min_length
         m = pair_margin[pair]
         touching = (bound[ia, pair] <= m) | (bound[ib, pair] <= m)
@@ -131,23 +137,46 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         keep_rows(free[seg])
         if not len(seg):
             break
-        # halve the unproven segments (one midpoint per distinct segment)
+        # cut the unproven pieces: each into k equal parts, k enough for its worst pair if
+        # the new points were as far from the obstacle as its nearer end (2 to MAX_SPLIT)
         key, one, where = np.unique(ia * len(q) + ib, return_index=True, return_inverse=True)
-        halves = np.stack([key // len(q), key % len(q)], 1)
+        piece_a, piece_b = key // len(q), key % len(q)
         where = where.reshape(-1)
-        np.add.at(halvings, seg[one], 1)
-        mid = 0.5 * (q[halves[:, 0]] + q[halves[:, 1]])
-        im = len(q) + np.arange(len(halves))
-        mid_poses = collision.object_poses(mid)
+        room = np.minimum(bound[ia, pair], bound[ib, pair]) - pair_margin[pair]  # > 0 here
+        want = np.ceil(closing / (2.0 * np.maximum(room, 1e-12)))
+        k = np.full(len(key), 2, dtype=np.int64)
+        np.maximum.at(k, where, np.clip(want, 2, MAX_SPLIT).astype(np.int64))
+        # a segment whose parts would overrun ``max_halvings`` is halved, as its budget allows
+        over = halvings + np.bincount(seg[one], weights=k - 1, minlength=n_seg) > max_halvings
+        k[over[seg[one]]] = 2
+        np.add.at(halvings, seg[one], k - 1)
+        inner = k - 1  # new points per piece
+        first_new = np.cumsum(inner) - inner  # its first new point, among the new ones
+        of_piece = np.repeat(np.arange(len(key)), inner)
+        step = np.arange(len(of_piece)) - first_new[of_piece] + 1  # 1 .. k - 1
+        t = step / k[of_piece]
+        mid = q[piece_a[of_piece]] + t[:, None] * (q[piece_b[of_piece]] - q[piece_a[of_piece]])
+        n_old = len(q)
+        chunk = check_chunk(collision.chunk_size)  # FK memory bounded, whatever the cuts
+        mid_poses = np.concatenate([collision.object_poses(mid[r]) for r in
+                                    chunk_slices(len(mid), chunk)])
         q = np.concatenate([q, mid])
         poses = np.concatenate([poses, mid_poses])
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
         done = np.concatenate([done, np.zeros((len(mid), n_pair), dtype=bool)])
         refined = np.concatenate([refined, np.zeros((len(mid), n_pair), dtype=bool)])
-        halves_closing = np.abs(np.concatenate([mid - q[halves[:, 0]], q[halves[:, 1]] - mid])
-                                ) @ rates.T  # [2 × halves, P]: left pieces, then right
-        closing = np.concatenate([halves_closing[where, pair],
-                                  halves_closing[len(halves) + where, pair]])
-        seg, pair = np.concatenate([seg, seg]), np.concatenate([pair, pair])
-        ia, ib = np.concatenate([ia, im[where]]), np.concatenate([im[where], ib])
+
+        # the parts: part s of piece j runs from its point s to s + 1 (0: piece_a, k_j: piece_b)
+        sub_first = np.cumsum(k) - k  # its first part, among all parts
+        part_piece = np.repeat(np.arange(len(key)), k)
+        part_step = np.arange(len(part_piece)) - sub_first[part_piece]
+        row = n_old + first_new[part_piece] + part_step - 1  # row of point part_step (inner)
+        part_a = np.where(part_step == 0, piece_a[part_piece], row)
+        part_b = np.where(part_step + 1 == k[part_piece], piece_b[part_piece], row + 1)
+        part_closing = np.abs(q[part_b] - q[part_a]) @ rates.T  # [parts, P]
+        entry = np.repeat(np.arange(len(seg)), k[where])  # each entry once per part
+        part = sub_first[where[entry]] + np.arange(len(entry)) - np.repeat(
+            np.cumsum(k[where]) - k[where], k[where])
+        seg, pair = seg[entry], pair[entry]
+        ia, ib, closing = part_a[part], part_b[part], part_closing[part, pair]
     return Proof(free, len(q), n_dist, n_sphere)

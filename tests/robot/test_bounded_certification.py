@@ -185,3 +185,42 @@ def test_a_path_s_shared_ends_are_evaluated_once(exact) -> None:
     np.testing.assert_array_equal(along.free[order], shuffled.free)
     assert 0 < along.free.sum() < len(a)
     assert along.configurations < shuffled.configurations
+
+
+@pytest.mark.parametrize("name", ["planar2", "panda"])
+def test_pieces_cut_into_several_parts_prove_what_halving_proves_in_fewer_rounds(
+        name, monkeypatch) -> None:
+    """An unproven piece is cut into as many parts as its worst pair needs (up to
+    ``MAX_SPLIT``): the same segments proven as by halving (``MAX_SPLIT = 2``), with fewer
+    rounds (FK calls) on segments near obstacles, and within the point budget."""
+    import cspace_geodesic.robot.segment_proof as proof
+
+    domain = robot_domain(name)
+    col = domain.robot.collision
+    rng = np.random.default_rng(7)
+    near = domain.sample_boundary(300, rng)[0]
+    a = np.clip(near + rng.normal(scale=0.03, size=near.shape), *domain.bounds)
+    a = a[domain.contains(a)][:150]
+    step = rng.normal(size=a.shape)
+    b = np.clip(a + step * rng.uniform(0.05, 0.3, (len(a), 1)) / np.linalg.norm(
+        step, axis=1, keepdims=True), *domain.bounds)
+    calls = []
+    poses = type(col).object_poses
+
+    def counted(self, q, chunk=1024):
+        calls.append(len(q))
+        return poses(self, q, chunk)
+
+    monkeypatch.setattr(type(col), "object_poses", counted)
+    cut = prove_segments_free(col, a, b)
+    rounds_cut = len(calls)
+    calls.clear()
+    monkeypatch.setattr(proof, "MAX_SPLIT", 2)
+    halved = prove_segments_free(col, a, b)
+    np.testing.assert_array_equal(cut.free, halved.free)
+    assert cut.free.any() and not cut.free.all()
+    assert rounds_cut < len(calls)
+    fast = prove_segments_free(col, a, b, max_halvings=16, exact=False)
+    monkeypatch.setattr(proof, "MAX_SPLIT", 8)
+    np.testing.assert_array_equal(prove_segments_free(col, a, b, max_halvings=16,
+                                                      exact=False).free, fast.free)
