@@ -42,6 +42,14 @@ def map_rows(fn: Callable[..., np.ndarray], chunk: int, *arrays: np.ndarray) -> 
     return np.concatenate([fn(*(a[s] for a in arrays)) for s in chunk_slices(n, chunk)])
 
 
+def ragged_ranges(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of ``counts[i]`` rows laid end to end: each row's group and its place in it
+    (0 .. counts[i] − 1), both int [sum(counts)]."""
+    counts = np.asarray(counts, dtype=np.int64)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    return owner, np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
 def weighted_groups(weights: np.ndarray, budget: int) -> Iterator[slice]:
     """Consecutive slices of rows whose summed ``weights`` (ints >= 1, e.g. points per
     segment) stay within ``budget``; a row heavier than the budget is a group of its own."""

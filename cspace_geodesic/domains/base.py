@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from cspace_geodesic.core.chunking import check_chunk, weighted_groups
+from cspace_geodesic.core.chunking import check_chunk, ragged_ranges, weighted_groups
 from cspace_geodesic.core.errors import InputError, as_points
 
 SCREEN_MIN_STEPS = 4
@@ -156,8 +156,7 @@ def _segments_free_at_points(domain: Domain, a: np.ndarray, b: np.ndarray,
     """Segment i checked at the steps[i] + 1 points i·(1/steps[i]) of the way, the last
     exactly at b (``np.linspace``'s points), every ``screen``-th first; bool [N]."""
     counts = steps + 1
-    seg = np.repeat(np.arange(len(a)), counts)
-    local = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts)
+    seg, local = ragged_ranges(counts)
     frac = local * (1.0 / steps[seg])
     last = np.cumsum(counts) - 1
     frac[last] = 1.0

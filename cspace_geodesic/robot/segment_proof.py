@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cspace_geodesic.core.chunking import check_chunk, chunk_slices
+from cspace_geodesic.core.chunking import check_chunk, ragged_ranges
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.collision import RobotCollision
 
@@ -152,14 +152,12 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         np.add.at(halvings, seg[one], k - 1)
         inner = k - 1  # new points per piece
         first_new = np.cumsum(inner) - inner  # its first new point, among the new ones
-        of_piece = np.repeat(np.arange(len(key)), inner)
-        step = np.arange(len(of_piece)) - first_new[of_piece] + 1  # 1 .. k - 1
-        t = step / k[of_piece]
+        of_piece, before = ragged_ranges(inner)  # new point ``before + 1`` of its piece
+        t = (before + 1) / k[of_piece]
         mid = q[piece_a[of_piece]] + t[:, None] * (q[piece_b[of_piece]] - q[piece_a[of_piece]])
         n_old = len(q)
-        chunk = check_chunk(collision.chunk_size)  # FK memory bounded, whatever the cuts
-        mid_poses = np.concatenate([collision.object_poses(mid[r]) for r in
-                                    chunk_slices(len(mid), chunk)])
+        # FK in chunks of ``chunk_size``: memory bounded, whatever the cuts
+        mid_poses = collision.object_poses(mid, check_chunk(collision.chunk_size))
         q = np.concatenate([q, mid])
         poses = np.concatenate([poses, mid_poses])
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])
@@ -168,15 +166,13 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
 
         # the parts: part s of piece j runs from its point s to s + 1 (0: piece_a, k_j: piece_b)
         sub_first = np.cumsum(k) - k  # its first part, among all parts
-        part_piece = np.repeat(np.arange(len(key)), k)
-        part_step = np.arange(len(part_piece)) - sub_first[part_piece]
+        part_piece, part_step = ragged_ranges(k)
         row = n_old + first_new[part_piece] + part_step - 1  # row of point part_step (inner)
         part_a = np.where(part_step == 0, piece_a[part_piece], row)
         part_b = np.where(part_step + 1 == k[part_piece], piece_b[part_piece], row + 1)
         part_closing = np.abs(q[part_b] - q[part_a]) @ rates.T  # [parts, P]
-        entry = np.repeat(np.arange(len(seg)), k[where])  # each entry once per part
-        part = sub_first[where[entry]] + np.arange(len(entry)) - np.repeat(
-            np.cumsum(k[where]) - k[where], k[where])
+        entry, its_part = ragged_ranges(k[where])  # each entry once per part of its piece
+        part = sub_first[where[entry]] + its_part
         seg, pair = seg[entry], pair[entry]
         ia, ib, closing = part_a[part], part_b[part], part_closing[part, pair]
     return Proof(free, len(q), n_dist, n_sphere)

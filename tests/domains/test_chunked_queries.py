@@ -8,8 +8,8 @@ import pytest
 from scipy.sparse.csgraph import dijkstra
 
 from cspace_geodesic import CSpaceDomain, InputError, load_domain
-from cspace_geodesic.core.chunking import chunk_slices, weighted_groups
-from cspace_geodesic.robot.collision import RobotCollision
+from cspace_geodesic.core.chunking import chunk_slices, ragged_ranges, weighted_groups
+from cspace_geodesic.robot.kinematics import Kinematics
 from cspace_geodesic.samples.free_space_graph import FreeSpaceGraph
 
 CHUNK = 7
@@ -24,13 +24,13 @@ def planar2() -> CSpaceDomain:
 def largest_batch(monkeypatch) -> list[int]:
     """Records the size of every batch that reaches forward kinematics of a collision query."""
     seen: list[int] = []
-    poses = RobotCollision.object_poses
+    link_poses = Kinematics.link_poses
 
-    def spy(self, q, chunk=1024):
+    def spy(self, q, links=None):
         seen.append(len(np.atleast_2d(q)))
-        return poses(self, q, chunk)
+        return link_poses(self, q, links)
 
-    monkeypatch.setattr(RobotCollision, "object_poses", spy)
+    monkeypatch.setattr(Kinematics, "link_poses", spy)
     return seen
 
 
@@ -113,5 +113,7 @@ def test_chunk_helpers() -> None:
     assert [(s.start, s.stop) for s in chunk_slices(10, 4)] == [(0, 4), (4, 8), (8, 10)]
     groups = list(weighted_groups(np.array([3, 3, 9, 1, 1, 1]), 6))
     assert [(s.start, s.stop) for s in groups] == [(0, 2), (2, 3), (3, 6)]
+    owner, place = ragged_ranges(np.array([2, 0, 3]))
+    assert owner.tolist() == [0, 0, 2, 2, 2] and place.tolist() == [0, 1, 0, 1, 2]
     with pytest.raises(InputError, match="chunk size"):
         list(chunk_slices(10, 0))
