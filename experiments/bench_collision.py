@@ -161,14 +161,9 @@ def near_obstacles(dom: CSpaceDomain, n: int, rng: np.random.Generator,
     return np.clip(q + rng.normal(scale=sigma, size=q.shape), dom.bounds[0], dom.bounds[1])
 
 
-def with_level(col, two_level: bool, fn):
-    def run():
-        with col.levels(two_level):
-            return fn()
-    return run
-
-
-def with_old_certification(dom, fn):
+def with_old(dom, fn):
+    """``fn`` run with the checks before issue 16 (``old_certification``: no covering spheres;
+    for a certification, the points before the proof)."""
     def run():
         with old_certification(dom):
             return fn()
@@ -187,13 +182,13 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
     near = near_obstacles(dom, n_cfg - len(uniform), rng)
     q = np.concatenate([uniform, near])
     new = col.in_collision(q)
-    old = with_level(col, False, lambda: col.in_collision(q))()
+    old = with_old(dom, lambda: col.in_collision(q))()
     fcl_ref = fcl_broadphase_in_collision(col, q)  # every object placed, no sphere at all
     decided = ~col.candidates(col.object_poses(near[:n_time])).any()
     times = interleaved({
-        "old_uniform": with_level(col, False, lambda: col.in_collision(uniform[:n_time])),
+        "old_uniform": with_old(dom, lambda: col.in_collision(uniform[:n_time])),
         "new_uniform": lambda: col.in_collision(uniform[:n_time]),
-        "old_near": with_level(col, False, lambda: col.in_collision(near[:n_time])),
+        "old_near": with_old(dom, lambda: col.in_collision(near[:n_time])),
         "new_near": lambda: col.in_collision(near[:n_time])}, rounds)
     # segments near obstacles: free starts, 0.05-0.15 rad in a random direction
     start = near[~new[len(uniform):]][:n_seg]
@@ -202,11 +197,11 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
                                                                           keepdims=True)
     end = np.clip(start + step, dom.bounds[0], dom.bounds[1])
     proof_new = prove_segments_free(col, start, end)
-    proof_old = with_level(col, False, lambda: prove_segments_free(col, start, end))()
+    proof_old = with_old(dom, lambda: prove_segments_free(col, start, end))()
     fast = dom.prove_segments_fast(start, end)  # the spheres alone, no FCL
     fast_refused = int(np.sum(~certify_segments(dom, start[fast], end[fast], subdivision=4)))
     certified_new = certify_segments(dom, start, end, subdivision=4, prove=True)
-    certified_old = with_old_certification(dom, lambda: certify_segments(
+    certified_old = with_old(dom, lambda: certify_segments(
         dom, start, end, subdivision=4, prove=True))()
     t = np.linspace(0, 1, 10)[1:-1]  # FCL at 8 inner points of every segment proven free
     ok = np.flatnonzero(proof_new.free)
@@ -214,11 +209,11 @@ def two_level_row(toml: Path, n_cfg: int, n_seg: int, n_time: int, rounds: int) 
     inner_hit = fcl_broadphase_in_collision(col, inner).reshape(len(ok), -1).any(axis=1)
     s, e = start[:n_time // 10], end[:n_time // 10]
     seg_times = interleaved({
-        "old_proof": with_level(col, False, lambda: prove_segments_free(col, s, e)),
+        "old_proof": with_old(dom, lambda: prove_segments_free(col, s, e)),
         "new_proof": lambda: prove_segments_free(col, s, e),
-        "old_points": with_level(col, False, lambda: dom.segment_valid(s, e)),
+        "old_points": with_old(dom, lambda: dom.segment_valid(s, e)),
         "new_points": lambda: dom.segment_valid(s, e),
-        "old_certify": with_old_certification(dom, lambda: certify_segments(dom, s, e, 4, True)),
+        "old_certify": with_old(dom, lambda: certify_segments(dom, s, e, 4, True)),
         "new_certify": lambda: certify_segments(dom, s, e, 4, True)}, rounds)
     rate_of = {k: (n_time if "uniform" in k or "near" in k else len(s)) / median(v)
                for k, v in {**times, **seg_times}.items()}
