@@ -33,6 +33,7 @@ from collections.abc import Callable, Mapping
 import torch
 from torch.nn import functional as F
 
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.field.methods import FromTau, method_of
 from cspace_geodesic.field.model import GeodesicModel, ResMLP
 
@@ -51,9 +52,17 @@ def mlp_parameters(mlp: ResMLP) -> list[torch.Tensor]:
 def _forward(z: torch.Tensor, params: tuple[torch.Tensor, ...], keep: bool
              ) -> tuple[torch.Tensor, torch.Tensor, tuple | None]:
     """f(z) [M], ∂f/∂z [M, in_dim] and, when ``keep``, what the adjoint needs."""
+    value, u, saved = _from_first_layer(torch.addmm(params[1], z, params[0].t()), params, keep)
+    grad_z = u @ params[0]
+    return value, grad_z, (z, *saved) if keep else None
+
+
+def _from_first_layer(a: torch.Tensor, params: tuple[torch.Tensor, ...], keep: bool
+                      ) -> tuple[torch.Tensor, torch.Tensor, tuple]:
+    """From the first layer's pre-activation a₀ [M, width]: f [M], the input VJP at a₀
+    (u₀ = ∂f/∂a₀ [M, width], so ∂f/∂z = u₀ W₀) and, when ``keep``, what the adjoint needs."""
     weights, biases, w, c = params[0:-2:2], params[1:-2:2], params[-2], params[-1]
     n = len(weights)
-    a = torch.addmm(biases[0], z, weights[0].t())
     ones = torch.ones_like(a) if keep else None
     pre, hidden = [a], []  # a_k, h_k
     slope = [_gelu_backward(ones, a)] if keep else []  # GELU'(a_k), for the adjoint
@@ -79,9 +88,8 @@ def _forward(z: torch.Tensor, params: tuple[torch.Tensor, ...], keep: bool
             outer[k], vjp[k] = e, u
         if k:
             e = torch.addmm(e, u, weights[k])
-    grad_z = u @ weights[0]
-    saved = (z, p, *pre, *slope, *hidden, *outer, *vjp) if keep else None
-    return value, grad_z, saved
+    saved = (p, *pre, *slope, *hidden, *outer, *vjp) if keep else ()
+    return value, u, saved
 
 
 def _gelu_second(a: torch.Tensor) -> torch.Tensor:
@@ -191,6 +199,66 @@ def symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Ten
     f_xy, f_yx = value.chunk(2)
     grad = 0.5 * (grad_z[:n, :dim] + grad_z[n:, dim:]) / model.half_extent
     return 0.5 * (f_xy + f_yx), grad
+
+
+_GOAL_FOLDS: weakref.WeakKeyDictionary[GeodesicModel, tuple[tuple, tuple[torch.Tensor, ...]]] = (
+    weakref.WeakKeyDictionary())
+
+
+def _goal_fold(model: GeodesicModel, goal: torch.Tensor, dtype: torch.dtype
+               ) -> tuple[torch.Tensor, ...]:
+    """The parameters in ``dtype`` with the goal and the bound normalisation folded into the
+    symmetric first layer and the input gradient, for ``goal_symmetric_f_and_gradient``:
+    (M [dim, 2·width], k [2·width], G [2·width, dim], *the other parameters*). With
+    W₀ = [W_a | W_b] (columns on x̂ and on ŷ), h the half extent, c the centre and
+    ŷ = (y − c)/h, the pre-activations of f([x̂, ŷ]) and f([ŷ, x̂]) side by side are x M + k,
+    M = [(W_a/h)ᵀ | (W_b/h)ᵀ], k = [b₀ + W_b ŷ − W_a c/h | b₀ + W_a ŷ − W_b c/h], and
+    ∇ₓτ = [u_a | u_b] G, G = ½[W_a; W_b]/h. Cached per model for the last goal and dtype; the
+    key holds every parameter's identity and version counter, as ``inference_parameters``."""
+    raw = [*mlp_parameters(model.f), model.center, model.half_extent]
+    key = (dtype, tuple(goal.tolist()), *((id(q), q._version) for q in raw))
+    hit = _GOAL_FOLDS.get(model)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    params = inference_parameters(model.f, raw[:-2], dtype)
+    center, half = model.center.to(dtype), model.half_extent.to(dtype)
+    dim = model.dim
+    w0, b0 = params[0], params[1]
+    w_a, w_b = w0[:, :dim], w0[:, dim:]
+    y_hat, c_hat = (goal.to(dtype) - center) / half, center / half
+    first = torch.cat([w_a / half, w_b / half], 0).t().contiguous()
+    bias = torch.cat([b0 + w_b @ y_hat - w_a @ c_hat, b0 + w_a @ y_hat - w_b @ c_hat])
+    back = (0.5 * torch.cat([w_a, w_b], 0) / half).contiguous()
+    fold = (first, bias, back, *params)
+    _GOAL_FOLDS[model] = (key, fold)
+    return fold
+
+
+def goal_symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: torch.Tensor
+                                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``symmetric_f_and_gradient`` for one goal [dim] and x [N, dim], without grad: τ [N]
+    and ∇ₓτ [N, dim] with the goal and normalisation folded into the first layer and the
+    input gradient (``_goal_fold``), so both symmetric passes take one product in and one
+    out, their rows interleaved (f([x̂ᵢ, ŷ]) at row 2i, f([ŷ, x̂ᵢ]) at 2i + 1). The same
+    numbers up to float rounding, in fewer tensor operations: a descent's calls of one or
+    a few points pay per operation."""
+    n = len(x)
+    first, bias, back, *params = _goal_fold(model, goal, x.dtype)
+    a = torch.addmm(bias, x, first).view(2 * n, -1)
+    value, u, _ = _from_first_layer(a, tuple(params), keep=False)
+    return value.view(n, 2).sum(1).mul_(0.5), u.view(n, -1) @ back
+
+
+def goal_distance_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: torch.Tensor
+                               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """d(x, goal) [N] and ∇ₓd [N, dim] for x [N, dim] and one goal [dim], without grad, for
+    a model whose field method has a closed form (``goal_symmetric_f_and_gradient``, then the
+    method's ``from_tau``); the numbers of ``distance_and_gradient`` up to float rounding."""
+    from_tau = method_of(model).from_tau
+    if from_tau is None:
+        raise InputError(f"field method {method_of(model).name!r} has no closed form")
+    tau, grad_tau = goal_symmetric_f_and_gradient(model, x, goal)
+    return from_tau(x, goal.expand_as(x), tau, grad_tau)
 
 
 def _closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor, from_tau: FromTau

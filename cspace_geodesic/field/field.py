@@ -16,7 +16,7 @@ from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.endpoints import check_endpoint
-from cspace_geodesic.field.closed_form import distance_and_gradient
+from cspace_geodesic.field.closed_form import distance_and_gradient, goal_distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.methods import field_method, method_of
 from cspace_geodesic.field.model import GeodesicModel
@@ -59,30 +59,35 @@ class Field:
                  float64: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays).
 
-        ∇d is the closed form of field/closed_form.py (no autograd graph; autograd for a field
-        method without one). ``float64`` evaluates the float32 weights in float64 (closed form
-        only): slower for large batches, but a point's answer then does not depend on the batch
-        it comes in (float32 matrix products round differently for different batch sizes),
-        which is what lets the batched planner repeat the sequential one."""
+        ∇d is the closed form of field/closed_form.py, with the goal folded into the first
+        layer (``goal_distance_and_gradient``; autograd for a field method without a closed
+        form). ``float64`` evaluates the float32 weights in float64 (closed form only): slower
+        for large batches, but a point's answer then does not depend on the batch it comes in
+        (float32 matrix products round differently for different batch sizes), which is what
+        lets the batched planner repeat the sequential one."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
         device = self.model.center.device
         closed = method_of(self.model).from_tau is not None
-        step = "closed_form" if closed else "autograd"
         dtype = torch.float64 if float64 and closed else torch.float32
         y_t = torch.as_tensor(np.asarray(y, dtype=np.float64), dtype=dtype, device=device)
-        if len(x) <= batch:  # one chunk (the descent's calls): no copies into preallocated arrays
-            xs = torch.as_tensor(x, dtype=dtype, device=device)
+
+        def answer(xs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+            xt = torch.as_tensor(xs, dtype=dtype, device=device)
+            if not closed:
+                return distance_and_gradient(self.model, xt, y_t.expand_as(xt), "autograd")
             with torch.no_grad():
-                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs), step)
-            return d.detach().cpu().double().numpy(), g.detach().cpu().double().numpy()
+                return goal_distance_and_gradient(self.model, xt, y_t)
+
+        if len(x) <= batch:  # one chunk (the descent's calls): no copies into preallocated arrays
+            d, g = answer(x)
+            return (d.detach().cpu().numpy().astype(np.float64, copy=False),
+                    g.detach().cpu().numpy().astype(np.float64, copy=False))
         dist, grad = np.empty(len(x)), np.empty_like(x)
         for s in range(0, len(x), batch):
-            xs = torch.as_tensor(x[s:s + batch], dtype=dtype, device=device)
-            with torch.no_grad():
-                d, g = distance_and_gradient(self.model, xs, y_t.expand_as(xs), step)
-            dist[s:s + batch] = d.detach().cpu().double().numpy()
-            grad[s:s + batch] = g.detach().cpu().double().numpy()
+            d, g = answer(x[s:s + batch])
+            dist[s:s + batch] = d.detach().cpu().numpy()
+            grad[s:s + batch] = g.detach().cpu().numpy()
         return dist, grad
 
     def distance(self, x: np.ndarray) -> np.ndarray:

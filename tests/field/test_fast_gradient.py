@@ -5,9 +5,11 @@ import pytest
 import torch
 
 import cspace_geodesic as cg
+from cspace_geodesic.field.additive_model import AdditiveModel
 from cspace_geodesic.field.closed_form import (
     batch_distance_and_gradient,
     distance_and_gradient,
+    goal_distance_and_gradient,
     mlp_value_and_gradient,
 )
 from cspace_geodesic.field.losses import data_loss, eikonal_loss, soner_loss
@@ -157,3 +159,40 @@ def test_inference_weights_follow_in_place_changes():
         model.load_state_dict(make(dtype=torch.float32, seed=3).state_dict())
         torch.testing.assert_close(distance_and_gradient(model, x, y)[0], fresh(), rtol=0,
                                    atol=0)
+
+
+@pytest.mark.parametrize("cls", [GeodesicModel, AdditiveModel, SpeedModel])
+@pytest.mark.parametrize("dim, width, layers, n", [(2, 128, 5, 1), (7, 128, 5, 3), (3, 16, 1, 7)])
+def test_goal_fold_gives_the_distance_and_gradient_of_the_full_pass(cls, dim, width, layers, n):
+    """The goal and the bound normalisation folded into the first layer and the input
+    gradient (both symmetric passes as interleaved rows) give the same d and ∇d."""
+    model = make(cls, dim, width=width, layers=layers)
+    g = torch.Generator().manual_seed(4)
+    x = torch.rand(n, dim, generator=g, dtype=torch.float64) * 4 - 1.5
+    goal = torch.rand(dim, generator=g, dtype=torch.float64)
+    with torch.no_grad():
+        d0, g0 = distance_and_gradient(model, x, goal.expand_as(x))
+        d1, g1 = goal_distance_and_gradient(model, x, goal)
+    torch.testing.assert_close(d1, d0, rtol=0, atol=1e-12)
+    torch.testing.assert_close(g1, g0, rtol=0, atol=1e-12)
+
+
+def test_goal_fold_follows_the_goal_and_in_place_weight_changes():
+    model = make(dtype=torch.float32)
+    x = torch.rand(4, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(6))
+
+    def both(goal):
+        with torch.no_grad():
+            return (goal_distance_and_gradient(model, x, goal)[0],
+                    distance_and_gradient(model, x, goal.expand_as(x))[0])
+
+    for goal in (torch.tensor([0.1, 0.2], dtype=torch.float64),
+                 torch.tensor([-0.4, 0.3], dtype=torch.float64)):
+        fold, full = both(goal)
+        torch.testing.assert_close(fold, full, rtol=0, atol=1e-12)
+    before = both(goal)[0]
+    with torch.no_grad():
+        model.f.input.weight.mul_(1.5)  # in place: the cached fold must be rebuilt
+    fold, full = both(goal)
+    assert not torch.allclose(fold, before)
+    torch.testing.assert_close(fold, full, rtol=0, atol=1e-12)
