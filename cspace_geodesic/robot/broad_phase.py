@@ -86,7 +86,7 @@ class SphereFilter:
 
     def world_centers(self, poses: np.ndarray) -> np.ndarray:
         """Sphere centres in the world, [N, M, 3], from object poses [N, M, 4, 4]."""
-        return (poses[..., :3, :3] * self.centers[:, None, :]).sum(axis=3) + poses[..., :3, 3]
+        return np.einsum("nmij,mj->nmi", poses[..., :3, :3], self.centers) + poses[..., :3, 3]
 
     def gaps(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Lower bounds of the distance (m, negative when the bounds overlap) of every self
@@ -96,14 +96,16 @@ class SphereFilter:
         c = self.world_centers(poses)
         n = len(poses)
         i, j = self.pairs[:, 0], self.pairs[:, 1]
-        self_gap = np.linalg.norm(c[:, i] - c[:, j], axis=2) - self.radii[i] - self.radii[j]
+        diff = c[:, i] - c[:, j]  # lengths by einsum: norm over a trailing axis of 3 is slow
+        self_gap = np.sqrt(np.einsum("npi,npi->np", diff, diff)) - self.radii[i] - self.radii[j]
         n_box, k = len(self._box_offset), len(self.moving)
         if not (n_box and k):
             return self_gap, np.zeros((n, k, n_box))
         local = (c[:, self.moving].reshape(-1, 3) @ self._box_rot).reshape(n, k, n_box, 3) \
             - self._box_offset
-        excess = np.linalg.norm(np.maximum(np.abs(local) - self._box_halves, 0.0), axis=3)
-        return self_gap, excess - self.radii[self.moving][None, :, None]
+        excess = np.maximum(np.abs(local) - self._box_halves, 0.0)
+        return self_gap, (np.sqrt(np.einsum("nkoi,nkoi->nko", excess, excess))
+                          - self.radii[self.moving][None, :, None])
 
     def candidates(self, poses: np.ndarray, chunk: int = 1024) -> Candidates:
         """The pairs of each configuration whose bounds overlap; poses [N, M, 4, 4]

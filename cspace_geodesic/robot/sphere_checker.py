@@ -74,6 +74,7 @@ class SphereChecker:
         poses = np.array([ob.pose for ob in scene]).reshape(-1, 4, 4)
         rot = poses[:, :3, :3]  # a world point p in frame o: p @ R_o − t_o @ R_o
         self._rot_t = torch.as_tensor(rot.transpose(1, 2, 0), **t)  # [3, 3, O]: R_o[j, i]
+        self._rot = torch.as_tensor(rot, **t)  # [O, 3, 3]
         self._offset = torch.as_tensor(np.einsum("oj,oji->oi", poses[:, :3, 3], rot), **t)
         kinds = np.array([ob.shape for ob in scene], dtype=object)
         self._box = torch.as_tensor(np.flatnonzero(kinds == "box"), device=self.device)
@@ -122,7 +123,9 @@ class SphereChecker:
         """The lower bound (m, negative when spheres overlap) of robot object ``first[i]``
         against object ``other[i]`` (>= 0) or obstacle ``~other[i]`` (< 0), both placed at
         configuration ``config[i]`` of the object poses [N, M, 4, 4]; [I] on ``device``. The
-        sparse form of ``gaps``, for the few pairs a coarser test left undecided."""
+        sparse form of ``gaps``, for the few pairs a coarser test left undecided: a few
+        batched products per call (the sphere centres placed, and moved into the obstacle
+        frames, by one ``baddbmm`` each), since such calls are small and pay per operation."""
         poses = torch.as_tensor(poses, dtype=DTYPE, device=self.device)
         cfg = torch.as_tensor(np.asarray(config, dtype=np.int64), device=self.device)
         a = torch.as_tensor(np.asarray(first, dtype=np.int64), device=self.device)
@@ -130,38 +133,50 @@ class SphereChecker:
         out = torch.empty(len(cfg), dtype=DTYPE, device=self.device)
         if not len(cfg):
             return out
-        xa = self._place(poses[cfg, a], a)  # 3 × [I, S]
+        xa = self._place(poses[cfg, a], a)  # [I, S, 3]
         is_self = b >= 0
-        if bool(is_self.any()):
-            e, j = is_self.nonzero()[:, 0], b[is_self]
+        n_self = int(is_self.sum())
+        if n_self:
+            e = is_self.nonzero()[:, 0] if n_self < len(cfg) else slice(None)
+            j = b[e]
             xb = self._place(poses[cfg[e], j], j)
-            d2 = sum((u[e][:, :, None] - v[:, None, :]) ** 2 for u, v in zip(xa, xb, strict=True))
-            reach = self._r[a[e]][:, :, None] + self._r[j][:, None, :]
-            out[e] = (d2.sqrt() - reach).flatten(1).amin(dim=1)
-        if not bool(is_self.all()):
-            e = (~is_self).nonzero()[:, 0]
+            gap = torch.cdist(xa[e], xb, compute_mode="donot_use_mm_for_euclid_dist")
+            gap -= self._r[a[e]][:, :, None] + self._r[j][:, None, :]
+            out[e] = gap.flatten(1).amin(dim=1)
+        if n_self < len(cfg):
+            e = (~is_self).nonzero()[:, 0] if n_self else slice(None)
             o = ~b[e]
-            rot, off, size = self._rot_t.permute(2, 0, 1)[o], self._offset[o], self._size[o]
-            lx, ly, lz = (xa[0][e] * rot[:, 0, i, None] + xa[1][e] * rot[:, 1, i, None]
-                          + xa[2][e] * rot[:, 2, i, None] - off[:, i, None] for i in range(3))
-            hx, hy, hz = size[:, 0, None], size[:, 1, None], size[:, 2, None]
-            qx, qy, qz = lx.abs() - hx, ly.abs() - hy, lz.abs() - hz  # box
-            box = (qx.clamp_min(0) ** 2 + qy.clamp_min(0) ** 2 + qz.clamp_min(0) ** 2).sqrt() \
-                + torch.maximum(torch.maximum(qx, qy), qz).clamp_max(0)
-            ball = (lx ** 2 + ly ** 2 + lz ** 2).sqrt() - hx
-            qr, qa = (lx ** 2 + ly ** 2).sqrt() - hx, lz.abs() - hy  # cylinder
-            cyl = (qr.clamp_min(0) ** 2 + qa.clamp_min(0) ** 2).sqrt() \
-                + torch.maximum(qr, qa).clamp_max(0)
-            kind = self._kind[o][:, None]
-            sd = torch.where(kind == 0, box, torch.where(kind == 1, ball, cyl))
-            out[e] = (sd - self._r[a[e]]).amin(dim=1)
+            local = torch.baddbmm(self._offset[o][:, None, :], xa[e], self._rot[o], alpha=1.0,
+                                  beta=-1.0)  # [E, S, 3] in the obstacle frames
+            out[e] = (self._signed_distance(local, o) - self._r[a[e]]).amin(dim=1)
         return out
 
-    def _place(self, pose: torch.Tensor, obj: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """World x, y, z [I, S] of the spheres of objects ``obj`` [I] at poses [I, 4, 4]."""
-        c = self._c[obj]
-        return tuple(pose[:, i, 0, None] * c[:, :, 0] + pose[:, i, 1, None] * c[:, :, 1]
-                     + pose[:, i, 2, None] * c[:, :, 2] + pose[:, i, 3, None] for i in range(3))
+    def _signed_distance(self, local: torch.Tensor, o: torch.Tensor) -> torch.Tensor:
+        """Signed distance [E, S] of points ``local`` [E, S, 3] (each in its obstacle's frame)
+        to obstacle ``o[e]``'s solid; only the kinds the scene holds are computed."""
+        size = self._size[o][:, None, :]  # box: half sizes; sphere: (r, ·, ·); cylinder: (r, l/2)
+        sd = {}
+        if len(self._box):
+            q = local.abs() - size
+            sd[0] = q.clamp_min(0).square().sum(2).sqrt() + q.amax(2).clamp_max(0)
+        if len(self._sphere):
+            sd[1] = local.square().sum(2).sqrt() - size[..., 0]
+        if len(self._cyl):
+            qr = local[..., :2].square().sum(2).sqrt() - size[..., 0]
+            qa = local[..., 2].abs() - size[..., 1]
+            sd[2] = torch.stack([qr, qa], 2).clamp_min(0).square().sum(2).sqrt() \
+                + torch.maximum(qr, qa).clamp_max(0)
+        if len(sd) == 1:
+            return next(iter(sd.values()))
+        kind = self._kind[o][:, None]
+        out = sd.pop(max(sd))
+        for k, v in sd.items():
+            out = torch.where(kind == k, v, out)
+        return out
+
+    def _place(self, pose: torch.Tensor, obj: torch.Tensor) -> torch.Tensor:
+        """World centres [I, S, 3] of the spheres of objects ``obj`` [I] at poses [I, 4, 4]."""
+        return torch.baddbmm(pose[:, None, :3, 3], self._c[obj], pose[:, :3, :3].transpose(1, 2))
 
     def _gaps(self, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         # coordinates kept apart ([N, M, S] each): reductions over a trailing axis of 3 are slow
