@@ -214,9 +214,10 @@ def _goal_fold(model: GeodesicModel, goal: torch.Tensor, dtype: torch.dtype
     ŷ = (y − c)/h, the pre-activations of f([x̂, ŷ]) and f([ŷ, x̂]) side by side are x M + k,
     M = [(W_a/h)ᵀ | (W_b/h)ᵀ], k = [b₀ + W_b ŷ − W_a c/h | b₀ + W_a ŷ − W_b c/h], and
     ∇ₓτ = [u_a | u_b] G, G = ½[W_a; W_b]/h. Cached per model for the last goal and dtype; the
-    key holds every parameter's identity and version counter, as ``inference_parameters``."""
+    key holds every parameter's identity, storage and version counter, as
+    ``inference_parameters``."""
     raw = [*mlp_parameters(model.f), model.center, model.half_extent]
-    key = (dtype, tuple(goal.tolist()), *((id(q), q._version) for q in raw))
+    key = (dtype, tuple(goal.tolist()), *((id(q), q.data_ptr(), q._version) for q in raw))
     hit = _GOAL_FOLDS.get(model)
     if hit is not None and hit[0] == key:
         return hit[1]
@@ -247,6 +248,29 @@ def goal_symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: t
     a = torch.addmm(bias, x, first).view(2 * n, -1)
     value, u, _ = _from_first_layer(a, tuple(params), keep=False)
     return value.view(n, 2).sum(1).mul_(0.5), u.view(n, -1) @ back
+
+
+def frozen_goal_distance_and_gradient(model: GeodesicModel, goal: torch.Tensor,
+                                      dtype: torch.dtype
+                                      ) -> Callable[[torch.Tensor], tuple[torch.Tensor,
+                                                                           torch.Tensor]]:
+    """``goal_distance_and_gradient`` for x [N, dim] in ``dtype``, with the weights as they
+    are now: the fold is made once, so a caller that holds the weights still (a descent's
+    steps) pays no cache check per call. Without grad."""
+    from_tau = method_of(model).from_tau
+    if from_tau is None:
+        raise InputError(f"field method {method_of(model).name!r} has no closed form")
+    first, bias, back, *rest = _goal_fold(model, goal, dtype)
+    params, y = tuple(rest), goal.to(dtype)
+
+    def evaluate(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        n = len(x)
+        value, u, _ = _from_first_layer(torch.addmm(bias, x, first).view(2 * n, -1), params,
+                                        keep=False)
+        return from_tau(x, y.expand_as(x), value.view(n, 2).sum(1).mul_(0.5),
+                        u.view(n, -1) @ back)
+
+    return evaluate
 
 
 def goal_distance_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: torch.Tensor

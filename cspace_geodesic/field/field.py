@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import platform
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,11 @@ from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.endpoints import check_endpoint
-from cspace_geodesic.field.closed_form import distance_and_gradient, goal_distance_and_gradient
+from cspace_geodesic.field.closed_form import (
+    distance_and_gradient,
+    frozen_goal_distance_and_gradient,
+    goal_distance_and_gradient,
+)
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.methods import field_method, method_of
 from cspace_geodesic.field.model import GeodesicModel
@@ -89,6 +94,29 @@ class Field:
             dist[s:s + batch] = d.detach().cpu().numpy()
             grad[s:s + batch] = g.detach().cpu().numpy()
         return dist, grad
+
+    def evaluator(self, float64: bool = False) -> Callable[[np.ndarray], tuple[np.ndarray,
+                                                                               np.ndarray]]:
+        """``self(x, float64=float64)`` for the field's goal as a function of x [N, dim] (float64
+        array, not checked), with the weights as they are now: for a caller's loop of many small
+        calls, each of which would otherwise check its input and the weights' cache (a descent
+        makes ~35 calls of one point a query). Do not change the weights while it is in use."""
+        closed = method_of(self.model).from_tau is not None
+        if not closed:
+            return lambda x: self(x, float64=float64)
+        device = self.model.center.device
+        dtype = torch.float64 if float64 else torch.float32
+        goal = torch.as_tensor(np.asarray(self.goal, dtype=np.float64), dtype=dtype,
+                               device=device)
+        evaluate = frozen_goal_distance_and_gradient(self.model, goal, dtype)
+
+        def answer(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            with torch.no_grad():
+                d, g = evaluate(torch.as_tensor(x, dtype=dtype, device=device))
+            return (d.cpu().numpy().astype(np.float64, copy=False),
+                    g.cpu().numpy().astype(np.float64, copy=False))
+
+        return answer
 
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Distance to the goal at x [N, dim] -> [N]."""

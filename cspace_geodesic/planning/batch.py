@@ -29,58 +29,65 @@ from cspace_geodesic.reference.ompl import path_length
 def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: DescentConfig
                   ) -> tuple[list[np.ndarray], list[Failure | None]]:
     """Raw descent of every start [B, dim] toward ``goal``: waypoints [K_b, dim] and the
-    failure (None: reached the goal) per start, as ``NeuralPlanner``'s descent."""
+    failure (None: reached the goal) per start, as ``NeuralPlanner``'s descent. The state of
+    the unfinished starts is kept compact (their rows only, in start order), so a step costs
+    the same few array operations whether one start is left or all are."""
     c = config
     low, high = field.domain.bounds
     n = len(starts)
-    q = starts.copy()
-    best, stall = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
-    steps = np.zeros(n, dtype=np.int64)
-    joined = np.zeros(n, dtype=bool)  # ended with the straight segment to the goal
     failure: list[Failure | None] = [Failure.STEP_LIMIT] * n
-    trajectory = [q.copy()]
-    active = np.arange(n)
-    cap = np.full(n, c.step)  # each start's largest step: grows on straight stretches
-    heading = np.zeros_like(q)  # each start's last descent direction
+    joined = np.zeros(n, dtype=bool)  # ended with the straight segment to the goal
+    # the unfinished starts: their index, position, best d, stall count, step cap (grows on
+    # straight stretches) and last descent direction
+    idx = np.arange(n)
+    q = np.array(starts, dtype=np.float64)
+    best, stall = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
+    cap, heading = np.full(n, c.step), np.zeros_like(q)
+    moves: list[tuple[np.ndarray, np.ndarray]] = []  # per step: (starts moved, where to)
     straight = np.cos(np.radians(c.straight_angle))
     top = max(c.step, c.straight_step)
+    evaluate = field.evaluator(float64=True)  # a point's answer independent of the batch
     for _ in range(c.max_steps):
-        if not len(active):
+        if not len(idx):
             break
-        gap = np.linalg.norm(q[active] - goal, axis=1)
+        gap = np.linalg.norm(q - goal, axis=1)
         near = gap <= c.goal_tolerance
-        for k in active[near]:
-            failure[k] = None
-        joined[active[near]] = gap[near] > 0
-        active, gap = active[~near], gap[~near]
-        if not len(active):
-            break
-        d, g = field(q[active], float64=True)  # a point's answer independent of the batch
+        if near.any():
+            for k in idx[near]:
+                failure[k] = None
+            joined[idx[near]] = gap[near] > 0
+            far = ~near
+            idx, q, best, stall, cap, heading, gap = (v[far] for v in (idx, q, best, stall, cap,
+                                                                       heading, gap))
+            if not len(idx):
+                break
+        d, g = evaluate(q)
         norm = np.linalg.norm(g, axis=1)
-        improved = d < best[active] - 1e-6
-        best[active[improved]] = d[improved]
-        stall[active] = np.where(improved, 0, stall[active] + 1)
-        stop = (stall[active] >= c.stall_steps) | ~(norm > 1e-12)
-        for k in active[stop]:
-            failure[k] = Failure.LOCAL_MINIMUM
-        keep = ~stop
-        active, gap, d, g, norm = active[keep], gap[keep], d[keep], g[keep], norm[keep]
+        improved = d < best - 1e-6
+        best = np.where(improved, d, best)
+        stall = np.where(improved, 0, stall + 1)
+        stop = (stall >= c.stall_steps) | ~(norm > 1e-12)
+        if stop.any():
+            for k in idx[stop]:
+                failure[k] = Failure.LOCAL_MINIMUM
+            go = ~stop
+            idx, q, best, stall, cap, heading, gap, d, g, norm = (
+                v[go] for v in (idx, q, best, stall, cap, heading, gap, d, g, norm))
+            if not len(idx):
+                break
         u = g / norm[:, None]
-        on = np.einsum("ij,ij->i", u, heading[active]) >= straight
-        cap[active] = np.where(on, np.minimum(2.0 * cap[active], top), c.step)
-        heading[active] = u
-        h = np.clip(c.step_fraction * d, c.min_step, cap[active])
+        on = np.einsum("ij,ij->i", u, heading) >= straight
+        cap = np.where(on, np.minimum(2.0 * cap, top), c.step)
+        heading = u
+        h = np.clip(c.step_fraction * d, c.min_step, cap)
         h = np.minimum(h, np.maximum(gap, c.min_step))
-        q = q.copy()
-        q[active] = next_step(field.domain, q[active], q[active] - h[:, None] * u, c, low, high)
-        steps[active] += 1
-        trajectory.append(q)
-    stacked = np.stack(trajectory)  # [T, B, dim]; a finished start keeps its last waypoint
-    paths = []
-    for k in range(n):
-        path = stacked[:steps[k] + 1, k]
-        paths.append(np.concatenate([path, goal[None]]) if joined[k] else path.copy())
-    return paths, failure
+        q = next_step(field.domain, q, q - h[:, None] * u, c, low, high)
+        moves.append((idx, q))
+    paths = [[row] for row in np.asarray(starts, dtype=np.float64)]
+    for moved, where in moves:
+        for k, row in zip(moved.tolist(), where, strict=True):
+            paths[k].append(row)
+    return [np.array(p + [goal] if joined[k] else p) for k, p in enumerate(paths)], failure
 
 
 def plan_batch(field: Field, starts: np.ndarray, config: DescentConfig | None = None,

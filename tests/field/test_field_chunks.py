@@ -22,3 +22,21 @@ def test_field_queries_chunked_equal_whole() -> None:
     np.testing.assert_allclose(dc, d, rtol=0, atol=1e-12)  # float64: rounding only
     np.testing.assert_allclose(gc, g, rtol=0, atol=1e-12)
     np.testing.assert_allclose(field(x, batch=7)[0], d, rtol=1e-5, atol=1e-5)
+
+
+def test_evaluator_answers_as_the_field_call() -> None:
+    """``Field.evaluator`` (the descent's per-step calls) gives the numbers of ``field(x)``
+    for every closed-form method, in float64 and float32."""
+    domain = load_domain("non_convex")
+    x = np.random.default_rng(1).uniform(-1, 1, size=(5, 2))
+    for method in ("soner", "additive", "speed"):
+        torch.manual_seed(0)
+        model = field_method(method).model_class(domain.bounds, 16, 2)
+        field = Field(model=model, domain=domain, goal=np.array([-0.5, 0.5]),
+                      config=TrainConfig(method=method))
+        for float64 in (True, False):
+            d, g = field.evaluator(float64=float64)(x)
+            d0, g0 = field(x, float64=float64)
+            assert d.dtype == g.dtype == np.float64
+            np.testing.assert_array_equal(d, d0)
+            np.testing.assert_array_equal(g, g0)
