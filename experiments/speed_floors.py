@@ -2,9 +2,10 @@
 
 The planner of bench_planning.py (``runs/panda-pipeline``, ``robots/panda.toml``, random free
 starts, seed 0) plans ``--sequential`` starts one by one and ``--batch`` starts as one batch,
-with the calls it is built from timed where they are made: the field (``Field.__call__``: the
-network's d and ∇d), forward kinematics (``Kinematics.link_poses``: pytorch-kinematics), the
-covering-sphere bounds (``SphereChecker.pair_gaps``, torch) and FCL's exact distances
+with the calls it is built from timed where they are made: the field (the calls of the
+descent's ``Field.evaluator``: the network's d and ∇d), forward kinematics
+(``Kinematics.link_poses``: pytorch-kinematics), the covering-sphere bounds
+(``SphereChecker.pair_gaps``, torch) and FCL's exact distances
 (``RobotCollision.pair_distances``). Per query: calls, rows, milliseconds, and the rest (our
 numpy bookkeeping, the bounding volumes, FCL's collision tests).
 
@@ -45,8 +46,9 @@ from cspace_geodesic.training.robot import load_robot_field
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"
-# (class, method, its row argument's position): the components timed where they are called
-COMPONENTS = {"field": (Field, "__call__", 1), "FK": (Kinematics, "link_poses", 1),
+# (class, method, its row argument's position; None: the method returns the function timed, whose
+# first argument holds the rows): the components timed where they are called
+COMPONENTS = {"field": (Field, "evaluator", None), "FK": (Kinematics, "link_poses", 1),
               "sphere bounds": (SphereChecker, "pair_gaps", 2),
               "FCL distances": (RobotCollision, "pair_distances", 2)}
 SEQUENTIAL_TARGET_MS, BATCH_TARGET_MS, RATIO_TARGET = 20.0, 1000.0 / 300.0, 10.0
@@ -61,7 +63,7 @@ def timed_components():
         original = getattr(cls, attr)
         saved[name] = original
 
-        def wrapper(*args, _f=original, _n=name, _r=row_arg, **kwargs):
+        def timed(*args, _f=original, _n=name, _r=row_arg, **kwargs):
             t0 = time.perf_counter()
             out = _f(*args, **kwargs)
             entry = tally[_n]
@@ -70,7 +72,12 @@ def timed_components():
             entry[2] += time.perf_counter() - t0
             return out
 
-        setattr(cls, attr, wrapper)
+        def timed_evaluator(*args, _f=original, _n=name, **kwargs):
+            """The evaluator's calls timed (one row argument: x)."""
+            evaluate = _f(*args, **kwargs)
+            return lambda x: timed(x, _f=evaluate, _n=_n, _r=0)
+
+        setattr(cls, attr, timed if row_arg is not None else timed_evaluator)
     try:
         yield tally
     finally:
