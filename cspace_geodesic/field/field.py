@@ -100,9 +100,10 @@ class Field:
         """``self(x, float64=float64)`` for the field's goal as a function of x [N, dim] (float64
         array, not checked), with the weights as they are now: for a caller's loop of many small
         calls, each of which would otherwise check its input and the weights' cache (a descent
-        makes ~35 calls of one point a query). Do not change the weights while it is in use."""
+        makes ~35 calls of one point a query). Do not change the weights while it is in use.
+        A subclass that answers differently (its own ``__call__``) is asked through it."""
         closed = method_of(self.model).from_tau is not None
-        if not closed:
+        if not closed or type(self).__call__ is not Field.__call__:
             return lambda x: self(x, float64=float64)
         device = self.model.center.device
         dtype = torch.float64 if float64 else torch.float32

@@ -40,3 +40,20 @@ def test_evaluator_answers_as_the_field_call() -> None:
             assert d.dtype == g.dtype == np.float64
             np.testing.assert_array_equal(d, d0)
             np.testing.assert_array_equal(g, g0)
+
+
+def test_evaluator_asks_a_subclass_through_its_own_call() -> None:
+    """A Field subclass with its own ``__call__`` (the benchmarks' autograd field) is not
+    bypassed by the closed form's evaluator."""
+
+    class Halved(Field):
+        def __call__(self, x, goal=None, batch=16_384, float64=False):
+            d, g = super().__call__(x, goal, batch, float64)
+            return 0.5 * d, g
+
+    domain = load_domain("non_convex")
+    torch.manual_seed(0)
+    field = Halved(model=field_method("soner").model_class(domain.bounds, 16, 2), domain=domain,
+                   goal=np.array([-0.5, 0.5]), config=TrainConfig())
+    x = np.random.default_rng(2).uniform(-1, 1, size=(3, 2))
+    np.testing.assert_array_equal(field.evaluator(float64=True)(x)[0], field(x, float64=True)[0])
