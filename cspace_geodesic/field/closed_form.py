@@ -208,7 +208,7 @@ _GOAL_FOLDS: weakref.WeakKeyDictionary[GeodesicModel, tuple[tuple, tuple[torch.T
 def _goal_fold(model: GeodesicModel, goal: torch.Tensor, dtype: torch.dtype
                ) -> tuple[torch.Tensor, ...]:
     """The parameters in ``dtype`` with the goal and the bound normalisation folded into the
-    symmetric first layer and the input gradient, for ``goal_symmetric_f_and_gradient``:
+    symmetric first layer and the input gradient, for ``frozen_goal_distance_and_gradient``:
     (M [dim, 2·width], k [2·width], G [2·width, dim], *the other parameters*). With
     W₀ = [W_a | W_b] (columns on x̂ and on ŷ), h the half extent, c the centre and
     ŷ = (y − c)/h, the pre-activations of f([x̂, ŷ]) and f([ŷ, x̂]) side by side are x M + k,
@@ -235,28 +235,18 @@ def _goal_fold(model: GeodesicModel, goal: torch.Tensor, dtype: torch.dtype
     return fold
 
 
-def goal_symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: torch.Tensor
-                                  ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``symmetric_f_and_gradient`` for one goal [dim] and x [N, dim], without grad: τ [N]
-    and ∇ₓτ [N, dim] with the goal and normalisation folded into the first layer and the
-    input gradient (``_goal_fold``), so both symmetric passes take one product in and one
-    out, their rows interleaved (f([x̂ᵢ, ŷ]) at row 2i, f([ŷ, x̂ᵢ]) at 2i + 1). The same
-    numbers up to float rounding, in fewer tensor operations: a descent's calls of one or
-    a few points pay per operation."""
-    n = len(x)
-    first, bias, back, *params = _goal_fold(model, goal, x.dtype)
-    a = torch.addmm(bias, x, first).view(2 * n, -1)
-    value, u, _ = _from_first_layer(a, tuple(params), keep=False)
-    return value.view(n, 2).sum(1).mul_(0.5), u.view(n, -1) @ back
-
-
 def frozen_goal_distance_and_gradient(model: GeodesicModel, goal: torch.Tensor,
                                       dtype: torch.dtype
                                       ) -> Callable[[torch.Tensor], tuple[torch.Tensor,
                                                                            torch.Tensor]]:
-    """``goal_distance_and_gradient`` for x [N, dim] in ``dtype``, with the weights as they
-    are now: the fold is made once, so a caller that holds the weights still (a descent's
-    steps) pays no cache check per call. Without grad."""
+    """d(x, goal) [N] and ∇ₓd [N, dim] as a function of x [N, dim] in ``dtype``, for one goal
+    [dim] and a model whose field method has a closed form (else InputError), without grad,
+    with the weights as they are now: the goal and the normalisation are folded into the first
+    layer and the input gradient once (``_goal_fold``), so both symmetric passes take one
+    product in and one out, their rows interleaved (f([x̂ᵢ, ŷ]) at row 2i, f([ŷ, x̂ᵢ]) at
+    2i + 1), then the method's ``from_tau``. The numbers of ``distance_and_gradient`` up to
+    float rounding, in fewer tensor operations; a caller that holds the weights still (a
+    descent's steps) pays no cache check per call."""
     from_tau = method_of(model).from_tau
     if from_tau is None:
         raise InputError(f"field method {method_of(model).name!r} has no closed form")
@@ -275,14 +265,9 @@ def frozen_goal_distance_and_gradient(model: GeodesicModel, goal: torch.Tensor,
 
 def goal_distance_and_gradient(model: GeodesicModel, x: torch.Tensor, goal: torch.Tensor
                                ) -> tuple[torch.Tensor, torch.Tensor]:
-    """d(x, goal) [N] and ∇ₓd [N, dim] for x [N, dim] and one goal [dim], without grad, for
-    a model whose field method has a closed form (``goal_symmetric_f_and_gradient``, then the
-    method's ``from_tau``); the numbers of ``distance_and_gradient`` up to float rounding."""
-    from_tau = method_of(model).from_tau
-    if from_tau is None:
-        raise InputError(f"field method {method_of(model).name!r} has no closed form")
-    tau, grad_tau = goal_symmetric_f_and_gradient(model, x, goal)
-    return from_tau(x, goal.expand_as(x), tau, grad_tau)
+    """``frozen_goal_distance_and_gradient`` for one call: d(x, goal) [N] and ∇ₓd [N, dim]
+    for x [N, dim] in its dtype."""
+    return frozen_goal_distance_and_gradient(model, goal, x.dtype)(x)
 
 
 def _closed_form(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor, from_tau: FromTau

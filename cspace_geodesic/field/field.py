@@ -20,7 +20,6 @@ from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.closed_form import (
     distance_and_gradient,
     frozen_goal_distance_and_gradient,
-    goal_distance_and_gradient,
 )
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.methods import field_method, method_of
@@ -65,34 +64,19 @@ class Field:
         """Distance [N] and gradient [N, dim] at points x [N, dim] (float64 arrays).
 
         ∇d is the closed form of field/closed_form.py, with the goal folded into the first
-        layer (``goal_distance_and_gradient``; autograd for a field method without a closed
+        layer (``frozen_goal_distance_and_gradient``; autograd for a field method without a closed
         form). ``float64`` evaluates the float32 weights in float64 (closed form only): slower
         for large batches, but a point's answer then does not depend on the batch it comes in
         (float32 matrix products round differently for different batch sizes), which is what
         lets the batched planner repeat the sequential one."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
-        device = self.model.center.device
-        closed = method_of(self.model).from_tau is not None
-        dtype = torch.float64 if float64 and closed else torch.float32
-        y_t = torch.as_tensor(np.asarray(y, dtype=np.float64), dtype=dtype, device=device)
-
-        def answer(xs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-            xt = torch.as_tensor(xs, dtype=dtype, device=device)
-            if not closed:
-                return distance_and_gradient(self.model, xt, y_t.expand_as(xt), "autograd")
-            with torch.no_grad():
-                return goal_distance_and_gradient(self.model, xt, y_t)
-
+        answer = self._answer(y, float64)
         if len(x) <= batch:  # one chunk (the descent's calls): no copies into preallocated arrays
-            d, g = answer(x)
-            return (d.detach().cpu().numpy().astype(np.float64, copy=False),
-                    g.detach().cpu().numpy().astype(np.float64, copy=False))
+            return answer(x)
         dist, grad = np.empty(len(x)), np.empty_like(x)
         for s in range(0, len(x), batch):
-            d, g = answer(x[s:s + batch])
-            dist[s:s + batch] = d.detach().cpu().numpy()
-            grad[s:s + batch] = g.detach().cpu().numpy()
+            dist[s:s + batch], grad[s:s + batch] = answer(x[s:s + batch])
         return dist, grad
 
     def evaluator(self, float64: bool = False) -> Callable[[np.ndarray], tuple[np.ndarray,
@@ -102,20 +86,30 @@ class Field:
         calls, each of which would otherwise check its input and the weights' cache (a descent
         makes ~35 calls of one point a query). Do not change the weights while it is in use.
         A subclass that answers differently (its own ``__call__``) is asked through it."""
-        closed = method_of(self.model).from_tau is not None
-        if not closed or type(self).__call__ is not Field.__call__:
+        if type(self).__call__ is not Field.__call__:
             return lambda x: self(x, float64=float64)
+        return self._answer(self.goal, float64)
+
+    def _answer(self, goal: np.ndarray, float64: bool
+                ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """d [N] and ∇d [N, dim] (float64 arrays) to ``goal`` [dim] as a function of x [N, dim]
+        (checked by the caller): the goal-folded closed form, made once
+        (``frozen_goal_distance_and_gradient``), or autograd for a method without one."""
         device = self.model.center.device
-        dtype = torch.float64 if float64 else torch.float32
-        goal = torch.as_tensor(np.asarray(self.goal, dtype=np.float64), dtype=dtype,
-                               device=device)
-        evaluate = frozen_goal_distance_and_gradient(self.model, goal, dtype)
+        closed = method_of(self.model).from_tau is not None
+        dtype = torch.float64 if float64 and closed else torch.float32
+        y = torch.as_tensor(np.asarray(goal, dtype=np.float64), dtype=dtype, device=device)
+        if closed:
+            evaluate = frozen_goal_distance_and_gradient(self.model, y, dtype)
+        else:
+            def evaluate(xt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                return distance_and_gradient(self.model, xt, y.expand_as(xt), "autograd")
 
         def answer(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             with torch.no_grad():
                 d, g = evaluate(torch.as_tensor(x, dtype=dtype, device=device))
-            return (d.cpu().numpy().astype(np.float64, copy=False),
-                    g.cpu().numpy().astype(np.float64, copy=False))
+            return (d.detach().cpu().numpy().astype(np.float64, copy=False),
+                    g.detach().cpu().numpy().astype(np.float64, copy=False))
 
         return answer
 
