@@ -73,17 +73,8 @@ class SphereChecker:
         self.n_obstacles = len(scene)
         poses = np.array([ob.pose for ob in scene]).reshape(-1, 4, 4)
         rot = poses[:, :3, :3]  # a world point p in frame o: p @ R_o − t_o @ R_o
-        self._rot_t = torch.as_tensor(rot.transpose(1, 2, 0), **t)  # [3, 3, O]: R_o[j, i]
         self._rot = torch.as_tensor(rot, **t)  # [O, 3, 3]
         self._offset = torch.as_tensor(np.einsum("oj,oji->oi", poses[:, :3, 3], rot), **t)
-        kinds = np.array([ob.shape for ob in scene], dtype=object)
-        self._box = torch.as_tensor(np.flatnonzero(kinds == "box"), device=self.device)
-        self._sphere = torch.as_tensor(np.flatnonzero(kinds == "sphere"), device=self.device)
-        self._cyl = torch.as_tensor(np.flatnonzero(kinds == "cylinder"), device=self.device)
-        self._half = torch.as_tensor(np.array([0.5 * np.asarray(ob.params) for ob in scene
-                                               if ob.shape == "box"]).reshape(-1, 3), **t)
-        self._sph_r = torch.as_tensor([ob.params[0] for ob in scene if ob.shape == "sphere"],
-                                      **t)
         size = np.zeros((len(scene), 3))  # box: half sizes; sphere: (r, ·, ·); cylinder: (r, l/2)
         code = np.zeros(len(scene), dtype=np.int64)  # 0 box, 1 sphere, 2 cylinder
         for o, ob in enumerate(scene):
@@ -93,9 +84,7 @@ class SphereChecker:
                        (ob.params[0], 0.5 * ob.params[1], 0.0))
         self._size = torch.as_tensor(size, **t)
         self._kind = torch.as_tensor(code, device=self.device)
-        self._cyl_rl = torch.as_tensor(np.array([(ob.params[0], 0.5 * ob.params[1])
-                                                 for ob in scene if ob.shape == "cylinder"]
-                                                ).reshape(-1, 2), **t)
+        self._kinds = frozenset(code.tolist())  # the kinds the scene holds
 
     def gaps(self, poses: np.ndarray | torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Lower bounds of the distance (m, negative when spheres overlap) of every self pair,
@@ -156,12 +145,12 @@ class SphereChecker:
         to obstacle ``o[e]``'s solid; only the kinds the scene holds are computed."""
         size = self._size[o][:, None, :]  # box: half sizes; sphere: (r, ·, ·); cylinder: (r, l/2)
         sd = {}
-        if len(self._box):
+        if 0 in self._kinds:
             q = local.abs() - size
             sd[0] = q.clamp_min(0).square().sum(2).sqrt() + q.amax(2).clamp_max(0)
-        if len(self._sphere):
+        if 1 in self._kinds:
             sd[1] = local.square().sum(2).sqrt() - size[..., 0]
-        if len(self._cyl):
+        if 2 in self._kinds:
             qr = local[..., :2].square().sum(2).sqrt() - size[..., 0]
             qa = local[..., 2].abs() - size[..., 1]
             sd[2] = torch.stack([qr, qa], 2).clamp_min(0).square().sum(2).sqrt() \
@@ -179,45 +168,26 @@ class SphereChecker:
         return torch.baddbmm(pose[:, None, :3, 3], self._c[obj], pose[:, :3, :3].transpose(1, 2))
 
     def _gaps(self, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        # coordinates kept apart ([N, M, S] each): reductions over a trailing axis of 3 are slow
-        n = len(poses)
-        c = self._c
-        x, y, z = (poses[:, :, i, 0, None] * c[:, :, 0] + poses[:, :, i, 1, None] * c[:, :, 1]
-                   + poses[:, :, i, 2, None] * c[:, :, 2] + poses[:, :, i, 3, None]
-                   for i in range(3))
+        """``gaps`` of one chunk: the spheres placed (``_place``) and measured as ``pair_gaps``
+        measures them (``cdist``, ``_signed_distance``), for every pair of every configuration."""
+        n, m = poses.shape[:2]
+        objects = torch.arange(m, device=self.device).repeat(n)
+        world = self._place(poses.reshape(n * m, 4, 4), objects).reshape(n, m, -1, 3)
         if len(self.pairs):
             pi, pj = self._pi, self._pj
-            d2 = sum((u[:, pi, :, None] - u[:, pj, None, :]) ** 2 for u in (x, y, z))
-            reach = self._r[pi][:, :, None] + self._r[pj][:, None, :]  # [P, S, S]
-            self_gap = (d2.sqrt() - reach).flatten(2).amin(dim=2)
+            gap = torch.cdist(world[:, pi], world[:, pj],
+                              compute_mode="donot_use_mm_for_euclid_dist")  # [N, P, S, S]
+            gap -= self._r[pi][:, :, None] + self._r[pj][:, None, :]
+            self_gap = gap.flatten(2).amin(dim=2)
         else:
-            self_gap = x.new_zeros((n, 0))
+            self_gap = world.new_zeros((n, 0))
         k, n_obs = len(self.moving), self.n_obstacles
         if not (k and n_obs):
-            return self_gap, x.new_zeros((n, k, n_obs))
-        mv = self._moving
-        radius = self._r[mv][None, :, :, None]  # [1, K, S, 1]
-        gaps, cols = [], []
-        for kind, idx in (("box", self._box), ("sphere", self._sphere), ("cylinder", self._cyl)):
-            if not len(idx):
-                continue
-            rot, off = self._rot_t[:, :, idx], self._offset[idx]  # [3, 3, O_k], [O_k, 3]
-            wx, wy, wz = x[:, mv, :, None], y[:, mv, :, None], z[:, mv, :, None]
-            lx, ly, lz = (wx * rot[0, i] + wy * rot[1, i] + wz * rot[2, i] - off[:, i]
-                          for i in range(3))  # [N, K, S, O_k] in the obstacle frames
-            if kind == "box":
-                h = self._half
-                qx, qy, qz = lx.abs() - h[:, 0], ly.abs() - h[:, 1], lz.abs() - h[:, 2]
-                out = (qx.clamp_min(0) ** 2 + qy.clamp_min(0) ** 2 + qz.clamp_min(0) ** 2).sqrt()
-                sd = out + torch.maximum(torch.maximum(qx, qy), qz).clamp_max(0)
-            elif kind == "sphere":
-                sd = (lx ** 2 + ly ** 2 + lz ** 2).sqrt() - self._sph_r
-            else:
-                qr = (lx ** 2 + ly ** 2).sqrt() - self._cyl_rl[:, 0]
-                qa = lz.abs() - self._cyl_rl[:, 1]
-                sd = (qr.clamp_min(0) ** 2 + qa.clamp_min(0) ** 2).sqrt() \
-                    + torch.maximum(qr, qa).clamp_max(0)
-            gaps.append((sd - radius).amin(dim=2))
-            cols.append(idx)
-        order = torch.argsort(torch.cat(cols))
-        return self_gap, torch.cat(gaps, dim=2)[:, :, order]
+            return self_gap, world.new_zeros((n, k, n_obs))
+        # every moving object's spheres in every obstacle's frame: p @ R_o − t_o @ R_o
+        local = torch.einsum("nksi,oij->nkosj", world[:, self._moving], self._rot) \
+            - self._offset[:, None, :]  # [N, K, O, S, 3]
+        s_max = local.shape[3]
+        o = torch.arange(n_obs, device=self.device).repeat(n * k)
+        sd = self._signed_distance(local.reshape(-1, s_max, 3), o).reshape(n, k, n_obs, s_max)
+        return self_gap, (sd - self._r[self._moving][None, :, None, :]).amin(dim=3)
