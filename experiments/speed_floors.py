@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import machine, md_table, median, save_results
+from bench_common import interleaved, machine, md_table, median, save_results
 
 from cspace_geodesic.core.provenance import capture, rerun_command
 from cspace_geodesic.field import closed_form
@@ -99,16 +99,12 @@ def split_run(run: Callable[[], object], queries: int) -> dict:
 
 
 def per_call_us(fn: Callable[[], object], calls: int, rounds: int = 5) -> float:
-    """Median µs per call over ``rounds`` rounds of ``calls`` calls (after a warm-up)."""
+    """Median µs per call over ``rounds`` rounds of ``calls`` calls (``interleaved``; after a
+    warm-up)."""
     for _ in range(10):
         fn()
-    times = []
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        times.append((time.perf_counter() - t0) / calls)
-    return 1e6 * median(times)
+    seconds = interleaved({"fn": lambda: [fn() for _ in range(calls)]}, rounds)["fn"]
+    return 1e6 * median(seconds) / calls
 
 
 def compiled(fn: Callable, example: tuple) -> tuple[Callable, float]:
