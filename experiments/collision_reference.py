@@ -1,24 +1,98 @@
-"""Reference collision checks, the slow way: every pair tested on its own with FCL, no broad
-phase, one configuration at a time. The tests compare ``RobotCollision``'s batched answers with
-these, and experiments/bench_collision.py times against them."""
+"""Reference collision checks, independent of the library's engine: python-fcl (not coal) on
+geometry built here from the URDF shapes and the scene, placed by pytorch-kinematics (not
+pinocchio), every pair tested on its own or through FCL's own broad phase, one configuration at
+a time. The tests and experiments/bench_backends.py compare ``RobotCollision`` (pinocchio +
+coal, robot/pinocchio_scene.py) with it: the checker before issue 25 was this engine."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import fcl
 import numpy as np
 
 from cspace_geodesic.robot.collision import RobotCollision
+from cspace_geodesic.robot.scene import load_mesh
+
+
+def fcl_geometry(shape: str, params: tuple[float, ...], mesh=None) -> fcl.CollisionGeometry:
+    """An FCL geometry: primitives directly, meshes (trimesh, scaled) as a BVHModel."""
+    if shape == "box":
+        return fcl.Box(*params)
+    if shape == "sphere":
+        return fcl.Sphere(params[0])
+    if shape == "cylinder":
+        return fcl.Cylinder(params[0], params[1])
+    model = fcl.BVHModel()
+    verts = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    model.beginModel(len(verts), len(faces))
+    model.addSubModel(verts, faces)
+    model.endModel()
+    return model
+
+
+@dataclass
+class FclScene:
+    """A robot's collision objects and its scene in python-fcl."""
+
+    robot: list[tuple[str, fcl.CollisionObject, bool]]
+    """(link, object, moved by an active joint) per robot object, [M]."""
+    scene: list[tuple[str, fcl.CollisionObject]]
+    """(obstacle name, object) per obstacle, posed."""
+    keep: list
+    """The geometries (FCL objects do not own them)."""
+
+
+_SCENES: dict[int, FclScene] = {}
+
+
+def fcl_scene(collision: RobotCollision) -> FclScene:
+    """The FCL twin of ``collision``'s geometry (built once per collision object)."""
+    if id(collision) not in _SCENES:
+        moving = set(np.asarray(collision._filter.moving).tolist())
+        keep, robot, scene = [], [], []
+        for k, s in enumerate(collision.shapes):
+            mesh = load_mesh(s.mesh_file, s.params, s.link) if s.shape == "mesh" else None
+            g = fcl_geometry(s.shape, s.params, mesh)
+            keep.append(g)
+            robot.append((s.link, fcl.CollisionObject(g, fcl.Transform()), k in moving))
+        for ob in collision.obstacles:
+            mesh = load_mesh(ob.mesh_file, ob.params, ob.name) if ob.shape == "mesh" else None
+            g = fcl_geometry(ob.shape, ob.params, mesh)
+            keep.append(g)
+            pose = ob.pose()
+            scene.append((ob.name, fcl.CollisionObject(g, fcl.Transform(pose[:3, :3],
+                                                                        pose[:3, 3]))))
+        _SCENES[id(collision)] = FclScene(robot, scene, keep)
+    return _SCENES[id(collision)]
+
+
+def torch_object_poses(collision: RobotCollision, q: np.ndarray) -> np.ndarray:
+    """Object poses [N, M, 4, 4] from pytorch-kinematics and the URDF shape origins."""
+    q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    links = [s.link for s in collision.shapes]
+    link_t = collision.kinematics.link_poses(q, links)
+    return np.matmul(link_t, np.stack([s.origin for s in collision.shapes]))
+
+
+def placed(collision: RobotCollision, q: np.ndarray) -> FclScene:
+    """The FCL twin placed at one configuration q [dof]."""
+    g = fcl_scene(collision)
+    for (_, obj, _), pose in zip(g.robot, torch_object_poses(collision, q)[0], strict=True):
+        obj.setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
+    return g
 
 
 def fcl_broadphase_in_collision(collision: RobotCollision, q: np.ndarray) -> np.ndarray:
     """``in_collision`` with FCL's broad phase per configuration, q: [N, dof] -> bool [N]: every
     object placed, DynamicAABBTree managers for the moving links against the scene, every
-    checked self pair tested (the implementation before the sphere filter)."""
+    checked self pair tested (the implementation before issue 7)."""
     q = np.atleast_2d(q)
     out = np.zeros(len(q), dtype=bool)
     if not len(q):
         return out
-    g = collision.placed(q[0])
+    g = fcl_scene(collision)
     robot = fcl.DynamicAABBTreeCollisionManager()
     robot.registerObjects([obj for _, obj, moves in g.robot if moves])
     robot.setup()
@@ -27,7 +101,7 @@ def fcl_broadphase_in_collision(collision: RobotCollision, q: np.ndarray) -> np.
         scene.registerObjects([obj for _, obj in g.scene])
     scene.setup()
     request = fcl.CollisionRequest()
-    for n, poses in enumerate(collision.object_poses(q)):
+    for n, poses in enumerate(torch_object_poses(collision, q)):
         for (_, obj, _), pose in zip(g.robot, poses, strict=True):
             obj.setTransform(fcl.Transform(pose[:3, :3], pose[:3, 3]))
         robot.update()
@@ -37,22 +111,23 @@ def fcl_broadphase_in_collision(collision: RobotCollision, q: np.ndarray) -> np.
             robot.collide(scene, data, fcl.defaultCollisionCallback)
             hit = bool(data.result.is_collision)
         out[n] = hit or any(fcl.collide(g.robot[i][1], g.robot[j][1], request,
-                                        fcl.CollisionResult()) for i, j in g.self_pairs)
+                                        fcl.CollisionResult())
+                            for i, j in collision.self_pairs)
     return out
 
 
 def naive_in_collision(collision: RobotCollision, q: np.ndarray) -> np.ndarray:
     """``RobotCollision.in_collision`` the slow way, q: [N, dof] -> bool [N]: every moving
-    (link shape, obstacle) pair and every checked self pair tested on its own."""
+    (link shape, obstacle) pair and every checked self pair tested on its own with FCL."""
     q = np.atleast_2d(q)
     out = np.zeros(len(q), dtype=bool)
     request = fcl.CollisionRequest()
     for n in range(len(q)):
-        g = collision.placed(q[n])
+        g = placed(collision, q[n])
         hit = any(fcl.collide(obj, sobj, request, fcl.CollisionResult())
                   for _, obj, moves in g.robot if moves for _, sobj in g.scene)
         out[n] = hit or any(fcl.collide(g.robot[i][1], g.robot[j][1], request,
-                                        fcl.CollisionResult()) for i, j in g.self_pairs)
+                                        fcl.CollisionResult()) for i, j in collision.self_pairs)
     return out
 
 
@@ -60,7 +135,7 @@ def brute_force_pairs(collision: RobotCollision, q: np.ndarray, include_disabled
                       ) -> set[tuple[str, str]]:
     """Every colliding pair at one configuration q [dof], testing all object pairs with
     ``fcl.collide`` (adjacent pairs never; SRDF-disabled pairs when asked)."""
-    g = collision.placed(q)
+    g = placed(collision, q)
     hits = set()
     for i, (a, obj, moves_i) in enumerate(g.robot):
         for name, sobj in g.scene:
@@ -68,20 +143,25 @@ def brute_force_pairs(collision: RobotCollision, q: np.ndarray, include_disabled
                 hits.add((a, name))
         for b, other, moves_j in g.robot[i + 1:]:
             pair = frozenset((a, b))
-            if a == b or pair in g.adjacent or not (moves_i or moves_j) or (
-                    pair in g.disabled and not include_disabled):
+            if a == b or pair in collision.adjacent or not (moves_i or moves_j) or (
+                    pair in collision.disabled and not include_disabled):
                 continue
             if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()):
                 hits.add((a, b))
     return hits
 
 
+def fcl_pair_distances(collision: RobotCollision, q: np.ndarray) -> np.ndarray:
+    """``fcl.distance`` (clamped at 0) of every ``checked_pairs`` pair at one configuration q
+    [dof], [P]."""
+    g = placed(collision, q)
+    first, other = collision.checked_pairs()
+    request = fcl.DistanceRequest()
+    return np.array([max(fcl.distance(g.robot[a][1], g.robot[b][1] if b >= 0 else g.scene[~b][1],
+                                      request, fcl.DistanceResult()), 0.0)
+                     for a, b in zip(first.tolist(), other.tolist(), strict=True)])
+
+
 def brute_force_distance(collision: RobotCollision, q: np.ndarray) -> float:
     """Minimum of ``fcl.distance`` over every checked pair at one configuration q [dof]."""
-    g = collision.placed(q)
-    pairs = [(obj, sobj) for _, obj, moves in g.robot if moves for _, sobj in g.scene]
-    pairs += [(g.robot[i][1], g.robot[j][1]) for i, j in g.self_pairs]
-    request = fcl.DistanceRequest(enable_nearest_points=True)
-    best = min((fcl.distance(a, b, request, fcl.DistanceResult()) for a, b in pairs),
-               default=np.inf)
-    return max(best, 0.0)
+    return float(np.min(fcl_pair_distances(collision, q), initial=np.inf))

@@ -1,9 +1,11 @@
 """OMPL on a Domain: a RealVectorStateSpace over its bounds, validity and motions from the Domain.
 
-States are checked with ``domain.contains`` and motions with the one certification
-(``certify_segments`` at ``subdivision=1``, domains/certification.py: the Domain's
-``segment_valid``, one batched call per motion, at the domain's resolution); starts and goals
-with ``check_endpoint`` (domains/endpoints.py). The objective is path length; the solution is
+States are checked with ``domain.contains`` and motions with the one certification, proof
+included (``checked_segments(prove=True)``, domains/certification.py: a coarse screen of points
+that refuses most colliding motions cheaply, then the ends and the Domain's proof; a robot's
+proof is robot/segment_proof.py), so every motion OMPL accepts is certified the way neural paths
+are, and an exact OMPL path is certified by construction; starts and goals with
+``check_endpoint`` (domains/endpoints.py). The objective is path length; the solution is
 simplified, optionally interpolated, and reported as a typed result that tells exact solutions
 from approximate ones.
 """
@@ -22,7 +24,7 @@ import ompl.util as ou
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.base import Domain
-from cspace_geodesic.domains.certification import certify_segments
+from cspace_geodesic.domains.certification import checked_segments
 from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.domains.loading import domain_from_metadata
 
@@ -128,8 +130,9 @@ def path_length(path: np.ndarray) -> float:
 
 
 class _DomainMotionValidator(ob.MotionValidator):
-    """A motion is valid when the certification at the Domain's own resolution accepts it
-    (``certify_segments`` with ``subdivision=1``: ``domain.segment_valid``)."""
+    """A motion is valid when the certification accepts it: ``checked_segments`` with the
+    proof (for robots: the ends free and the segment proven free by clearance and the motion
+    bound; points at the Domain's resolution only screen)."""
 
     def __init__(self, si: ob.SpaceInformation, domain: Domain) -> None:
         super().__init__(si)
@@ -138,7 +141,7 @@ class _DomainMotionValidator(ob.MotionValidator):
     def checkMotion(self, a: ob.State, b: ob.State) -> bool:  # noqa: N802 (OMPL's name)
         qa = np.array([a[i] for i in range(self._dim)])
         qb = np.array([b[i] for i in range(self._dim)])
-        return bool(certify_segments(self._domain, qa[None], qb[None], subdivision=1)[0])
+        return bool(checked_segments(self._domain, qa[None], qb[None], prove=True)[0])
 
 
 class OmplPlanner:

@@ -14,7 +14,7 @@ from cspace_geodesic.robot.urdf_model import load_urdf_model, srdf_disabled_pair
 
 
 class Robot:
-    """An arm in its scene: FK, limits [2, dof], ``in_collision`` and clearance via FCL."""
+    """An arm in its scene: FK, limits [2, dof], ``in_collision`` and clearance (coal)."""
 
     def __init__(self, config: RobotDescription) -> None:
         self.config = config
@@ -61,7 +61,7 @@ class Robot:
         travel = {j: float(np.abs(self.limits[:, k]).max()) for k, j in enumerate(config.joints)}
         travel.update({j: abs(float(v)) for j, v in fixed.items()})
         self.collision = RobotCollision(self.model, self.kinematics, config.obstacles, disabled,
-                                        travel)
+                                        travel, fixed)
         if self.collision.static_collisions:
             raise InputError(f"{config.source}: the scene collides with links that no active "
                              f"joint moves, in every configuration: "

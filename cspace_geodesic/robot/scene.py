@@ -1,5 +1,5 @@
 """Planning scenes: obstacles as primitives or meshes with poses, read from TOML (or a MoveIt
-YAML scene: ``robot/moveit_scene.py``), built in FCL.
+YAML scene: ``robot/moveit_scene.py``), built as coal geometry.
 
 One obstacle table (inline as ``[[scene.obstacles]]`` in a robot config, or ``[[obstacles]]`` in a
 separate scene file)::
@@ -21,7 +21,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import fcl
+import coal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -149,21 +149,46 @@ def _obstacle_list(items: Any, base_dir: Path, where: str, prefix: str) -> list[
             for i, t in enumerate(items)]
 
 
-def fcl_geometry(shape: str, params: tuple[float, ...], mesh: Any = None) -> fcl.CollisionGeometry:
-    """An FCL geometry: primitives directly, meshes (trimesh, already scaled) as a BVHModel."""
+def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None
+                  ) -> coal.CollisionGeometry:
+    """A coal geometry: primitives directly (a cylinder along z, centred); a mesh (trimesh,
+    already scaled) that is its own convex hull (closed, the hull at most ``CONVEX_DEPTH``
+    beyond it on average: the Panda's collision meshes) as a coal ``Convex`` of its
+    vertices, the solid hull, whose GJK distance is about 10x cheaper than the triangle
+    hierarchy's and which reads a shape inside it as overlapping (the hull contains the mesh:
+    distances to it are never larger, collisions never fewer); any other mesh as an OBBRSS
+    bounding-volume hierarchy of its triangles (a surface)."""
     if shape == "box":
-        return fcl.Box(*params)
+        return coal.Box(*params)
     if shape == "sphere":
-        return fcl.Sphere(params[0])
+        return coal.Sphere(params[0])
     if shape == "cylinder":
-        return fcl.Cylinder(params[0], params[1])
-    model = fcl.BVHModel()
+        return coal.Cylinder(params[0], params[1])
     verts = np.asarray(mesh.vertices, dtype=np.float64)
+    if is_own_hull(mesh):  # a new Convex that owns its points (not a BVH's, which would die)
+        points = coal.StdVec_Vec3s()
+        points.extend(list(verts))
+        return coal.Convex.convexHull(points, True, "Qt")
+    model = coal.BVHModelOBBRSS()
     faces = np.asarray(mesh.faces, dtype=np.int64)
-    model.beginModel(len(verts), len(faces))
-    model.addSubModel(verts, faces)
+    model.beginModel(len(faces), len(verts))
+    model.addVertices(verts)
+    model.addTriangles(faces)
     model.endModel()
     return model
+
+
+CONVEX_DEPTH = 1e-5
+"""A closed mesh counts as convex when its convex hull exceeds it by at most this mean depth (m):
+(hull volume − mesh volume) / hull area (the Panda's meshes: about 1 µm)."""
+
+
+def is_own_hull(mesh: Any) -> bool:
+    """Whether a trimesh is closed and fills its convex hull (to ``CONVEX_DEPTH``)."""
+    if not mesh.is_watertight:
+        return False
+    hull = mesh.convex_hull
+    return bool(hull.area > 0 and hull.volume - abs(mesh.volume) <= CONVEX_DEPTH * hull.area)
 
 
 def load_mesh(path: str | Path, scale: tuple[float, ...], where: str) -> Any:
@@ -182,14 +207,8 @@ def load_mesh(path: str | Path, scale: tuple[float, ...], where: str) -> Any:
     return mesh
 
 
-def scene_objects(obstacles: tuple[Obstacle, ...]
-                  ) -> list[tuple[fcl.CollisionGeometry, fcl.CollisionObject]]:
-    """One FCL (geometry, collision object) per obstacle, posed in the world frame."""
-    objects = []
-    for ob in obstacles:
-        mesh = load_mesh(ob.mesh_file, ob.params, f"obstacle {ob.name!r}") \
-            if ob.shape == "mesh" else None
-        geom = fcl_geometry(ob.shape, ob.params, mesh)
-        pose = ob.pose()
-        objects.append((geom, fcl.CollisionObject(geom, fcl.Transform(pose[:3, :3], pose[:3, 3]))))
-    return objects
+def scene_geometries(obstacles: tuple[Obstacle, ...]) -> list[coal.CollisionGeometry]:
+    """One coal geometry per obstacle, in its own frame (``Obstacle.pose`` places it)."""
+    return [coal_geometry(ob.shape, ob.params,
+                          load_mesh(ob.mesh_file, ob.params, f"obstacle {ob.name!r}")
+                          if ob.shape == "mesh" else None) for ob in obstacles]

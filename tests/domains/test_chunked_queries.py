@@ -49,10 +49,15 @@ def test_collision_queries_chunked_equal_whole(planar2, largest_batch) -> None:
     col.chunk_size = CHUNK
     np.testing.assert_array_equal(col.in_collision(q), whole_hit)
     c = col.clearance(q)
-    for name in ("distance", "point_link", "point_other", "link", "other", "other_is_link"):
+    # small chunks are placed by pinocchio, the whole batch by pytorch-kinematics: the same
+    # poses up to rounding (PIN_POSES_BELOW), so the same pairs and the same numbers to 1e-12
+    for name in ("link", "other", "other_is_link"):
         np.testing.assert_array_equal(getattr(c, name), getattr(whole_c, name), err_msg=name)
+    for name in ("distance", "point_link", "point_other"):
+        np.testing.assert_allclose(getattr(c, name), getattr(whole_c, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
     d, g = col.clearance_gradient(q[:100])
-    np.testing.assert_array_equal(d, whole_d)
+    np.testing.assert_allclose(d, whole_d, rtol=0, atol=1e-12)
     np.testing.assert_allclose(g, whole_g, rtol=0, atol=1e-12)
     assert max(largest_batch) <= CHUNK
     assert whole_hit.any() and not whole_hit.all()
@@ -70,7 +75,7 @@ def test_domain_queries_chunked_equal_whole(planar2, largest_batch) -> None:
     chunked = planar2.contains(x), planar2.segment_valid(a, b), planar2.prove_segments(a, b)
     for w, c in zip(whole, chunked, strict=True):
         np.testing.assert_array_equal(c, w)
-    assert max(largest_batch) <= 13
+    assert max(largest_batch, default=0) <= 13  # chunks this small: pinocchio places them
     assert not whole[1].all() and whole[1].any()
 
 

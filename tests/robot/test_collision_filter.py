@@ -1,9 +1,10 @@
-"""The bounding-sphere broad phase: bounds contain their shapes, answers equal FCL's."""
+"""The bounding-sphere broad phase: bounds contain their shapes; coal's answers (pinocchio
+placements) equal an independent FCL check (pytorch-kinematics placements)."""
 
 import fcl
 import numpy as np
 import pytest
-from collision_reference import fcl_broadphase_in_collision
+from collision_reference import fcl_broadphase_in_collision, placed
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
 from cspace_geodesic.robot.broad_phase import MARGIN, SphereFilter, bounding_box, bounding_sphere
@@ -69,9 +70,12 @@ def test_skipped_pairs_do_not_collide():
     q = np.random.default_rng(6).uniform(*robot_domain("panda").bounds, size=(40, 7))
     poses = col.object_poses(q)
     cand = col._filter.candidates(poses)
+    skipped = 0
     for n in range(len(q)):
-        col._place(poses[n])
+        g = placed(col, q[n])
         for p, (i, j) in enumerate(col.self_pairs):
             if not cand.self_pairs[n, p]:
-                assert not fcl.collide(col._objects[i], col._objects[j], fcl.CollisionRequest(),
+                skipped += 1
+                assert not fcl.collide(g.robot[i][1], g.robot[j][1], fcl.CollisionRequest(),
                                        fcl.CollisionResult())
+    assert skipped > 0

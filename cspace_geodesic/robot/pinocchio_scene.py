@@ -1,0 +1,136 @@
+"""One configuration at a time in C++: pinocchio forward kinematics and coal collision checks.
+
+The robot's kinematic model comes from the same URDF as the batched kinematics
+(robot/kinematics.py), reduced to the active joints with every other joint locked at its held
+value; its geometry is the project's own (the coal shapes ``RobotCollision`` builds from the
+URDF's collision elements, on the link frames the URDF names) and the scene's obstacles, fixed to
+the world. The collision pairs are the project's pair list, in ``RobotCollision.checked_pairs``
+order, passed in explicitly (never pinocchio's all-pairs default), so pair ``p`` here is pair
+``p`` of the segment proof. ``collides`` runs the pair list in C++ behind coal's AABB broad phase and
+stops at the first hit; a Python call per configuration costs a few microseconds on top
+(experiments/bench_backends.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from cspace_geodesic.core.errors import InputError
+
+
+class PinocchioScene:
+    """A robot and its scene as a pinocchio model + coal geometry model, queried per
+    configuration (active joint values [dof])."""
+
+    def __init__(self, urdf: Path, active: tuple[str, ...], fixed: dict[str, float],
+                 objects: list[tuple[str, np.ndarray, coal.CollisionGeometry]],
+                 obstacles: list[tuple[str, np.ndarray, coal.CollisionGeometry]],
+                 first: np.ndarray, other: np.ndarray) -> None:
+        """``objects``: (link, pose in the link frame [4, 4], geometry) per robot collision
+        object, [M]; ``obstacles``: (name, world pose [4, 4], geometry); the pairs: robot object
+        ``first[p]`` against object ``other[p]`` (>= 0) or obstacle ``~other[p]`` (< 0)."""
+        try:
+            full = pin.buildModelFromUrdf(str(urdf))
+        except Exception as exc:  # pinocchio raises ValueError / RuntimeError for bad files
+            raise InputError(f"{urdf}: pinocchio cannot read it ({exc})") from None
+        reference = pin.neutral(full)
+        lock = []
+        for jid in range(1, full.njoints):
+            name = full.names[jid]
+            if name in active:
+                continue
+            joint = full.joints[jid]
+            if joint.nq != 1:
+                raise InputError(f"{urdf}: joint {name!r} is not active and has {joint.nq} "
+                                 f"position variables; only 1-variable joints can be held")
+            reference[joint.idx_q] = float(fixed.get(name, 0.0))
+            lock.append(jid)
+        self.model = pin.buildReducedModel(full, lock, reference) if lock else full
+        self.data = self.model.createData()
+        self._cos_sin: list[tuple[int, int]] = []  # (active index, idx_q) of continuous joints
+        rows = np.zeros(len(active), dtype=np.int64)
+        for k, name in enumerate(active):
+            if not self.model.existJointName(name):
+                raise InputError(f"{urdf}: pinocchio has no joint {name!r}")
+            joint = self.model.joints[self.model.getJointId(name)]
+            rows[k] = joint.idx_q
+            if joint.nq == 2:  # continuous (unbounded revolute): cos, sin
+                self._cos_sin.append((k, joint.idx_q))
+            elif joint.nq != 1:
+                raise InputError(f"{urdf}: active joint {name!r} has {joint.nq} position "
+                                 f"variables; expected 1 (revolute, prismatic) or 2 (continuous)")
+        self._rows = rows
+        self._q = pin.neutral(self.model)
+        self.geometry = pin.GeometryModel()
+        for m, (link, origin, geom) in enumerate(objects):
+            if not self.model.existBodyName(link):
+                raise InputError(f"{urdf}: pinocchio has no link {link!r}")
+            fid = self.model.getBodyId(link)
+            frame = self.model.frames[fid]
+            placement = frame.placement * pin.SE3(np.asarray(origin, dtype=np.float64))
+            self.geometry.addGeometryObject(
+                pin.GeometryObject(f"object{m}:{link}", frame.parentJoint, fid, placement, geom))
+        for name, pose, geom in obstacles:
+            self.geometry.addGeometryObject(pin.GeometryObject(
+                f"obstacle:{name}", 0, 0, pin.SE3(np.asarray(pose, dtype=np.float64)), geom))
+        n_obj = len(objects)
+        self.first = np.asarray(first, dtype=np.int64)
+        self.other = np.asarray(other, dtype=np.int64)
+        second = np.where(self.other >= 0, self.other, n_obj + ~self.other)
+        for a, b in zip(self.first.tolist(), second.tolist(), strict=True):
+            self.geometry.addCollisionPair(pin.CollisionPair(a, b))
+        self.geometry_data = pin.GeometryData(self.geometry)
+        self.n_objects = n_obj
+        self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
+            self.model, self.geometry, self.geometry_data)
+        """coal's naive manager: every object's world AABB against the others', then the exact
+        test of the checked pairs among those that overlap (it keeps to the pair list; the
+        fastest of coal's managers here, experiments/bench_backends.py)."""
+
+    @property
+    def n_pairs(self) -> int:
+        """Pairs checked, [P] (``RobotCollision.checked_pairs`` order)."""
+        return len(self.first)
+
+    def pin_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration vector [nq] from active joint values q [dof]."""
+        out = self._q.copy()
+        out[self._rows] = q
+        for k, row in self._cos_sin:
+            out[row], out[row + 1] = np.cos(q[k]), np.sin(q[k])
+        return out
+
+    def collides(self, q: np.ndarray) -> bool:
+        """Whether any pair is in collision at q [dof] (stops at the first)."""
+        return bool(pin.computeCollisions(self.model, self.data, self._broad_phase,
+                                          self.pin_configuration(q), True))
+
+    def in_collision(self, q: np.ndarray) -> np.ndarray:
+        """``collides`` for each row of q [N, dof] -> bool [N]."""
+        return np.fromiter((self.collides(row) for row in np.asarray(q, dtype=np.float64)),
+                           dtype=bool, count=len(q))
+
+    def colliding_pairs(self, q: np.ndarray) -> np.ndarray:
+        """Indices of every pair in collision at q [dof], int [K]."""
+        pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
+                              self.pin_configuration(q), False)
+        results = self.geometry_data.collisionResults
+        return np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
+                        dtype=np.int64)
+
+    def object_poses(self, q: np.ndarray) -> np.ndarray:
+        """World pose of every robot collision object, [N, M, 4, 4], for q [N, dof]."""
+        q = np.asarray(q, dtype=np.float64)
+        out = np.empty((len(q), self.n_objects, 4, 4))
+        model, data, geometry, gdata = (self.model, self.data, self.geometry,
+                                        self.geometry_data)
+        for n, row in enumerate(q):
+            pin.updateGeometryPlacements(model, data, geometry, gdata, self.pin_configuration(row))
+            placements = gdata.oMg
+            for m in range(self.n_objects):
+                out[n, m] = placements[m].homogeneous
+        return out
