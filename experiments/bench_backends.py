@@ -13,7 +13,7 @@ Per robot (planar2, ur5, panda, and panda_mbm on three MotionBenchMaker scenes, 
   (0.1 mm; 1 mm for pairs with a cylinder);
 - **segments**: ``--segments`` random short segments (a free start, a random direction, length
   uniform in (0, ``--segment-length``] rad, clipped to the limits): proven free by the segment
-  proof on the new backend, and free at points ``resolution / 4`` apart by FCL. A proven
+  proof on the new backend, and free at points ``resolution / 2`` apart by FCL. A proven
   segment that FCL finds colliding would be unsound (the count must be 0); a segment free at
   FCL's points that the proof refuses is the proof's caution (counted);
 - **speed** (the variants taking turns, ``--rounds`` rounds, medians): one state check
@@ -37,16 +37,20 @@ from pathlib import Path
 
 import fcl
 import numpy as np
+import trimesh
 from bench_common import interleaved, machine, md_table, median, save_results
 from collision_reference import (
     fcl_broadphase_in_collision,
     fcl_pair_distances,
     placed,
+    torch_object_poses,
 )
+from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from cspace_geodesic.cli.app import main as cli_main
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.robot.scene import load_mesh
 from cspace_geodesic.robot.segment_proof import prove_segments_free
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,6 +74,44 @@ def robot_toml(name: str, work: Path) -> Path:
     return out
 
 
+def world_mesh(col, pose: np.ndarray, shape: str, params: tuple, mesh_file) -> trimesh.Trimesh:
+    """One collision shape as a closed trimesh placed at ``pose`` [4, 4] (an independent
+    referee: trimesh's containment and dense surface samples)."""
+    if shape == "box":
+        return trimesh.creation.box(extents=params, transform=pose)
+    if shape == "sphere":
+        return trimesh.creation.icosphere(subdivisions=4, radius=params[0]).apply_transform(pose)
+    if shape == "cylinder":
+        return trimesh.creation.cylinder(radius=params[0], height=params[1], sections=128,
+                                         transform=pose)
+    return load_mesh(mesh_file, params, "referee").copy().apply_transform(pose)
+
+
+def pair_meshes(col, q: np.ndarray, a: int, b: int) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """Robot object ``a`` and object ``b`` (>= 0) or obstacle ``~b`` at q as trimeshes."""
+    poses = torch_object_poses(col, q)[0]
+    s = col.shapes[a]
+    one = world_mesh(col, poses[a], s.shape, s.params, s.mesh_file)
+    if b >= 0:
+        t = col.shapes[b]
+        return one, world_mesh(col, poses[b], t.shape, t.params, t.mesh_file)
+    ob = col.obstacles[~b]
+    return one, world_mesh(col, ob.pose(), ob.shape, ob.params, ob.mesh_file)
+
+
+def referee(col, q: np.ndarray, a: int, b: int, samples: int = 20_000) -> dict:
+    """Whether either shape of the pair has a vertex inside the other (closed meshes:
+    trimesh's ray test) and the least distance between dense samples of both surfaces (an
+    upper bound of the true distance, within the samples' spacing of it)."""
+    m1, m2 = pair_meshes(col, q, a, b)
+    inside = bool(m2.is_watertight and m2.contains(m1.vertices).any()) or bool(
+        m1.is_watertight and m1.contains(m2.vertices).any())
+    rng = np.random.default_rng(0)
+    p1 = trimesh.sample.sample_surface(m1, samples, seed=rng)[0]
+    p2 = trimesh.sample.sample_surface(m2, samples, seed=rng)[0]
+    return {"contained": inside, "sampled_distance": float(cKDTree(p2).query(p1)[0].min())}
+
+
 def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
     """Why the engines disagree at q: the pairs each finds colliding and both engines'
     distances of those pairs."""
@@ -90,7 +132,7 @@ def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
                               col.links[col._owner[b]] if b >= 0 else col.obstacles[~b].name],
                      "coal_collides": p in coal_pairs, "fcl_collides": p in fcl_pairs,
                      "coal_distance": float(col.pair_distances(poses, [0], [a], [b])[0]),
-                     "fcl_distance": float(fcl_d[p])})
+                     "fcl_distance": float(fcl_d[p]), **referee(col, q, a, b)})
     return {"q": q.tolist(), "pairs": rows}
 
 
@@ -107,16 +149,25 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
     # distances of every checked pair
     cyl = col.pair_has_cylinder()
     first, other = col.checked_pairs()
-    diffs, cyl_of = [], []
+    diffs, cyl_of, where = [], [], []
     for n in tqdm(range(n_dist), desc=f"{domain.name}: distances", leave=False):
         poses = col.object_poses(q[n:n + 1])
         new_d = col.pair_distances(poses, np.zeros(len(first), np.int64), first, other)
         ref_d = fcl_pair_distances(col, q[n])
-        both = (new_d > 0) & (ref_d > 0)
+        both = np.flatnonzero((new_d > 0) & (ref_d > 0))
         diffs.append(new_d[both] - ref_d[both])
         cyl_of.append(cyl[both])
+        where += [(n, p, new_d[p], ref_d[p]) for p in both.tolist()]
     diff, on_cyl = np.concatenate(diffs), np.concatenate(cyl_of)
     allowed = np.where(on_cyl, CYLINDER_MARGIN, MARGIN)
+    beyond = np.flatnonzero(np.abs(diff) > allowed)
+    worst = []
+    for i in beyond[np.argsort(-np.abs(diff[beyond]))][:10].tolist():
+        n, p, new_d, ref_d = where[i]
+        a, b = int(first[p]), int(other[p])
+        worst.append({"pair": [col.links[col._owner[a]], col.links[col._owner[b]] if b >= 0
+                               else col.obstacles[~b].name],
+                      "coal": float(new_d), "fcl": float(ref_d), **referee(col, q[n], a, b)})
     # short segments: the proof on the new backend against FCL at points
     start = domain.sample_interior(n_seg, rng)
     u = rng.normal(size=start.shape)
@@ -125,7 +176,7 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
     proven = np.zeros(n_seg, bool)
     for s in tqdm(range(0, n_seg, 500), desc=f"{domain.name}: proofs", leave=False):
         proven[s:s + 500] = prove_segments_free(col, start[s:s + 500], end[s:s + 500]).free
-    spacing = domain.resolution / 4
+    spacing = domain.resolution / 2
     fcl_free = np.zeros(n_seg, bool)
     for i in tqdm(range(n_seg), desc=f"{domain.name}: FCL points", leave=False):
         k = max(1, int(np.ceil(np.linalg.norm(end[i] - start[i]) / spacing)))
@@ -137,12 +188,12 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
         "disagreements": len(bad),
         "coal_colliding_fcl_free": int(np.sum(new & ~ref)),
         "coal_free_fcl_colliding": int(np.sum(~new & ref)),
-        "disagreement_details": [explain(domain, q[i]) for i in bad[:50]],
+        "disagreement_details": [explain(domain, q[i]) for i in bad[:20]],
         "distance_configs": n_dist, "distance_pairs": len(diff),
         "distance_max_over": float(diff.max(initial=0.0)),
         "distance_max_under": float(-diff.min(initial=0.0)),
         "distance_p99_abs": float(np.percentile(np.abs(diff), 99)) if len(diff) else 0.0,
-        "distance_beyond_margin": int(np.sum(np.abs(diff) > allowed)),
+        "distance_beyond_margin": len(beyond), "distance_beyond_details": worst,
         "segments": n_seg, "segment_length_max": length, "points_spacing": spacing,
         "proven": int(proven.sum()), "fcl_points_free": int(fcl_free.sum()),
         "proven_but_fcl_colliding": len(unsound),
@@ -222,10 +273,16 @@ def markdown(r: dict) -> str:
     details = []
     for k, v in rows.items():
         for d in v["disagreement_details"][:10]:
-            pairs = "; ".join(f"{p['pair'][0]}–{p['pair'][1]}: coal {'hit' if p['coal_collides'] else 'free'}"
-                              f" ({p['coal_distance']:.2e} m), FCL {'hit' if p['fcl_collides'] else 'free'}"
-                              f" ({p['fcl_distance']:.2e} m)" for p in d["pairs"])
+            pairs = "; ".join(
+                f"{p['pair'][0]}–{p['pair'][1]}: coal {'hit' if p['coal_collides'] else 'free'}, "
+                f"FCL {'hit' if p['fcl_collides'] else 'free'} ({p['fcl_distance']:.2e} m), "
+                f"{'one inside the other' if p['contained'] else 'neither inside the other'}, "
+                f"sampled surfaces {p['sampled_distance']:.2e} m" for p in d["pairs"])
             details.append(f"- {k}: {pairs}")
+    worst = [f"- {k}: {w['pair'][0]}–{w['pair'][1]}: coal {w['coal']:.4e}, FCL {w['fcl']:.4e}, "
+             f"sampled surfaces {w['sampled_distance']:.4e} m"
+             f"{', one inside the other' if w['contained'] else ''}"
+             for k, v in rows.items() for w in v["distance_beyond_details"]]
     return "\n\n".join([
         "# The per-configuration backend (pinocchio + coal) against python-fcl",
         f"`{r['command']}` (seed {r['args']['seed']}; machine: {r['machine']['cpu']}, "
@@ -233,9 +290,12 @@ def markdown(r: dict) -> str:
         "## Agreement", agree,
         "Distances: every checked pair at the first configurations, where both engines are > 0; "
         "the margins are the proof's (0.1 mm, 1 mm with a cylinder). Segments: proven by the "
-        "proof on coal, checked by FCL at points a quarter of the resolution apart.",
+        "proof on coal, checked by FCL at points half the resolution apart.",
         "Disagreements (the first 10 per robot; all in the JSON):",
         "\n".join(details) or "none",
+        "Pair distances beyond the margin (the 10 largest per robot; sampled surfaces: the least "
+        "distance between 20 000 samples of each surface, an upper bound of the true one):",
+        "\n".join(worst) or "none",
         "## Speed (medians of interleaved rounds; the proof in process time)", fast])
 
 

@@ -161,11 +161,14 @@ class RobotCollision:
         (robot/pinocchio_scene.py); its pair ``p`` is ``checked_pairs`` pair ``p``."""
         self.static_collisions = self._static_check()
         """(static link, obstacle) pairs that collide in every configuration."""
-        mesh = np.array(self._shape_kind + [ob.shape for ob in obstacles], dtype=object) == "mesh"
-        self.pair_has_mesh = mesh[first] | mesh[np.where(other >= 0, other,
-                                                          len(self._shape_kind) + ~other)]
-        """bool [P] (``checked_pairs`` order): a mesh is in the pair, whose exact distances cost
-        enough for the covering spheres to pay."""
+        hierarchy = np.array([isinstance(g, coal.BVHModelBase)
+                              for g in [*self._geometry, *self._scene]], dtype=bool)
+        self.pair_has_hierarchy = hierarchy[first] | hierarchy[
+            np.where(other >= 0, other, len(self._geometry) + ~other)]
+        """bool [P] (``checked_pairs`` order): a triangle hierarchy (a mesh that is not its own
+        convex hull) is in the pair, whose exact distances (about 70–100 µs) cost enough for the
+        covering spheres to pay; primitives and convex meshes (5–10 µs) go straight to coal
+        (experiments/bench_backends.py)."""
         self.two_level = True
         """Certification's first level is ``spheres`` (False: the single bounding spheres of
         ``_filter`` only, the code before issue 16; the answers are coal's either way)."""

@@ -8,13 +8,13 @@ Saha and Latombe, "Adaptive dynamic collision checking", 2005). Distances are fi
 below by the bounding spheres and boxes (numpy, every pair of every configuration at once),
 then, for the pairs those do not prove, by the covering spheres against the exact obstacle
 primitives (robot/sphere_checker.py; ``collision.two_level``); only the pairs still unproven
-get FCL's exact distance; a segment still unproven is cut into parts and tried again, down to
+get coal's exact distance; a segment still unproven is cut into parts and tried again, down to
 ``min_length``: into as many parts (2 to ``MAX_SPLIT``) as its worst pair would need if the new
 points were as far from the obstacle as its nearer end, so a segment near an obstacle takes a
 few rounds rather than one per halving. Unlike checking points ``resolution`` apart, this
-cannot miss a contact between two checks: what it accepts is free, up to FCL's distance
-accuracy, which the margins cover (0.1 mm; 1 mm for pairs with a cylinder, whose FCL
-distances were measured up to 0.5 mm too large). The motion bound uses the configured joint
+cannot miss a contact between two checks: what it accepts is free, up to coal's distance
+accuracy, which the margins cover (0.1 mm; 1 mm for pairs with a cylinder; coal against dense
+surface samples: experiments/bench_backends.py). The motion bound uses the configured joint
 ranges (robot/motion_bound.py); that the segment stays within them is not this proof's business
 (the box of limits is convex: the check of the endpoints covers it).
 """
@@ -42,7 +42,7 @@ class Proof:
     configurations: int
     """Configurations evaluated (segment ends and the points that cut unproven pieces)."""
     distances: int
-    """Exact FCL pair distances computed."""
+    """Exact (coal) pair distances computed."""
     sphere_bounds: int = 0
     """Pair bounds computed from the covering spheres (``collision.two_level``)."""
 
@@ -55,7 +55,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     ``margin`` (m; ``cylinder_margin`` for pairs with a cylinder) is subtracted from every
     distance; a segment whose pieces get shorter than ``min_length`` (rad) or that needs more
     than ``max_halvings`` points cutting it stays unproven (the others are not affected). Without
-    ``exact`` no FCL distance is computed: only the spheres prove (a subset of what the full
+    ``exact`` no coal distance is computed: only the spheres prove (a subset of what the full
     proof accepts: its bounds are never lower), and a segment whose spheres touch stays
     unproven."""
     if not (margin >= 0 and cylinder_margin >= 0 and min_length > 0 and max_halvings > 0):
@@ -109,9 +109,9 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         keep_rows(~proven())
         ends = open_ends()
         if collision.two_level:  # covering spheres where the bounding volumes did not decide
-            # (pairs with a mesh, or all without ``exact``; FCL's distances of primitives cost
-            # about as much)
-            wanted = collision.pair_has_mesh[ends[:, 1]] | (not exact)
+            # (pairs with a triangle hierarchy, or all without ``exact``; coal's distances of
+            # primitives and convex meshes cost less)
+            wanted = collision.pair_has_hierarchy[ends[:, 1]] | (not exact)
             fine = ends[~refined[ends[:, 0], ends[:, 1]] & wanted]
             if len(fine):
                 d = collision.sphere_lower_bounds(poses, fine[:, 0], fine[:, 1])
