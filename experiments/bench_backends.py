@@ -37,20 +37,17 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-import trimesh
 from bench_common import interleaved, machine, md_table, median, save_results
 from collision_reference import (
     fcl_broadphase_in_collision,
     fcl_pair_distances,
     placed,
-    torch_object_poses,
+    referee,
 )
-from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from cspace_geodesic.cli.app import main as cli_main
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.robot.scene import load_mesh
 from cspace_geodesic.robot.segment_proof import prove_segments_free
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,44 +71,6 @@ def robot_toml(name: str, work: Path) -> Path:
     return out
 
 
-def world_mesh(col, pose: np.ndarray, shape: str, params: tuple, mesh_file) -> trimesh.Trimesh:
-    """One collision shape as a closed trimesh placed at ``pose`` [4, 4] (an independent
-    referee: trimesh's containment and dense surface samples)."""
-    if shape == "box":
-        return trimesh.creation.box(extents=params, transform=pose)
-    if shape == "sphere":
-        return trimesh.creation.icosphere(subdivisions=4, radius=params[0]).apply_transform(pose)
-    if shape == "cylinder":
-        return trimesh.creation.cylinder(radius=params[0], height=params[1], sections=128,
-                                         transform=pose)
-    return load_mesh(mesh_file, params, "referee").copy().apply_transform(pose)
-
-
-def pair_meshes(col, q: np.ndarray, a: int, b: int) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
-    """Robot object ``a`` and object ``b`` (>= 0) or obstacle ``~b`` at q as trimeshes."""
-    poses = torch_object_poses(col, q)[0]
-    s = col.shapes[a]
-    one = world_mesh(col, poses[a], s.shape, s.params, s.mesh_file)
-    if b >= 0:
-        t = col.shapes[b]
-        return one, world_mesh(col, poses[b], t.shape, t.params, t.mesh_file)
-    ob = col.obstacles[~b]
-    return one, world_mesh(col, ob.pose(), ob.shape, ob.params, ob.mesh_file)
-
-
-def referee(col, q: np.ndarray, a: int, b: int, samples: int = 20_000) -> dict:
-    """Whether either shape of the pair has a vertex inside the other (closed meshes:
-    trimesh's ray test) and the least distance between dense samples of both surfaces (an
-    upper bound of the true distance, within the samples' spacing of it)."""
-    m1, m2 = pair_meshes(col, q, a, b)
-    inside = bool(m2.is_watertight and m2.contains(m1.vertices).any()) or bool(
-        m1.is_watertight and m1.contains(m2.vertices).any())
-    rng = np.random.default_rng(0)
-    p1 = trimesh.sample.sample_surface(m1, samples, seed=rng)[0]
-    p2 = trimesh.sample.sample_surface(m2, samples, seed=rng)[0]
-    return {"contained": inside, "sampled_distance": float(cKDTree(p2).query(p1)[0].min())}
-
-
 def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
     """Why the engines disagree at q: the pairs each finds colliding and both engines'
     distances of those pairs."""
@@ -123,7 +82,6 @@ def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
     fcl_pairs = [p for p, (a, b) in enumerate(zip(first.tolist(), other.tolist(), strict=True))
                  if fcl.collide(g.robot[a][1], g.robot[b][1] if b >= 0 else g.scene[~b][1], req,
                                 fcl.CollisionResult())]
-    poses = col.object_poses(q[None])
     fcl_d = fcl_pair_distances(col, q)
     rows = []
     for p in sorted(set(coal_pairs) | set(fcl_pairs)):
@@ -131,7 +89,7 @@ def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
         rows.append({"pair": [col.links[col._owner[a]],
                               col.links[col._owner[b]] if b >= 0 else col.obstacles[~b].name],
                      "coal_collides": p in coal_pairs, "fcl_collides": p in fcl_pairs,
-                     "coal_distance": float(col.pair_distances(poses, [0], [a], [b])[0]),
+                     "coal_distance": float(col.pair_distances(q[None], [0], [p])[0]),
                      "fcl_distance": float(fcl_d[p]), **referee(col, q, a, b)})
     return {"q": q.tolist(), "pairs": rows}
 
@@ -151,8 +109,8 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
     first, other = col.checked_pairs()
     diffs, cyl_of, where = [], [], []
     for n in tqdm(range(n_dist), desc=f"{domain.name}: distances", leave=False):
-        poses = col.object_poses(q[n:n + 1])
-        new_d = col.pair_distances(poses, np.zeros(len(first), np.int64), first, other)
+        new_d = col.pair_distances(q[n:n + 1], np.zeros(len(first), np.int64),
+                                   np.arange(len(first)))
         ref_d = fcl_pair_distances(col, q[n])
         both = np.flatnonzero((new_d > 0) & (ref_d > 0))
         diffs.append(new_d[both] - ref_d[both])
@@ -224,9 +182,8 @@ def speed(domain: CSpaceDomain, rounds: int, rng: np.random.Generator) -> dict:
                      "fcl": lambda: fcl_broadphase_in_collision(col, q)}, max(3, rounds // 3))
     batch_new, batch_ref = median(t["new"]) / len(q), median(t["fcl"]) / len(q)
     first, other = col.checked_pairs()
-    poses = col.object_poses(one)
-    zeros = np.zeros(len(first), np.int64)
-    t = interleaved({"new": lambda: col.pair_distances(poses, zeros, first, other),
+    zeros, every = np.zeros(len(first), np.int64), np.arange(len(first))
+    t = interleaved({"new": lambda: col.pair_distances(one, zeros, every),
                      "fcl": lambda: fcl_pair_distances(col, one[0])}, rounds)
     dist_new, dist_ref = (median(t["new"]) / max(1, len(first)),
                           median(t["fcl"]) / max(1, len(first)))

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
 
 from cspace_geodesic.robot.collision import RobotCollision
 from cspace_geodesic.robot.scene import load_mesh
@@ -165,3 +167,41 @@ def fcl_pair_distances(collision: RobotCollision, q: np.ndarray) -> np.ndarray:
 def brute_force_distance(collision: RobotCollision, q: np.ndarray) -> float:
     """Minimum of ``fcl.distance`` over every checked pair at one configuration q [dof]."""
     return float(np.min(fcl_pair_distances(collision, q), initial=np.inf))
+
+
+def world_mesh(pose: np.ndarray, shape: str, params: tuple, mesh_file) -> trimesh.Trimesh:
+    """One collision shape as a closed trimesh placed at ``pose`` [4, 4] (an independent
+    referee: trimesh's containment and dense surface samples)."""
+    if shape == "box":
+        return trimesh.creation.box(extents=params, transform=pose)
+    if shape == "sphere":
+        return trimesh.creation.icosphere(subdivisions=4, radius=params[0]).apply_transform(pose)
+    if shape == "cylinder":
+        return trimesh.creation.cylinder(radius=params[0], height=params[1], sections=128,
+                                         transform=pose)
+    return load_mesh(mesh_file, params, "referee").copy().apply_transform(pose)
+
+
+def pair_meshes(col, q: np.ndarray, a: int, b: int) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """Robot object ``a`` and object ``b`` (>= 0) or obstacle ``~b`` at q as trimeshes."""
+    poses = torch_object_poses(col, q)[0]
+    s = col.shapes[a]
+    one = world_mesh(poses[a], s.shape, s.params, s.mesh_file)
+    if b >= 0:
+        t = col.shapes[b]
+        return one, world_mesh(poses[b], t.shape, t.params, t.mesh_file)
+    ob = col.obstacles[~b]
+    return one, world_mesh(ob.pose(), ob.shape, ob.params, ob.mesh_file)
+
+
+def referee(col, q: np.ndarray, a: int, b: int, samples: int = 20_000) -> dict:
+    """Whether either shape of the pair has a vertex inside the other (closed meshes:
+    trimesh's ray test) and the least distance between dense samples of both surfaces (an
+    upper bound of the true distance, within the samples' spacing of it)."""
+    m1, m2 = pair_meshes(col, q, a, b)
+    inside = bool(m2.is_watertight and m2.contains(m1.vertices).any()) or bool(
+        m1.is_watertight and m1.contains(m2.vertices).any())
+    rng = np.random.default_rng(0)
+    p1 = trimesh.sample.sample_surface(m1, samples, seed=rng)[0]
+    p2 = trimesh.sample.sample_surface(m2, samples, seed=rng)[0]
+    return {"contained": inside, "sampled_distance": float(cKDTree(p2).query(p1)[0].min())}

@@ -88,6 +88,10 @@ class OmplConfig:
     hand their solution over only at the end (RRT*) still run the whole budget."""
     seed: int = 0
     """Seed of OMPL's random numbers for this query."""
+    prove_motions: bool = True
+    """Motions certified by the proof, so an exact path is certified (False: checked at points
+    the Domain's resolution apart, OMPL's usual discrete check, whose exact paths the
+    certification may refuse; kept for comparison)."""
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -134,14 +138,14 @@ class _DomainMotionValidator(ob.MotionValidator):
     proof (for robots: the ends free and the segment proven free by clearance and the motion
     bound; points at the Domain's resolution only screen)."""
 
-    def __init__(self, si: ob.SpaceInformation, domain: Domain) -> None:
+    def __init__(self, si: ob.SpaceInformation, domain: Domain, prove: bool = True) -> None:
         super().__init__(si)
-        self._domain, self._dim = domain, domain.dim
+        self._domain, self._dim, self._prove = domain, domain.dim, prove
 
     def checkMotion(self, a: ob.State, b: ob.State) -> bool:  # noqa: N802 (OMPL's name)
         qa = np.array([a[i] for i in range(self._dim)])
         qb = np.array([b[i] for i in range(self._dim)])
-        return bool(checked_segments(self._domain, qa[None], qb[None], prove=True)[0])
+        return bool(checked_segments(self._domain, qa[None], qb[None], prove=self._prove)[0])
 
 
 class OmplPlanner:
@@ -167,7 +171,7 @@ class OmplPlanner:
         dim, domain = self.dim, self.domain
         si.setStateValidityChecker(
             lambda s: bool(domain.contains(np.array([[s[i] for i in range(dim)]]))[0]))
-        validator = _DomainMotionValidator(si, domain)
+        validator = _DomainMotionValidator(si, domain, config.prove_motions)
         si.setMotionValidator(validator)
         si.setup()
         setup = og.SimpleSetup(si)

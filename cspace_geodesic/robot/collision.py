@@ -5,8 +5,10 @@ One configuration at a time in C++ (robot/pinocchio_scene.py): pinocchio's forwa
 and coal's checks of the project's pair list behind an AABB broad phase, a few microseconds of
 Python per configuration; ``in_collision`` uses it for every batch (it beat the batched torch
 broad phase + per-pair loop at every batch size, experiments/bench_backends.py). Object poses
-for the bounds of the segment proof come from pinocchio for small batches and from
-pytorch-kinematics for large ones (``PIN_POSES_BELOW``). Self-collision checks the explicit list
+for the bounds of the segment proof come from pinocchio too, whatever the batch (as fast as one
+batched pytorch-kinematics call from 64 configurations on, 30x faster for one, and the same
+numbers however a query is cut into batches); pytorch-kinematics stays for the Jacobians of the
+clearance gradient and everything differentiable. Self-collision checks the explicit list
 of allowed link pairs (non-adjacent, not disabled by the SRDF). Overlapping shapes report a
 distance <= 0 (coal gives the penetration of convex pairs as a negative distance): clearance is
 clamped at 0 and means "in contact or colliding".
@@ -22,7 +24,7 @@ import coal
 import numpy as np
 
 from cspace_geodesic.core.cache import default_cache_dir
-from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices
+from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.broad_phase import SphereFilter, bounding_box, bounding_sphere
 from cspace_geodesic.robot.kinematics import Kinematics
@@ -34,15 +36,10 @@ from cspace_geodesic.robot.link_spheres import (
 )
 from cspace_geodesic.robot.motion_bound import object_motion_radii
 from cspace_geodesic.robot.obstacle import Obstacle
-from cspace_geodesic.robot.pinocchio_scene import PinocchioScene
+from cspace_geodesic.robot.pinocchio_scene import GJK_TOLERANCE, PinocchioScene
 from cspace_geodesic.robot.scene import coal_geometry, load_mesh, scene_geometries
 from cspace_geodesic.robot.sphere_checker import ScenePrimitive, SphereChecker
 from cspace_geodesic.robot.urdf_model import UrdfModel
-
-PIN_POSES_BELOW = 64
-"""``object_poses`` of fewer configurations than this come from pinocchio (about 30 µs each on
-the Panda), more from one batched pytorch-kinematics call (about 1 ms for one configuration,
-25–30 µs each from 64 on; experiments/bench_backends.py)."""
 
 
 def _transform(pose: np.ndarray) -> coal.Transform3s:
@@ -82,9 +79,13 @@ class RobotCollision:
         the motion bound, robot/motion_bound.py); ``fixed``: the values the joints that are not
         active are held at (pinocchio's model locks them there; default 0)."""
         self.kinematics = kinematics
+        self._collision_request = coal.CollisionRequest()
+        self._collision_request.gjk_tolerance = GJK_TOLERANCE
+        self._distance_request = coal.DistanceRequest()
+        self._distance_request.gjk_tolerance = GJK_TOLERANCE
         self.chunk_size = DEFAULT_CHUNK
-        """Configurations per chunk of ``clearance`` and ``clearance_gradient`` and of the
-        proof's batched FK: their memory is bounded whatever the batch."""
+        """Configurations per chunk of ``in_collision``, ``clearance`` and
+        ``clearance_gradient``: their memory is bounded whatever the batch."""
         moving = _moving_links(model, set(kinematics.active))
         self.static_links = tuple(k for k in model.collision_links if k not in moving)
         """Links no active joint moves (e.g. the base): checked once, at construction."""
@@ -177,8 +178,6 @@ class RobotCollision:
             np.array([c for c, _ in spheres]).reshape(-1, 3), np.array([r for _, r in spheres]))
         """[M, dof]: along a segment a → b, object m moves at most |b − a| @ motion_radii[m]
         metres (robot/motion_bound.py)."""
-        self._collision_request = coal.CollisionRequest()
-        self._distance_request = coal.DistanceRequest()
 
     def _static_check(self) -> list[tuple[str, str]]:
         static = [k for k, m in enumerate(self._moving) if not m]
@@ -189,7 +188,7 @@ class RobotCollision:
         for k in static:
             at = _transform(poses[k])
             for ob, geom, ob_at in zip(self.obstacles, self._scene, self._scene_at, strict=True):
-                if coal.collide(self._geometry[k], at, geom, ob_at, coal.CollisionRequest(),
+                if coal.collide(self._geometry[k], at, geom, ob_at, self._collision_request,
                                 coal.CollisionResult()):
                     hits.append((self.links[self._owner[k]], ob.name))
         return list(dict.fromkeys(hits))
@@ -205,29 +204,25 @@ class RobotCollision:
             self.two_level = previous
 
     # --- placing the robot ---------------------------------------------------------------
-    def object_poses(self, q: np.ndarray, chunk: int = 1024) -> np.ndarray:
-        """World pose of every robot collision object, [N, M, 4, 4]: pinocchio below
-        ``PIN_POSES_BELOW`` configurations, else pytorch-kinematics ``chunk`` configurations at
-        a time (large batches would leave the cache)."""
+    def object_poses(self, q: np.ndarray) -> np.ndarray:
+        """World pose of every robot collision object, [N, M, 4, 4] (pinocchio)."""
         q = np.asarray(q, dtype=np.float64)
-        if q.ndim == 2 and len(q) < PIN_POSES_BELOW:
-            return self.pinocchio.object_poses(q)
-        if q.ndim == 2 and len(q) > chunk:
-            return np.concatenate([self.object_poses(q[s:s + chunk], chunk)
-                                   for s in range(0, len(q), chunk)])
-        link_t = self.kinematics.link_poses(q, list(self.links))  # [N, L, 4, 4]
-        return np.matmul(link_t[:, self._owner], self._origins)
+        if q.ndim != 2 or q.shape[1] != self.kinematics.dof:
+            raise InputError(f"configurations: expected shape [N, {self.kinematics.dof}], got "
+                             f"{list(q.shape)}")
+        return self.pinocchio.object_poses(q)
 
     # --- queries -------------------------------------------------------------------------
     def in_collision(self, q: np.ndarray) -> np.ndarray:
         """Whether each configuration collides with the scene or itself. q: [N, dof] -> [N].
         Each configuration in C++ (pinocchio FK, coal's AABB broad phase, then the exact test
-        of the checked pairs whose boxes overlap, stopping at the first hit)."""
+        of the checked pairs whose boxes overlap, stopping at the first hit), ``chunk_size`` at
+        a time."""
         q = np.asarray(q, dtype=np.float64)
         if q.ndim != 2 or q.shape[1] != self.kinematics.dof:
             raise InputError(f"configurations: expected shape [N, {self.kinematics.dof}], got "
                              f"{list(q.shape)}")
-        return self.pinocchio.in_collision(q)
+        return map_rows(self.pinocchio.in_collision, check_chunk(self.chunk_size), q)
 
     def checked_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Every pair a query checks, as (robot object [P], other [P]: object >= 0 or
@@ -274,19 +269,12 @@ class RobotCollision:
                     _transform(poses[n, b]))
         return self._geometry[a], _transform(poses[n, a]), self._scene[~b], self._scene_at[~b]
 
-    def pair_distances(self, poses: np.ndarray, config: np.ndarray, first: np.ndarray,
-                       other: np.ndarray) -> np.ndarray:
-        """coal distance (m; 0 in contact or overlap) of robot object ``first[i]`` to object
-        ``other[i]`` (>= 0) or obstacle ``~other[i]`` (< 0), both placed at configuration
-        ``config[i]`` of the object poses [N, M, 4, 4]; [I]."""
-        out = np.zeros(len(config))
-        req = self._distance_request
-        for i, (n, a, b) in enumerate(zip(np.asarray(config).tolist(),
-                                          np.asarray(first).tolist(),
-                                          np.asarray(other).tolist(), strict=True)):
-            out[i] = max(coal.distance(*self._pair(poses, n, a, b), req, coal.DistanceResult()),
-                         0.0)
-        return out
+    def pair_distances(self, q: np.ndarray, config: np.ndarray, pair: np.ndarray
+                       ) -> np.ndarray:
+        """coal distance (m; 0 in contact or overlap) of ``checked_pairs`` pair ``pair[i]`` at
+        configuration ``q[config[i]]`` (q: [N, dof]), placed by pinocchio; [I]."""
+        q = np.asarray(q, dtype=np.float64)
+        return np.maximum(self.pinocchio.pair_distances(q, config, pair), 0.0)
 
     def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
         """All (link, obstacle or link) pairs in collision at one configuration q [dof]."""

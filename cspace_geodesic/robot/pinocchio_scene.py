@@ -6,13 +6,15 @@ value; its geometry is the project's own (the coal shapes ``RobotCollision`` bui
 URDF's collision elements, on the link frames the URDF names) and the scene's obstacles, fixed to
 the world. The collision pairs are the project's pair list, in ``RobotCollision.checked_pairs``
 order, passed in explicitly (never pinocchio's all-pairs default), so pair ``p`` here is pair
-``p`` of the segment proof. ``collides`` runs the pair list in C++ behind coal's AABB broad phase and
-stops at the first hit; a Python call per configuration costs a few microseconds on top
+``p`` of the segment proof. ``collides`` runs the pair list in C++ behind coal's AABB broad
+phase and stops at the first hit; a Python call per configuration costs a few microseconds on
+top
 (experiments/bench_backends.py).
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import coal
@@ -20,6 +22,9 @@ import numpy as np
 import pinocchio as pin
 
 from cspace_geodesic.core.errors import InputError
+
+GJK_TOLERANCE = 1e-9
+"""GJK's convergence tolerance in every collision and distance request."""
 
 
 class PinocchioScene:
@@ -78,12 +83,31 @@ class PinocchioScene:
             self.geometry.addGeometryObject(pin.GeometryObject(
                 f"obstacle:{name}", 0, 0, pin.SE3(np.asarray(pose, dtype=np.float64)), geom))
         n_obj = len(objects)
+        robot_objects = self.geometry.geometryObjects[:n_obj] if n_obj else []
+        self._object_joint = np.array([g.parentJoint for g in robot_objects], dtype=np.int64)
+        self._object_placement = np.array([g.placement.homogeneous for g in robot_objects]
+                                          ).reshape(n_obj, 4, 4)
         self.first = np.asarray(first, dtype=np.int64)
         self.other = np.asarray(other, dtype=np.int64)
         second = np.where(self.other >= 0, self.other, n_obj + ~self.other)
         for a, b in zip(self.first.tolist(), second.tolist(), strict=True):
             self.geometry.addCollisionPair(pin.CollisionPair(a, b))
         self.geometry_data = pin.GeometryData(self.geometry)
+        with warnings.catch_warnings():  # enable_cached_gjk_guess is deprecated, still read
+            warnings.simplefilter("ignore", DeprecationWarning)
+            for request in [*self.geometry_data.collisionRequests,
+                            *self.geometry_data.distanceRequests]:
+                # pinocchio's requests warm-start GJK from the last query's direction; with
+                # that guess coal 3.0.3 answered "free" for a box inside a convex mesh (no
+                # contact requested): every query starts from coal's default guess instead
+                request.enable_cached_gjk_guess = False
+                request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+                # coal's default GJK tolerance (1e-6) let a 0.17 mm penetration of a convex
+                # link and a box read as free when no contact is requested; 1e-9 finds every
+                # collision FCL finds near the boundary at the same speed (bench_backends.py)
+                request.gjk_tolerance = GJK_TOLERANCE
+            for request in self.geometry_data.collisionRequests:
+                request.distance_upper_bound = np.inf
         self.n_objects = n_obj
         self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geometry, self.geometry_data)
@@ -122,15 +146,34 @@ class PinocchioScene:
         return np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
                         dtype=np.int64)
 
-    def object_poses(self, q: np.ndarray) -> np.ndarray:
-        """World pose of every robot collision object, [N, M, 4, 4], for q [N, dof]."""
-        q = np.asarray(q, dtype=np.float64)
-        out = np.empty((len(q), self.n_objects, 4, 4))
+    def pair_distances(self, q: np.ndarray, config: np.ndarray, pair: np.ndarray) -> np.ndarray:
+        """coal's distance (m; <= 0 in contact or overlap) of pair ``pair[i]`` at configuration
+        ``q[config[i]]`` (q: [N, dof]); [I]. Each configuration is placed once (pinocchio, in
+        C++), then its pairs are measured one call each."""
+        config, pair = np.asarray(config, dtype=np.int64), np.asarray(pair, dtype=np.int64)
+        out = np.empty(len(config))
         model, data, geometry, gdata = (self.model, self.data, self.geometry,
                                         self.geometry_data)
-        for n, row in enumerate(q):
-            pin.updateGeometryPlacements(model, data, geometry, gdata, self.pin_configuration(row))
-            placements = gdata.oMg
-            for m in range(self.n_objects):
-                out[n, m] = placements[m].homogeneous
+        order = np.argsort(config, kind="stable")
+        placed = -1
+        for i, n, p in zip(order.tolist(), config[order].tolist(), pair[order].tolist(),
+                           strict=True):
+            if n != placed:
+                pin.updateGeometryPlacements(model, data, geometry, gdata,
+                                             self.pin_configuration(q[n]))
+                placed = n
+            out[i] = pin.computeDistance(geometry, gdata, p).min_distance
         return out
+
+    def object_poses(self, q: np.ndarray) -> np.ndarray:
+        """World pose of every robot collision object, [N, M, 4, 4], for q [N, dof]: per
+        configuration the joints' placements (pinocchio, in C++), then each object's fixed
+        placement on its joint, for all configurations at once."""
+        q = np.asarray(q, dtype=np.float64)
+        joints = np.empty((len(q), self.model.njoints, 4, 4))
+        model, data = self.model, self.data
+        for n, row in enumerate(q):
+            pin.forwardKinematics(model, data, self.pin_configuration(row))
+            for j, placement in enumerate(data.oMi):
+                joints[n, j] = placement.homogeneous
+        return np.matmul(joints[:, self._object_joint], self._object_placement)

@@ -168,7 +168,9 @@ def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None
     if is_own_hull(mesh):  # a new Convex that owns its points (not a BVH's, which would die)
         points = coal.StdVec_Vec3s()
         points.extend(list(verts))
-        return coal.Convex.convexHull(points, True, "Qt")
+        hull = coal.Convex.convexHull(points, True, "Qt")
+        hull.computeLocalAABB()  # not done by convexHull; broad phases test this box
+        return hull
     model = coal.BVHModelOBBRSS()
     faces = np.asarray(mesh.faces, dtype=np.int64)
     model.beginModel(len(faces), len(verts))

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cspace_geodesic.core.chunking import check_chunk, ragged_ranges
+from cspace_geodesic.core.chunking import ragged_ranges
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.collision import RobotCollision
 
@@ -123,7 +123,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         # exact distances where the spheres did not decide
         ends = ends[~done[ends[:, 0], ends[:, 1]]]
         if exact and len(ends):
-            d = collision.pair_distances(poses, ends[:, 0], first[ends[:, 1]], other[ends[:, 1]])
+            d = collision.pair_distances(q, ends[:, 0], ends[:, 1])
             bound[ends[:, 0], ends[:, 1]] = np.maximum(bound[ends[:, 0], ends[:, 1]], d)
             done[ends[:, 0], ends[:, 1]] = True
             n_dist += len(ends)
@@ -156,8 +156,7 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
         t = (before + 1) / k[of_piece]
         mid = q[piece_a[of_piece]] + t[:, None] * (q[piece_b[of_piece]] - q[piece_a[of_piece]])
         n_old = len(q)
-        # FK in chunks of ``chunk_size``: memory bounded, whatever the cuts
-        mid_poses = collision.object_poses(mid, check_chunk(collision.chunk_size))
+        mid_poses = collision.object_poses(mid)
         q = np.concatenate([q, mid])
         poses = np.concatenate([poses, mid_poses])
         bound = np.concatenate([bound, collision.pair_lower_bounds(mid_poses)])

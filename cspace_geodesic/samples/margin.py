@@ -74,10 +74,8 @@ class PairMargin:
         if config.pair_quantile is None:
             raise InputError("per-pair margins need MarginConfig.pair_quantile")
         self.collision = domain.robot.collision
-        first, other = self.collision.checked_pairs()
-        self.columns = np.flatnonzero(other < 0)
+        self.columns = np.flatnonzero(self.collision.checked_pairs()[1] < 0)
         """Columns of ``checked_pairs`` that are scene pairs, [P]."""
-        self._first, self._other = first[self.columns], other[self.columns]
         self.goal = np.asarray(goal, dtype=np.float64)
         self.taper = config.taper
         typical = self.distances(domain.sample_interior(samples, np.random.default_rng(seed)))
@@ -90,12 +88,11 @@ class PairMargin:
     def distances(self, q: np.ndarray, need: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) of every scene pair at configurations q [N, dof], [N, P]; with ``need``
         [N, P], a bounding-volume lower bound stands where it is already at least ``need``."""
-        poses = self.collision.object_poses(np.asarray(q, dtype=np.float64))
-        out = self.collision.pair_lower_bounds(poses)[:, self.columns]
+        q = np.asarray(q, dtype=np.float64)
+        out = self.collision.pair_lower_bounds(self.collision.object_poses(q))[:, self.columns]
         rows, cols = np.nonzero(out < need if need is not None else np.ones_like(out, bool))
         if len(rows):
-            out[rows, cols] = self.collision.pair_distances(poses, rows, self._first[cols],
-                                                            self._other[cols])
+            out[rows, cols] = self.collision.pair_distances(q, rows, self.columns[cols])
         return out
 
     def at(self, q: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from scipy.sparse.csgraph import dijkstra
 from cspace_geodesic import CSpaceDomain, InputError, load_domain
 from cspace_geodesic.core.chunking import chunk_slices, ragged_ranges, weighted_groups
 from cspace_geodesic.robot.kinematics import Kinematics
+from cspace_geodesic.robot.pinocchio_scene import PinocchioScene
 from cspace_geodesic.samples.free_space_graph import FreeSpaceGraph
 
 CHUNK = 7
@@ -22,15 +23,28 @@ def planar2() -> CSpaceDomain:
 
 @pytest.fixture
 def largest_batch(monkeypatch) -> list[int]:
-    """Records the size of every batch that reaches forward kinematics of a collision query."""
+    """Records the size of every batch that reaches forward kinematics of a collision query
+    (pinocchio's object poses and collision checks, pytorch-kinematics' link poses of the
+    clearance gradient)."""
     seen: list[int] = []
-    link_poses = Kinematics.link_poses
+    link_poses, object_poses = Kinematics.link_poses, PinocchioScene.object_poses
 
     def spy(self, q, links=None):
         seen.append(len(np.atleast_2d(q)))
         return link_poses(self, q, links)
 
+    def spy_poses(self, q):
+        seen.append(len(np.atleast_2d(q)))
+        return object_poses(self, q)
+
+    def spy_collision(self, q):
+        seen.append(len(np.atleast_2d(q)))
+        return in_collision(self, q)
+
+    in_collision = PinocchioScene.in_collision
     monkeypatch.setattr(Kinematics, "link_poses", spy)
+    monkeypatch.setattr(PinocchioScene, "object_poses", spy_poses)
+    monkeypatch.setattr(PinocchioScene, "in_collision", spy_collision)
     return seen
 
 
@@ -49,15 +63,10 @@ def test_collision_queries_chunked_equal_whole(planar2, largest_batch) -> None:
     col.chunk_size = CHUNK
     np.testing.assert_array_equal(col.in_collision(q), whole_hit)
     c = col.clearance(q)
-    # small chunks are placed by pinocchio, the whole batch by pytorch-kinematics: the same
-    # poses up to rounding (PIN_POSES_BELOW), so the same pairs and the same numbers to 1e-12
-    for name in ("link", "other", "other_is_link"):
+    for name in ("distance", "point_link", "point_other", "link", "other", "other_is_link"):
         np.testing.assert_array_equal(getattr(c, name), getattr(whole_c, name), err_msg=name)
-    for name in ("distance", "point_link", "point_other"):
-        np.testing.assert_allclose(getattr(c, name), getattr(whole_c, name), rtol=0, atol=1e-12,
-                                   err_msg=name)
     d, g = col.clearance_gradient(q[:100])
-    np.testing.assert_allclose(d, whole_d, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(d, whole_d)
     np.testing.assert_allclose(g, whole_g, rtol=0, atol=1e-12)
     assert max(largest_batch) <= CHUNK
     assert whole_hit.any() and not whole_hit.all()
@@ -72,10 +81,13 @@ def test_domain_queries_chunked_equal_whole(planar2, largest_batch) -> None:
     largest_batch.clear()
     planar2.chunk_size = 13
     planar2.robot.collision.chunk_size = CHUNK
-    chunked = planar2.contains(x), planar2.segment_valid(a, b), planar2.prove_segments(a, b)
+    chunked = planar2.contains(x), planar2.segment_valid(a, b)
+    assert max(largest_batch) <= 13
+    # the proof places the points it cuts segments at as it goes (pinocchio, one configuration
+    # at a time): its segments come in chunks, its points are not counted
+    chunked += (planar2.prove_segments(a, b),)
     for w, c in zip(whole, chunked, strict=True):
         np.testing.assert_array_equal(c, w)
-    assert max(largest_batch, default=0) <= 13  # chunks this small: pinocchio places them
     assert not whole[1].all() and whole[1].any()
 
 

@@ -207,9 +207,9 @@ def test_pieces_cut_into_several_parts_prove_what_halving_proves_in_fewer_rounds
     calls = []
     poses = type(col).object_poses
 
-    def counted(self, q, chunk=1024):
+    def counted(self, q):
         calls.append(len(q))
-        return poses(self, q, chunk)
+        return poses(self, q)
 
     monkeypatch.setattr(type(col), "object_poses", counted)
     cut = prove_segments_free(col, a, b)
@@ -222,5 +222,10 @@ def test_pieces_cut_into_several_parts_prove_what_halving_proves_in_fewer_rounds
     assert rounds_cut < len(calls)
     fast = prove_segments_free(col, a, b, max_halvings=16, exact=False)
     monkeypatch.setattr(proof, "MAX_SPLIT", 8)
-    np.testing.assert_array_equal(prove_segments_free(col, a, b, max_halvings=16,
-                                                      exact=False).free, fast.free)
+    cut_fast = prove_segments_free(col, a, b, max_halvings=16, exact=False).free
+    # within a budget of 16 points, cutting into parts proves what halving proves, and may
+    # prove a segment that halving runs out of points on (panda: one of 150)
+    assert np.all(cut_fast[fast.free])
+    monkeypatch.setattr(proof, "MAX_SPLIT", 2)
+    more = prove_segments_free(col, a, b, max_halvings=4096, exact=False).free
+    assert np.all(more[cut_fast])  # what the cut proved, halving proves with more points

@@ -4,7 +4,7 @@ placements) equal an independent FCL check (pytorch-kinematics placements)."""
 import fcl
 import numpy as np
 import pytest
-from collision_reference import fcl_broadphase_in_collision, placed
+from collision_reference import fcl_broadphase_in_collision, placed, referee
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
 from cspace_geodesic.robot.broad_phase import MARGIN, SphereFilter, bounding_box, bounding_sphere
@@ -58,9 +58,17 @@ def test_filtered_check_equals_testing_every_pair(name):
     p, n = dom.sample_boundary(150, rng)  # free within 1e-4 rad of a collision or on a face
     near = np.concatenate([p, p - 3e-4 * n, p + 3e-4 * n])
     near = near[dom.robot.within_limits(near)]
+    first, other = col.checked_pairs()
     for batch in (q, near):
-        np.testing.assert_array_equal(col.in_collision(batch),
-                                      fcl_broadphase_in_collision(col, batch))
+        coal_hit, fcl_hit = col.in_collision(batch), fcl_broadphase_in_collision(col, batch)
+        # FCL tests mesh surfaces; coal holds closed convex meshes as solids: it may find a
+        # collision FCL misses, never the other way, and only where one shape of a pair it
+        # finds colliding lies inside the other (trimesh's containment test decides)
+        assert not np.any(fcl_hit & ~coal_hit)
+        for n in np.flatnonzero(coal_hit & ~fcl_hit):
+            pairs = col.pinocchio.colliding_pairs(batch[n])
+            assert any(referee(col, batch[n], int(first[p]), int(other[p]), 100)["contained"]
+                       for p in pairs), (name, batch[n])
     hits = col.in_collision(near)
     assert 0 < hits.mean() < 1
 

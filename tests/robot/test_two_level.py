@@ -33,7 +33,7 @@ def test_sphere_bounds_are_below_fcl_and_dense_equals_sparse(name):
     config = np.repeat(np.arange(len(q)), len(first))
     pair = np.tile(np.arange(len(first)), len(q))
     bound = col.sphere_lower_bounds(poses, config, pair)
-    exact = col.pair_distances(poses, config, first[pair], other[pair])
+    exact = col.pair_distances(q, config, pair)
     assert np.all(bound <= exact + 1e-9)
     assert np.mean(bound > 0) > 0.3  # they decide pairs
     dense = col.spheres.lower_bounds(poses).numpy().reshape(-1)
