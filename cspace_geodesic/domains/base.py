@@ -77,13 +77,6 @@ class Domain(ABC):
     ends and the proof, not the points between, which could only pass. False: the points
     decide first (an exact domain, whose proof is the default all True)."""
 
-    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Segments a[i]→b[i] ([N, dim] each) proven free, ends included, by a conservative
-        bound alone (robots: covering spheres and the motion bound, no FCL), bool [N]: what
-        ``certify_segments`` accepts without its point checks and exact distances, because the
-        full check could only accept it too. The default proves none."""
-        return np.zeros(len(a), dtype=bool)
-
     def why_not_free(self, q: np.ndarray) -> str | None:
         """None when the point q [dim] is in the domain, else why not (robots name the joint
         outside its limits or the colliding links)."""

@@ -41,11 +41,9 @@ def certify_segments(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: 
                      prove: bool = False, screen: int = POINT_SCREEN) -> np.ndarray:
     """Whether each segment a[i] → b[i] (both [N, dim]) is free when checked at points at most
     ``domain.resolution / subdivision`` apart (an exact domain: by its ``segment_valid``) and,
-    with ``prove``, proven free by ``domain.prove_segments``; bool [N]. With ``prove``, the
-    segments ``domain.prove_segments_fast`` proves are accepted first, without those checks
-    (they could only pass them: the two levels of robots, docs/sphere-geometry.md); where the
-    Domain's ``proof_suffices``, the rest are checked at their ends and proven, without the
-    points between (they could only pass them too). ``screen``:
+    with ``prove``, proven free by ``domain.prove_segments``; bool [N]. Where the Domain's
+    ``proof_suffices``, segments are checked at their ends and proven, without the points
+    between (they could only pass them). ``screen``:
     below the Domain's resolution, every ``screen``-th point is checked first (the same
     answers; at ``subdivision=1`` the Domain's ``segment_valid`` decides how)."""
     return _certify(domain, a, b, subdivision, prove, screen)
@@ -64,17 +62,16 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if len(a) == 0:
         return np.ones(0, dtype=bool)
-    fast = domain.prove_segments_fast(a, b) if prove else np.zeros(len(a), dtype=bool)
-    ok = fast.copy()
-    rest = ~fast
+    ok = np.zeros(len(a), dtype=bool)
+    rest = np.ones(len(a), dtype=bool)
     alone = prove and domain.proof_suffices
     if rest.any() and (alone or paths is not None):
         # the ends first (descents run on through an obstacle once inside, so a path's first
         # colliding end bounds its first refused segment); with a proof that suffices, they
         # are all that is checked besides the proof
-        rest &= _ends_inside(domain, a, b, rest, fast)
+        rest &= _ends_inside(domain, a, b, rest)
         if paths is not None:
-            rest &= ~_after_first(paths, np.flatnonzero(~fast & ~rest), len(a))
+            rest &= ~_after_first(paths, np.flatnonzero(~rest), len(a))
     if not rest.any():
         return ok
     if alone:
@@ -86,7 +83,7 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
                                          screen)
     check = rest & ok
     if paths is not None and check.any():
-        later = _after_first(paths, np.flatnonzero(~fast & ~ok), len(a)) & ~fast
+        later = _after_first(paths, np.flatnonzero(~ok), len(a))
         check &= ~later
         ok[later] = False
     if prove and check.any():
@@ -94,11 +91,10 @@ def _certify(domain: Domain, a: np.ndarray, b: np.ndarray, subdivision: int, pro
     return ok
 
 
-def _ends_inside(domain: Domain, a: np.ndarray, b: np.ndarray, rows: np.ndarray,
-                 fast: np.ndarray) -> np.ndarray:
+def _ends_inside(domain: Domain, a: np.ndarray, b: np.ndarray, rows: np.ndarray
+                 ) -> np.ndarray:
     """bool [N]: both ends of segment i (a ``rows`` one) are in the domain. A start that is
-    the previous segment's end (a path) is not checked again: that end was checked, or the
-    previous segment was proven by ``fast``, ends included."""
+    the previous segment's end (a path) is not checked again: that end was checked."""
     inside = np.ones(len(a), dtype=bool)
     at = np.flatnonzero(rows)
     end_ok = domain.contains(b[at])
@@ -109,7 +105,7 @@ def _ends_inside(domain: Domain, a: np.ndarray, b: np.ndarray, rows: np.ndarray,
     if len(starts):
         inside[starts] &= domain.contains(a[starts])
     follow = at[chained[at]]
-    prev_ok = fast.copy()
+    prev_ok = np.zeros(len(a), dtype=bool)
     prev_ok[at] = end_ok
     inside[follow] &= prev_ok[follow - 1]
     return inside

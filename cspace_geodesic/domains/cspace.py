@@ -28,11 +28,6 @@ SEGMENT_SCREEN = 8
 """``CSpaceDomain.segment_screen``'s default: OMPL's motions, the roadmap's edges and the
 shortcuts are checked at every 8th point first (at 0.01 rad, 0.08 rad apart)."""
 
-FAST_HALVINGS = 16
-"""Midpoints per segment ``prove_segments_fast`` may add before it leaves a segment to the full
-certification."""
-
-
 class BoundaryPoints(NamedTuple):
     """Boundary points found by rays (``CSpaceDomain.boundary_from``), k of them."""
 
@@ -244,23 +239,6 @@ class CSpaceDomain(Domain):
         collision = self.robot.collision
         return map_rows(lambda s, e: prove_segments_free(collision, s, e).free,
                         max(1, check_chunk(collision.chunk_size) // 2), a, b)
-
-    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Segments a[i] → b[i] ([N, dof] each) whose ends are within the limits and which the
-        bounding and covering spheres prove free with the motion bound, no FCL distance
-        (``prove_segments_free(exact=False)``; ``collision.two_level`` only); bool [N]."""
-        a, b = as_points(a, self.dim, "segment starts"), as_points(b, self.dim, "segment ends")
-        collision = self.robot.collision
-        out = np.zeros(len(a), dtype=bool)
-        if not collision.two_level or collision.static_collisions or not len(a):
-            return out
-        inside = self.robot.within_limits(a) & self.robot.within_limits(b)
-        if inside.any():
-            out[inside] = map_rows(
-                lambda s, e: prove_segments_free(collision, s, e, max_halvings=FAST_HALVINGS,
-                                                 exact=False).free,
-                max(1, check_chunk(collision.chunk_size) // 2), a[inside], b[inside])
-        return out
 
     def why_not_free(self, q: np.ndarray) -> str | None:
         """None when q [dof] is free, else the joint outside its limits or the colliding

@@ -86,9 +86,6 @@ class BankedDomain(Domain):
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.inner.prove_segments(a, b)
 
-    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return self.inner.prove_segments_fast(a, b)
-
     @property
     def proof_suffices(self) -> bool:  # type: ignore[override]
         return self.inner.proof_suffices

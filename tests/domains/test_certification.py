@@ -185,11 +185,6 @@ def test_banked_domain_certifies_as_its_robot(planar2) -> None:
     b = np.clip(a + rng.normal(scale=0.3, size=a.shape), *planar2.bounds)
     np.testing.assert_array_equal(certify_segments(banked, a, b, 4, True),
                                   certify_segments(planar2, a, b, 4, True))
-    # the sphere-only proof too (a planner on a field still in memory after training certifies
-    # through the banked view): the same segments, some of them proven
-    fast = banked.prove_segments_fast(a, b)
-    np.testing.assert_array_equal(fast, planar2.prove_segments_fast(a, b))
-    assert fast.any()
     assert banked.why_not_free([0.8, 0.2]) == planar2.why_not_free([0.8, 0.2])
     assert banked.proof_suffices and planar2.proof_suffices
 

@@ -15,12 +15,9 @@ from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
 
 class Unprovable(CSpaceDomain):
-    """A robot C-space whose proof refuses every segment (its fast proof too)."""
+    """A robot C-space whose proof refuses every segment."""
 
     def prove_segments(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.zeros(len(a), dtype=bool)
-
-    def prove_segments_fast(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.zeros(len(a), dtype=bool)
 
 
@@ -74,7 +71,22 @@ def test_descent_and_repair_ask_the_domain_for_its_proof(run):
 
 def test_ompl_motions_are_the_domain_s_segment_check(run):
     domain = Counting(run.field.domain.robot)
-    r = OmplPlanner(domain).plan([0.0, 0.0], domain.robot.goal,
-                                 OmplConfig(planner="RRTConnect", budget=5.0, simplify=0.1))
+    r = OmplPlanner(domain).plan([0.0, 0.0], domain.robot.goal, OmplConfig(
+        planner="RRTConnect", budget=5.0, simplify=0.1, prove_motions=False))
     assert r.exact and domain.asked > 0
     assert first_invalid_segment(domain, r.path, subdivision=1) is None
+
+
+def test_ompl_motions_are_proven_so_exact_paths_are_certified(run):
+    """The default motion validator proves each motion: every segment of an exact path is
+    certified with the proof, as neural paths are; a domain whose proof refuses everything
+    gets no path at all."""
+    domain = Counting(run.field.domain.robot)
+    for seed in range(3):
+        r = OmplPlanner(domain).plan([0.0, 0.0], domain.robot.goal,
+                                     OmplConfig(planner="RRTConnect", budget=5.0, seed=seed))
+        assert r.exact
+        assert first_invalid_segment(domain, r.path, subdivision=4, prove=True) is None
+    r = OmplPlanner(Unprovable(domain.robot)).plan(
+        [0.0, 0.0], domain.robot.goal, OmplConfig(planner="RRTConnect", budget=0.5))
+    assert not r.exact

@@ -35,9 +35,10 @@ def test_short_training_cuts_the_error_against_fmm(run, fmm):
 
 def test_plans_succeed_and_every_segment_is_certified():
     """With the robot defaults (Soner weight 100), 600 iterations and 6 data paths, raw descent
-    reaches the goal from most of these 12 starts, but how many depends on the bank drawn:
-    measured 4, 12 and 12 of 12 for bank seeds 0, 1, 2 (the README's full planar2 run: 90 %;
-    docs/raw-success.md: 90-100 % over three data draws): at least 24 of the 36 must. Every
+    reaches the goal from many of these 12 starts, but how many depends on the bank drawn:
+    measured 12, 4 and 7 of 12 for bank seeds 0, 1, 2 on the coal backend (4 and 12 for seeds
+    3 and 4; on python-fcl, whose box–box distances came out up to 8 cm too large and let the
+    proof accept segments near the box, 4, 12 and 12): at least 20 of the 36 must. Every
     segment of every path, failed ones included (descent stops before a segment it cannot
     certify), passes the planner's own certification and a check 4x finer than it."""
     results, wins = [], []
@@ -49,7 +50,7 @@ def test_plans_succeed_and_every_segment_is_certified():
         plans = [planner.plan(s) for s in starts]
         results += list(zip(plans, starts, strict=True))
         wins += [r for r in plans if r.success]
-    assert len(wins) >= 24, [r.failure for r, _ in results]
+    assert len(wins) >= 20, [r.failure for r, _ in results]
     sub = planner.config.certify_subdivision
     fine = CSpaceDomain(domain.robot, resolution=domain.resolution / sub / 4)
     for r in wins:

@@ -112,12 +112,11 @@ def test_certification_is_the_same_with_both_levels(name):
     b[::7] = rng.uniform(dom.bounds[0], dom.bounds[1], size=b[::7].shape)  # long ones too
     with col.levels(False):
         old = certify_segments(dom, q, b, subdivision=4, prove=True)
-        assert not dom.prove_segments_fast(q, b).any()
     assert col.two_level
-    fast = dom.prove_segments_fast(q, b)
-    assert np.array_equal(certify_segments(dom, q, b, subdivision=4, prove=True), old)
-    assert fast.any() and np.all(old[fast])  # what the spheres prove alone, the full check does
-    assert np.all(certify_segments(dom, q[fast], b[fast], subdivision=16))
+    new = certify_segments(dom, q, b, subdivision=4, prove=True)
+    assert np.array_equal(new, old)
+    assert new.any() and not new.all()
+    assert np.all(certify_segments(dom, q[new], b[new], subdivision=16))
 
 
 def test_levels_restores_the_previous_setting_even_on_error():
