@@ -71,9 +71,10 @@ def robot_toml(name: str, work: Path) -> Path:
     return out
 
 
-def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
-    """Why the engines disagree at q: the pairs each finds colliding and both engines'
-    distances of those pairs."""
+def explain(domain: CSpaceDomain, q: np.ndarray, samples: int = 20_000) -> dict:
+    """Why the engines disagree at q: the pairs each finds colliding, both engines' distances
+    of those pairs and the referee's answer (``samples`` surface samples; 0: containment
+    only)."""
     col = domain.robot.collision
     first, other = col.checked_pairs()
     coal_pairs = col.pinocchio.colliding_pairs(q).tolist()
@@ -90,7 +91,7 @@ def explain(domain: CSpaceDomain, q: np.ndarray) -> dict:
                               col.links[col._owner[b]] if b >= 0 else col.obstacles[~b].name],
                      "coal_collides": p in coal_pairs, "fcl_collides": p in fcl_pairs,
                      "coal_distance": float(col.pair_distances(q[None], [0], [p])[0]),
-                     "fcl_distance": float(fcl_d[p]), **referee(col, q, a, b)})
+                     "fcl_distance": float(fcl_d[p]), **referee(col, q, a, b, samples)})
     return {"q": q.tolist(), "pairs": rows}
 
 
@@ -104,6 +105,8 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
         new[s:s + 1000] = col.in_collision(q[s:s + 1000])
         ref[s:s + 1000] = fcl_broadphase_in_collision(col, q[s:s + 1000])
     bad = np.flatnonzero(new != ref)
+    explained = [explain(domain, q[i], 20_000 if k < 20 else 0)
+                 for k, i in enumerate(tqdm(bad, desc=f"{domain.name}: referee", leave=False))]
     # distances of every checked pair
     cyl = col.pair_has_cylinder()
     first, other = col.checked_pairs()
@@ -146,7 +149,12 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
         "disagreements": len(bad),
         "coal_colliding_fcl_free": int(np.sum(new & ~ref)),
         "coal_free_fcl_colliding": int(np.sum(~new & ref)),
-        "disagreement_details": [explain(domain, q[i]) for i in bad[:20]],
+        "disagreement_details": explained[:20],
+        "disagreements_explained": sum(
+            all(p["contained"] or not (p["coal_collides"] and not p["fcl_collides"])
+                for p in d["pairs"]) and any(p["contained"] and p["coal_collides"]
+                                             for p in d["pairs"])
+            for d in explained),
         "distance_configs": n_dist, "distance_pairs": len(diff),
         "distance_max_over": float(diff.max(initial=0.0)),
         "distance_max_under": float(-diff.min(initial=0.0)),
@@ -208,10 +216,12 @@ def markdown(r: dict) -> str:
     rows = r["robots"]
     agree = md_table(
         ["robot", "pairs", "configs (colliding)", "disagree: coal only / FCL only",
+         "of them, a shape inside the other",
          "distance pairs", "coal − FCL: max over / under (m)", "beyond margin",
          "segments proven / FCL-free", "proven but FCL colliding", "FCL-free, proof refused"],
         [[k, v["speed"]["pairs"], f"{v['configs']} ({100 * v['collision_fraction']:.1f}%)",
           f"{v['coal_colliding_fcl_free']} / {v['coal_free_fcl_colliding']}",
+          v["disagreements_explained"],
           v["distance_pairs"], f"{v['distance_max_over']:.2e} / {v['distance_max_under']:.2e}",
           v["distance_beyond_margin"], f"{v['proven']} / {v['fcl_points_free']}",
           v["proven_but_fcl_colliding"], v["points_free_proof_refused"]]

@@ -196,11 +196,13 @@ def pair_meshes(col, q: np.ndarray, a: int, b: int) -> tuple[trimesh.Trimesh, tr
 
 def referee(col, q: np.ndarray, a: int, b: int, samples: int = 20_000) -> dict:
     """Whether either shape of the pair has a vertex inside the other (closed meshes:
-    trimesh's ray test) and the least distance between dense samples of both surfaces (an
-    upper bound of the true distance, within the samples' spacing of it)."""
+    trimesh's ray test) and the least distance between ``samples`` samples of each surface (an
+    upper bound of the true distance, within the samples' spacing of it; None for 0)."""
     m1, m2 = pair_meshes(col, q, a, b)
     inside = bool(m2.is_watertight and m2.contains(m1.vertices).any()) or bool(
         m1.is_watertight and m1.contains(m2.vertices).any())
+    if samples == 0:
+        return {"contained": inside, "sampled_distance": None}
     rng = np.random.default_rng(0)
     p1 = trimesh.sample.sample_surface(m1, samples, seed=rng)[0]
     p2 = trimesh.sample.sample_surface(m2, samples, seed=rng)[0]
