@@ -58,6 +58,20 @@ def child(task: str, robot: Path, queries: int, budget: float) -> dict:
 
     if task == "neural":
         return neural(queries)
+    import cspace_geodesic.reference.ompl as ompl_module
+
+    validator = ompl_module._DomainMotionValidator
+    check_motion = validator.checkMotion
+    timed = {"motions": 0, "seconds": 0.0}
+
+    def counted(self, a, b):  # noqa: ANN001 (OMPL states)
+        t0 = time.perf_counter()
+        ok = check_motion(self, a, b)
+        timed["motions"] += 1
+        timed["seconds"] += time.perf_counter() - t0
+        return ok
+
+    validator.checkMotion = counted  # OMPL's motion checks, timed (both versions have it)
     domain = Counting.from_toml(robot)
     goal = domain.robot.goal
     if task == "data":
@@ -68,13 +82,15 @@ def child(task: str, robot: Path, queries: int, budget: float) -> dict:
     starts = domain.sample_interior(queries, np.random.default_rng(0))
     planner, rows = OmplPlanner(domain), []
     for i, s in enumerate(starts):
-        motions, states = domain.motions, domain.states
+        motions, states = timed["motions"], domain.states
+        motion_seconds = timed["seconds"]
         config = (OmplConfig(planner="RRTConnect", budget=5.0, seed=i) if task == "rrtconnect"
                   else OmplConfig(planner="RRTstar", budget=budget, seed=i))
         r = planner.plan(s, goal, config)
         rows.append({"seconds": r.seconds, "exact": r.exact,
                      "length": r.length if r.exact else None,
-                     "motions": domain.motions - motions, "states": domain.states - states})
+                     "motions": timed["motions"] - motions, "states": domain.states - states,
+                     "motion_seconds": timed["seconds"] - motion_seconds})
     return {"queries": rows}
 
 
@@ -123,7 +139,9 @@ def summary(task: str, out: dict) -> dict:
             "seconds_median": median([r["seconds"] for r in q]), "seconds_total": seconds,
             "mean_length": float(np.mean(lengths)) if lengths else None,
             "motions_per_second": sum(r["motions"] for r in q) / seconds,
-            "states_per_second": sum(r["states"] for r in q) / seconds}
+            "states_per_second": sum(r["states"] for r in q) / seconds,
+            "ms_per_motion_check": 1e3 * sum(r.get("motion_seconds", 0.0) for r in q)
+            / max(1, sum(r["motions"] for r in q))}
 
 
 def main() -> None:
@@ -134,6 +152,8 @@ def main() -> None:
     p.add_argument("--rrtconnect", type=int, default=10, help="RRTConnect queries")
     p.add_argument("--rrtstar", type=int, default=6, help="RRT* queries")
     p.add_argument("--rrtstar-budget", type=float, default=2.0, help="RRT* budget (s)")
+    p.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS),
+                   help="what to time (neural needs the field runs/panda-pipeline)")
     p.add_argument("--child", choices=TASKS, help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, default=OUT / "bench_ompl.json")
     args = p.parse_args()
@@ -154,51 +174,61 @@ def main() -> None:
         archive = subprocess.run(["git", "archive", commit, "cspace_geodesic"], cwd=ROOT,
                                  capture_output=True, check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
-        for task in TASKS:
+        for task in args.tasks:
             result[task] = {}
             for name, source in ((f"baseline {commit}", Path(tmp)), ("this code", None)):
                 result[task][name] = summary(task, run_child(task, source, args))
                 print(task, name, result[task][name], flush=True)
-    plans = [v["plans"] for v in result["neural"].values()]
-    result["neural_plans_identical"] = sum(a == b for a, b in zip(*plans, strict=True))
-    result["neural_plans_compared"] = len(plans[0])
+    if "neural" in result:
+        plans = [v["plans"] for v in result["neural"].values()]
+        result["neural_plans_identical"] = sum(a == b for a, b in zip(*plans, strict=True))
+        result["neural_plans_compared"] = len(plans[0])
     save_results(args.out, result, markdown(result))
 
 
 def markdown(r: dict) -> str:
     m, base = r["machine"], f"baseline {r['baseline']}"
-    old, new = r["neural"][base], r["neural"]["this code"]
-    wins = [sum(p[0] == "None" for p in v["plans"]) for v in (old, new)]
-    rows = [[f"certified neural query, {label}", f"plans = baseline's: "
-             f"{r['neural_plans_identical']}/{r['neural_plans_compared']}; successes of them "
-             f"{wins[0]} → {wins[1]}",
-             f"{1 / old[key]:.4f} → {1 / new[key]:.4f} (**{new[key] / old[key]:.2f}×**)",
-             "–", "–", "–"]
-            for label, key in (("sequential", "sequential_per_second"),
-                               ("batch of 100", "batch_100_per_second"))]
+    rows = []
+    if "neural" in r:
+        old, new = r["neural"][base], r["neural"]["this code"]
+        wins = [sum(p[0] == "None" for p in v["plans"]) for v in (old, new)]
+        rows += [[f"certified neural query, {label}", f"plans = baseline's: "
+                  f"{r['neural_plans_identical']}/{r['neural_plans_compared']}; successes of "
+                  f"them {wins[0]} → {wins[1]}",
+                  f"{1 / old[key]:.4f} → {1 / new[key]:.4f} (**{new[key] / old[key]:.2f}×**)",
+                  "–", "–", "–", "–"]
+                 for label, key in (("sequential", "sequential_per_second"),
+                                    ("batch of 100", "batch_100_per_second"))]
     for task, label in (("rrtconnect", "RRTConnect 5 s (simplified 0.5 s)"),
                         ("rrtstar", f"RRT* {r['args']['rrtstar_budget']} s (simplified)")):
+        if task not in r:
+            continue
         old, new = r[task][base], r[task]["this code"]
         rows.append([label, f"{old['exact']}/{old['queries']} → {new['exact']}/{new['queries']}",
                      f"{old['seconds_median']:.2f} → {new['seconds_median']:.2f} "
                      f"(**{old['seconds_median'] / new['seconds_median']:.2f}×**)",
                      f"{old['motions_per_second']:.0f} → {new['motions_per_second']:.0f} "
                      f"(**{new['motions_per_second'] / old['motions_per_second']:.2f}×**)",
+                     f"{old.get('ms_per_motion_check', float('nan')):.3f} → "
+                     f"{new.get('ms_per_motion_check', float('nan')):.3f}",
                      f"{old['states_per_second']:.0f} → {new['states_per_second']:.0f}",
                      f"{old['mean_length'] or float('nan'):.2f} → "
                      f"{new['mean_length'] or float('nan'):.2f}"])
-    old, new = r["data"][base], r["data"]["this code"]
-    rows.append(["data paths of the goal (roadmap, 10 paths)",
-                 f"{old['paths']} → {new['paths']} (failed starts {old['failures']} → "
-                 f"{new['failures']})",
-                 f"{old['seconds']:.1f} → {new['seconds']:.1f} "
-                 f"(**{old['seconds'] / new['seconds']:.2f}×**)", "–", "–", "–"])
+    if "data" in r:
+        old, new = r["data"][base], r["data"]["this code"]
+        rows.append(["data paths of the goal (roadmap, 10 paths)",
+                     f"{old['paths']} → {new['paths']} (failed starts {old['failures']} → "
+                     f"{new['failures']})",
+                     f"{old['seconds']:.1f} → {new['seconds']:.1f} "
+                     f"(**{old['seconds'] / new['seconds']:.2f}×**)", "–", "–", "–", "–"])
     return "\n".join([
         f"# OMPL and data paths (panda): {base} → this code; {m['cpu']}, "
         f"{m['torch_threads']} thread(s)", "", f"Re-run: `{r['command']}`", "",
         md_table(["task", "exact (or paths)", "median s per query (× faster)",
-                  "motion checks/s (×)", "configurations checked/s", "mean length (rad)"],
-                 rows), ""])
+                  "motion checks/s (×)", "ms per motion check", "configurations checked/s",
+                  "mean length (rad)"], rows),
+        "", "The baseline's motions are checked at points the resolution apart; this code's "
+        "are proven (an exact path is certified by construction).", ""])
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ PRODUCERS: list[tuple[str, str]] = [
     ("noise_robustness.png", "experiments/ablation_figures.py"),
     ("ablation_recheck.*", "experiments/ablation_recheck.py"),
     ("physics_only_options.json", "experiments/physics_only_options.py"),
+    ("bench_collision.*", "experiments/bench_collision.py"),
     ("bench_train.*", "experiments/bench_train.py"),
     ("bench_planning.*", "experiments/bench_planning.py"),
     ("bench_ompl.*", "experiments/bench_ompl.py"),

@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("torch", "ompl", "fcl", "pytorch_kinematics", "matplotlib", "shapely")
+HEAVY = ("torch", "ompl", "pinocchio", "coal", "pytorch_kinematics", "matplotlib", "shapely")
 CASES = {"import cspace_geodesic": "import cspace_geodesic as cg",
          "2D start (load_domain)": "import cspace_geodesic as cg; cg.load_domain('non_convex')"}
 

@@ -17,7 +17,8 @@ PACKAGE = REPO / "cspace_geodesic"
 STAGES = {"core": 0, "robot": 1, "domains": 2, "reference": 3, "samples": 3, "data": 4,
           "field": 5, "training": 6, "planning": 7, "evaluation": 8, "viz": 9, "cli": 10}
 """Pipeline order: a module may import its own stage and any stage with a lower number."""
-HEAVY = ("torch", "ompl", "fcl", "pytorch_kinematics", "matplotlib", "meshcat", "shapely")
+HEAVY = ("torch", "ompl", "fcl", "pinocchio", "coal", "pytorch_kinematics", "matplotlib", "meshcat",
+         "shapely")
 
 
 def modules() -> dict[str, Path]:
@@ -114,7 +115,7 @@ def test_top_level_import_loads_no_heavy_library():
 def test_2d_use_loads_no_robot_stack():
     code = ("import sys, cspace_geodesic as cg; d = cg.load_domain('non_convex'); "
             "cg.ExactPolygonReference; cg.TrainConfig; cg.Field; "
-            "print(','.join(m for m in ('ompl', 'fcl', 'pytorch_kinematics') "
+            "print(','.join(m for m in ('ompl', 'pinocchio', 'coal', 'pytorch_kinematics') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=REPO).stdout.strip()
