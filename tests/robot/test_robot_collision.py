@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 from collision_reference import brute_force_distance, brute_force_pairs, naive_in_collision
-from robot_fixtures import ROBOT_NAMES, robot_domain
+from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
 
 
 @pytest.mark.parametrize("name", ROBOT_NAMES)
@@ -63,3 +63,26 @@ def test_colliding_configuration_reports_pair():
     assert ("link2", "box") in robot.collision.colliding_pairs(q)
     assert robot.collision.clearance(q[None]).distance[0] == 0.0
     assert "link 'link2' collides with obstacle 'box'" in robot.why_not_free(q)
+
+
+def test_a_sphere_inside_a_convex_link_mesh_collides():
+    """issue 27's case: a 2 cm sphere wholly inside ``panda_link1``'s closed convex collision
+    mesh (5.5 cm from its surface) is a collision: coal holds the mesh as a solid (FCL, testing
+    surfaces, reads it as free), and the error names the pair."""
+    from cspace_geodesic.core.errors import InputError
+    from cspace_geodesic.robot.arm import Robot
+    from cspace_geodesic.robot.description import (
+        load_robot_description,
+        robot_description_from_mapping,
+    )
+
+    base = load_robot_description(ROBOTS_DIR / "panda.toml")
+    mapping = base.to_mapping()
+    inner = {"name": "inner", "type": "sphere", "radius": 0.02,
+             "position": [0.02629, -0.01476, 0.26126]}  # link1's centroid at the goal
+    mapping["scene"]["obstacles"].append(inner)
+    with pytest.raises(InputError, match="link 'panda_link1' collides with obstacle 'inner'"):
+        Robot(robot_description_from_mapping(mapping, base.base_dir, "inner-sphere"))
+    mapping["scene"]["obstacles"][-1] = {**inner, "position": [1.5, 1.5, 1.5]}
+    robot = Robot(robot_description_from_mapping(mapping, base.base_dir, "sphere-away"))
+    assert robot.why_not_free(robot.goal) is None  # the same sphere away from the arm: free
