@@ -44,7 +44,7 @@ from cspace_geodesic.samples.bank import default_cache_dir
 from cspace_geodesic.samples.goal_region import sample_around
 
 log = logging.getLogger(__name__)
-DATA_FORMAT = 1
+DATA_FORMAT = 2  # 2: paths checked and proven by coal (issue 25); 1: by python-fcl
 ROADMAP = "roadmap"
 """``PathDataConfig.planner`` of the roadmap data paths (the default)."""
 

@@ -29,8 +29,8 @@ from cspace_geodesic.domains.cspace import BoundaryPoints, CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
 
 log = logging.getLogger(__name__)
-BANK_FORMAT = 3  # 3: obstacle points are the last checked-free ray point, clearance 0 dropped,
-#   clearance rates stored
+BANK_FORMAT = 4  # 4: checked by coal, convex meshes as solids (issue 25); 3: obstacle points
+#   are the last checked-free ray point, clearance 0 dropped, clearance rates stored
 CHUNK = 256
 
 

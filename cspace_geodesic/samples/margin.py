@@ -38,7 +38,8 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.samples.bank import SampleBank, load_bank, save_bank
 
 CHUNK = 256
-MARGIN_FORMAT = 2  # 2: the margin is the clearance to the scene (1: self-collision pairs too)
+MARGIN_FORMAT = 3  # 3: coal distances (issue 25); 2: the margin is the clearance to the scene
+#   (1: self-collision pairs too)
 
 
 @dataclass(frozen=True)
