@@ -1,8 +1,11 @@
 # The two set-up commands of the README: `make demo` and `make test`.
 # Each creates .venv when missing, installs torch==2.13.0 first (the CPU build), then the
-# package with its dev and cluster (Ray) extras, and Debian's chromium for the browser test of
+# package with its dev and cluster (Ray) extras, mplib in an environment of its own (.venv-mplib:
+# mplib 0.2.1 needs numpy < 2, pinocchio numpy >= 2; the external baseline row,
+# cspace_geodesic/evaluation/mplib_baseline.py), and Debian's chromium for the browser test of
 # the meshcat replay (skipped, with a message, where apt-get cannot install it), then runs.
 VENV ?= .venv
+MPLIB_VENV ?= .venv-mplib
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
@@ -14,6 +17,9 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev,cluster]'
+	test -x $(MPLIB_VENV)/bin/python || python3 -m venv $(MPLIB_VENV)
+	$(MPLIB_VENV)/bin/python -m pip install --quiet mplib \
+		|| echo "mplib could not be installed: its baseline row and test will skip"
 	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium) \
 		|| echo "chromium could not be installed (needs apt-get as root): the browser test will skip"
 	touch $(STAMP)

@@ -7,7 +7,9 @@ starts (seed rule of mbm_benchmark.py), all to the request's goal. Each query is
 RRTConnect (``--budget`` s, first solution, simplified 0.5 s) twice, the two validators taking
 turns query by query: ``proof`` (the motion validator proves each motion, so an exact path is
 certified by construction: reference/ompl.py) and ``points`` (motions checked at points the
-resolution apart, as before issue 25). Every exact path is then certified as neural paths are
+resolution apart, as before issue 25); with ``--validators mplib`` also mplib's RRTConnect
+(``--budget`` s, its own simplification and time parameterisation; its trajectory certified
+the same way: evaluation/mplib_baseline.py). Every exact path is then certified as neural paths are
 (``baseline_record``: ``first_invalid_segment`` at subdivision 4 with the proof); found = exact,
 certified = exact and certified, refused = exact but not certified. Also counted: state and
 motion checks per query, and their time.
@@ -34,13 +36,14 @@ from tqdm import tqdm
 from cspace_geodesic.cli.app import main as cli
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import baseline_record
+from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT.parent / "shared" / "mbm" / "panda"
 OUT = ROOT / "experiments" / "results" / "mbm_ompl.json"
-VALIDATORS = ("proof", "points")
+VALIDATORS = ("proof", "points", "mplib")
 
 
 class CountingDomain(CSpaceDomain):
@@ -75,7 +78,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--queries", type=int, default=10)
     p.add_argument("--budget", type=float, default=5.0)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--validators", nargs="+", default=list(VALIDATORS), choices=VALIDATORS)
+    p.add_argument("--validators", nargs="+", default=["proof", "points"], choices=VALIDATORS,
+                   help="proof, points (OMPL here) and mplib (C++ OMPL RRTConnect + FCL in its "
+                        "own environment, evaluation/mplib_baseline.py)")
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args(argv)
     rows = []
@@ -95,8 +100,15 @@ def main(argv: list[str] | None = None) -> None:
             starts = np.concatenate([start[None], domain.sample_interior(args.queries, rng)])
             goal = domain.robot.goal
             planner = OmplPlanner(domain)
+            if "mplib" in args.validators:
+                answers = plan_with_mplib(domain, starts, goal, MplibConfig(
+                    planning_time=args.budget, seed=args.seed))
+                rows += [{"problem": name, "status": "ok", "query": k, "request": k == 0,
+                          "validator": "mplib", "found": a.found, "certified": a.certified,
+                          "refused": a.refused, "seconds": a.seconds, "length": None,
+                          "states": 0, "state_seconds": 0.0} for k, a in enumerate(answers)]
             for k, s in enumerate(tqdm(starts, desc=name, leave=False)):
-                for v in args.validators:
+                for v in [v for v in args.validators if v != "mplib"]:
                     domain.states, domain.state_seconds = 0, 0.0
                     config = OmplConfig(planner="RRTConnect", budget=args.budget, simplify=0.5,
                                         first_solution=True, seed=args.seed * 7919 + k,

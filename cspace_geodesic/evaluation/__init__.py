@@ -1,10 +1,13 @@
 """Stage 8, measuring: robot field accuracy against fast marching, the OMPL-versus-neural
-comparison, and the paper's ablation sweeps. Imports ``core`` to ``planning``."""
+comparison, mplib as an external baseline (in its own environment), and the paper's ablation
+sweeps. Imports ``core`` to ``planning``."""
 
 from cspace_geodesic.core.lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "compare": "comparison", "CompareConfig": "comparison", "Comparison": "comparison",
     "fmm_metrics": "robot_metrics", "FmmMetrics": "robot_metrics",
+    "plan_with_mplib": "mplib_baseline", "MplibConfig": "mplib_baseline",
+    "MplibResult": "mplib_baseline",
     "run_sweep": "ablation", "run_trial": "ablation", "Trial": "ablation",
 })
