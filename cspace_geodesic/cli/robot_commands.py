@@ -67,6 +67,8 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
                     help="time budget of the optimal OMPL planner in s (default 5)")
     co.add_argument("--optimal-planner", default="RRTstar", help="RRTstar (default) or BITstar")
     co.add_argument("--seed", type=int, default=0, help="seed of the queries (default 0)")
+    co.add_argument("--mplib", action="store_true",
+                    help="add mplib's RRTConnect as an external row (needs .venv-mplib)")
     co.add_argument("--workers", type=int, default=1,
                     help="parallel workers for the optimal planner's queries (default 1)")
     co.add_argument("--robot", type=Path, default=None,
@@ -276,7 +278,8 @@ def command_compare(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise InputError(f"--workers: expected a count >= 1, got {args.workers}")
     config = CompareConfig(queries=args.queries, seed=args.seed,
-                           optimal_planner=args.optimal_planner, ompl_budget=args.ompl_budget)
+                           optimal_planner=args.optimal_planner, ompl_budget=args.ompl_budget,
+                           mplib=args.mplib)
     field = load_robot_field(args.directory, args.robot)
     reference = (robot_fmm_reference(field.domain, field.goal) if field.domain.dim <= 2
                  else None)
@@ -285,6 +288,8 @@ def command_compare(args: argparse.Namespace) -> int:
     words = ["cspace-geodesic", "compare", str(args.directory), "--queries", str(args.queries),
              "--ompl-budget", repr(args.ompl_budget), "--optimal-planner", args.optimal_planner,
              "--seed", str(args.seed), "--workers", str(args.workers)]
+    if args.mplib:
+        words.append("--mplib")
     for flag, path in (("--robot", args.robot), ("--out", args.out)):
         if path is not None:
             words += [flag, str(path)]

@@ -1,8 +1,9 @@
 """Neural planning against OMPL on the same random queries, side by side in one run.
 
 For each random free start (fixed seed): neural descent (raw), neural + repair (hybrid: a goal
-roadmap, then OMPL), OMPL RRTConnect + simplification, and an asymptotically optimal OMPL
-planner (RRT* or BIT*) with a time budget. Lengths are reported relative to the best OMPL
+roadmap, then OMPL), OMPL RRTConnect + simplification, an asymptotically optimal OMPL
+planner (RRT* or BIT*) with a time budget, and optionally mplib's RRTConnect (``mplib``: what a
+user would pick instead, in its own environment). Lengths are reported relative to the best OMPL
 length of the same query.
 The optimal planner's queries can run in a process pool (its time is its budget anyway);
 neural and RRTConnect run one after the other in this process, so their times compare.
@@ -29,10 +30,17 @@ from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
-from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, OmplResult, plan_task
+from cspace_geodesic.reference.ompl import (
+    OmplConfig,
+    OmplPlanner,
+    OmplResult,
+    path_length,
+    plan_task,
+)
 
 METHODS = ("neural", "neural+repair", "RRTConnect", "optimal")
 
@@ -53,6 +61,9 @@ class CompareConfig:
     """Largest RRTConnect time (s); it stops at its first solution."""
     simplify: float = 0.5
     """OMPL simplification time of both baselines (s)."""
+    mplib: bool = False
+    """Add mplib's RRTConnect (``connect_budget`` s) as an external row, its trajectories
+    certified like every path (evaluation/mplib_baseline.py; needs mplib's environment)."""
 
     def __post_init__(self) -> None:
         if self.queries < 1:
@@ -125,9 +136,10 @@ class Comparison:
                       f"{b['same_plans']}/{self.config.queries} plans identical to the "
                       f"sequential ones."]
         refused = {m: sum(bool(r.get("uncertified")) for r in self.records[m])
-                   for m in ("RRTConnect", "optimal")}
+                   for m in ("RRTConnect", "optimal", "mplib") if m in self.records}
         if any(refused.values()):
-            lines += ["", "Exact OMPL paths refused by the certification (counted as failures): "
+            lines += ["", "Exact OMPL (and mplib) paths refused by the certification (counted as "
+                      "failures): "
                       + ", ".join(f"{self.labels[m]} {n}" for m, n in refused.items())]
         if command:
             lines += ["", f"Re-run: `{command}`"]
@@ -155,7 +167,8 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
     descent = planner or DescentConfig()
     neural = NeuralPlanner(field, descent)
     ompl = OmplPlanner(domain)
-    records: dict[str, list[dict]] = {m: [] for m in METHODS}
+    methods = METHODS + (("mplib",) if config.mplib else ())
+    records: dict[str, list[dict]] = {m: [] for m in methods}
     meta = domain.to_metadata()
     tasks = [(k, meta, s, goal, OmplConfig(planner=config.optimal_planner,
                                             budget=config.ompl_budget, simplify=config.simplify,
@@ -184,6 +197,12 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
         if progress:
             print(f"query {k + 1}/{len(starts)}: neural {'ok' if raw.success else raw.failure}",
                   flush=True)
+    if config.mplib:
+        for r in plan_with_mplib(domain, starts, goal, MplibConfig(
+                planning_time=config.connect_budget, seed=config.seed), descent=descent):
+            records["mplib"].append({"success": r.certified,
+                                     "length": path_length(r.path) if r.certified else np.inf,
+                                     "seconds": r.seconds, "uncertified": r.refused})
     batch = neural.plan_batch(starts)  # the raw plans again, all starts at once
     same = sum(rec["success"] == b.success and rec["failure"] == (b.failure and b.failure.value)
                and abs(rec["length"] - b.length) <= 1e-6
@@ -193,10 +212,11 @@ def compare(field: Field, config: CompareConfig, planner: DescentConfig | None =
                           if records[m][k]["success"]], default=np.inf)
                      for k in range(len(starts))])
     ref = reference(starts) if reference is not None else None
-    rows = tuple(_summary(m, records[m], best, ref) for m in METHODS)
+    rows = tuple(_summary(m, records[m], best, ref) for m in methods)
     labels = {"neural": "neural (raw)", "neural+repair": "neural + repair",
               "RRTConnect": "OMPL RRTConnect + simplify",
-              "optimal": f"OMPL {config.optimal_planner} ({config.ompl_budget:g} s) + simplify"}
+              "optimal": f"OMPL {config.optimal_planner} ({config.ompl_budget:g} s) + simplify",
+              "mplib": "mplib RRTConnect (C++ OMPL + FCL)"}
     return Comparison(config, domain.name, starts, records, rows, labels, batched)
 
 

@@ -58,3 +58,23 @@ def test_mplib_paths_are_certified_by_the_proof():
             assert r.certified == ok and r.refused == (not ok)
         else:
             assert not r.certified
+
+
+def test_compare_gains_an_mplib_row():
+    """``compare(..., CompareConfig(mplib=True))``: the mplib row beside OMPL's, each success a
+    certified path, each refusal an mplib success the certification refused."""
+    if mplib_python() is None:
+        pytest.skip("mplib's environment (.venv-mplib, made by `make install`) is not here")
+    from robot_fixtures import planar2_default_run
+
+    from cspace_geodesic.evaluation.comparison import CompareConfig, compare
+
+    run = planar2_default_run(bank_seed=0)
+    result = compare(run.field, CompareConfig(queries=3, ompl_budget=0.2, connect_budget=2.0,
+                                              mplib=True))
+    assert [r.method for r in result.rows][-1] == "mplib"
+    assert len(result.records["mplib"]) == 3
+    for rec in result.records["mplib"]:
+        assert not (rec["success"] and rec["uncertified"])
+        assert rec["success"] == np.isfinite(rec["length"])
+    assert "mplib RRTConnect" in result.markdown()
