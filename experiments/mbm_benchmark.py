@@ -53,6 +53,7 @@ from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.roadmap import RoadmapConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import baseline_record
+from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig
 from cspace_geodesic.planning.results import DescentConfig
@@ -85,6 +86,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="asymptotically optimal OMPL planner (default AORRTC)")
     p.add_argument("--ao-budget", type=float, default=5.0, help="its time (s)")
     p.add_argument("--no-hybrid", action="store_true", help="skip the OMPL repair")
+    p.add_argument("--mplib", action="store_true", default=None,
+                   help="add mplib's RRTConnect (--connect-budget s, its own environment "
+                        ".venv-mplib) on the same starts, its trajectories certified")
     p.add_argument("--workers", type=int, default=1, help="processes for the OMPL queries")
     p.add_argument("--ray", default=None, help="Ray cluster address for the OMPL queries")
     p.add_argument("--screenshots", action="store_true",
@@ -238,6 +242,8 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
     ao = ompl_queries(domain, starts, goal, OmplConfig(
         planner=args.ao_planner, budget=args.ao_budget, simplify=0.5,
         seed=args.seed * 7919 + 5000), args.workers, args.ray)
+    external = plan_with_mplib(domain, starts, goal, MplibConfig(
+        planning_time=args.connect_budget, seed=args.seed)) if args.mplib else None
     queries = []
     for k, r in enumerate(raw):
         queries.append({
@@ -250,7 +256,10 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
                 "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
                 "length": hybrid[k].length if hybrid[k].success else None,
                 "seconds": hybrid[k].seconds},
-            "rrtconnect": connect[k], "ao": ao[k]})
+            "rrtconnect": connect[k], "ao": ao[k],
+            "mplib": None if external is None else {
+                "ok": external[k].certified, "found": external[k].found,
+                "refused": external[k].refused, "seconds": external[k].seconds}})
         queries[-1]["best_ompl"] = best_ompl(queries[-1])
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
@@ -263,7 +272,7 @@ def _ok(q: dict, method: str) -> bool:
 
 
 def _rate(qs: list[dict], method: str) -> float | None:
-    vals = [_ok(q, method) for q in qs if q[method] is not None]
+    vals = [_ok(q, method) for q in qs if q.get(method) is not None]
     return float(np.mean(vals)) if vals else None
 
 
@@ -321,6 +330,10 @@ def summarise(rows: list[dict]) -> list[dict]:
             "random_queries": len(rand), "raw": _rate(rand, "raw"),
             "hybrid": _rate(rand, "hybrid"), "rrtconnect": _rate(rand, "rrtconnect"),
             "ao": _rate(rand, "ao"), "length_ratio": _ratio(rand + request),
+            "mplib": _rate(rand, "mplib"), "request_mplib": sum(
+                bool(q.get("mplib") and q["mplib"]["ok"]) for q in request),
+            "mplib_refused": sum(bool(q.get("mplib") and q["mplib"]["refused"])
+                                 for q in rand + request),
             "cut_goal_distance": _median([q["raw"]["cut_goal_distance"] for q in rand + request
                                       if not q["raw"]["ok"]]),
             "raw_seconds": _median([r["raw_seconds_per_query"] for r in ok]),
@@ -353,6 +366,12 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
             f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
             f"{_num(s['max_minutes'], 1)} |")
+    if summary[-1]["mplib"] is not None:
+        lines += ["", "mplib RRTConnect (C++ OMPL + FCL, its trajectories certified by the same "
+                  "proof): " + "; ".join(
+                      f"{s['scenario']} {s['request_mplib']}/{s['requests']} requests, "
+                      f"{_pct(s['mplib'])} random, {s['mplib_refused']} found but refused"
+                      for s in summary)]
     cached = summary[-1]["cached"]
     if cached:
         lines += ["", "Data + train times leave out problems whose banks or data paths came "
@@ -403,7 +422,7 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
-KEYED_WHEN_SET = {"refine_rounds"}
+KEYED_WHEN_SET = {"refine_rounds", "mplib"}
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
 
