@@ -25,7 +25,7 @@ import numpy as np
 
 from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
-from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.robot.broad_phase import SphereFilter, bounding_box, bounding_sphere
 from cspace_geodesic.robot.kinematics import Kinematics
 from cspace_geodesic.robot.link_spheres import (
@@ -81,8 +81,6 @@ class RobotCollision:
         self.kinematics = kinematics
         self._collision_request = coal.CollisionRequest()
         self._collision_request.gjk_tolerance = GJK_TOLERANCE
-        self._distance_request = coal.DistanceRequest()
-        self._distance_request.gjk_tolerance = GJK_TOLERANCE
         self.chunk_size = DEFAULT_CHUNK
         """Configurations per chunk of ``in_collision``, ``clearance`` and
         ``clearance_gradient``: their memory is bounded whatever the batch."""
@@ -206,11 +204,7 @@ class RobotCollision:
     # --- placing the robot ---------------------------------------------------------------
     def object_poses(self, q: np.ndarray) -> np.ndarray:
         """World pose of every robot collision object, [N, M, 4, 4] (pinocchio)."""
-        q = np.asarray(q, dtype=np.float64)
-        if q.ndim != 2 or q.shape[1] != self.kinematics.dof:
-            raise InputError(f"configurations: expected shape [N, {self.kinematics.dof}], got "
-                             f"{list(q.shape)}")
-        return self.pinocchio.object_poses(q)
+        return self.pinocchio.object_poses(as_points(q, self.kinematics.dof, "configurations"))
 
     # --- queries -------------------------------------------------------------------------
     def in_collision(self, q: np.ndarray) -> np.ndarray:
@@ -218,11 +212,8 @@ class RobotCollision:
         Each configuration in C++ (pinocchio FK, coal's AABB broad phase, then the exact test
         of the checked pairs whose boxes overlap, stopping at the first hit), ``chunk_size`` at
         a time."""
-        q = np.asarray(q, dtype=np.float64)
-        if q.ndim != 2 or q.shape[1] != self.kinematics.dof:
-            raise InputError(f"configurations: expected shape [N, {self.kinematics.dof}], got "
-                             f"{list(q.shape)}")
-        return map_rows(self.pinocchio.in_collision, check_chunk(self.chunk_size), q)
+        return map_rows(self.pinocchio.in_collision, check_chunk(self.chunk_size),
+                        as_points(q, self.kinematics.dof, "configurations"))
 
     def checked_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Every pair a query checks, as (robot object [P], other [P]: object >= 0 or
@@ -259,16 +250,6 @@ class RobotCollision:
         gap = self.spheres.pair_gaps(poses, config, first[pair], other[pair])
         return np.maximum(gap.cpu().numpy(), 0.0)
 
-    def _pair(self, poses: np.ndarray, n: int, a: int, b: int
-              ) -> tuple[coal.CollisionGeometry, coal.Transform3s, coal.CollisionGeometry,
-                         coal.Transform3s]:
-        """Robot object ``a`` and object ``b`` (>= 0) or obstacle ``~b`` placed at
-        configuration ``n`` of ``poses``, as coal (geometry, transform) pairs."""
-        if b >= 0:
-            return (self._geometry[a], _transform(poses[n, a]), self._geometry[b],
-                    _transform(poses[n, b]))
-        return self._geometry[a], _transform(poses[n, a]), self._scene[~b], self._scene_at[~b]
-
     def pair_distances(self, q: np.ndarray, config: np.ndarray, pair: np.ndarray
                        ) -> np.ndarray:
         """coal distance (m; 0 in contact or overlap) of ``checked_pairs`` pair ``pair[i]`` at
@@ -302,34 +283,33 @@ class RobotCollision:
         """Per configuration, the pairs in increasing order of their bounding-volume lower
         bound, coal's exact distance of each until the next bound is no smaller than the least
         distance found (branch and bound: the minimum over every pair, with few exact ones)."""
-        poses = self.object_poses(q)
-        n_cfg = len(poses)
+        q = as_points(q, self.kinematics.dof, "configurations")
+        n_cfg = len(q)
         dist = np.full(n_cfg, np.inf)
         p_link, p_other = np.zeros((n_cfg, 3)), np.zeros((n_cfg, 3))
         link, other_name = np.empty(n_cfg, dtype=object), np.empty(n_cfg, dtype=object)
         other_is_link = np.zeros(n_cfg, dtype=bool)
         first, other = self.checked_pairs()
         n_self = len(self.self_pairs)
-        bounds = self.pair_lower_bounds(poses)
+        pairs = np.arange(len(first))
+        bounds = self.pair_lower_bounds(self.object_poses(q))
         if scene_only:
-            first, other, bounds = first[n_self:], other[n_self:], bounds[:, n_self:]
-        if not len(first):  # no scene and no self pairs: unbounded clearance
+            pairs, bounds = pairs[n_self:], bounds[:, n_self:]
+        if not len(pairs):  # no scene and no self pairs: unbounded clearance
             return Clearance(dist, p_link, p_other, link, other_name, other_is_link)
-        req = self._distance_request
         for n in range(n_cfg):
-            best, best_result, best_pair = np.inf, None, -1
-            for p in np.argsort(bounds[n], kind="stable").tolist():
-                if bounds[n, p] >= best or best <= 0:
+            self.pinocchio.place(q[n])
+            best, best_pair = np.inf, -1
+            for k in np.argsort(bounds[n], kind="stable").tolist():
+                if bounds[n, k] >= best or best <= 0:
                     break
-                result = coal.DistanceResult()
-                d = coal.distance(*self._pair(poses, n, int(first[p]), int(other[p])), req,
-                                  result)
-                if d < best:
-                    best, best_result, best_pair = d, result, p
+                result = self.pinocchio.distance(int(pairs[k]))
+                if result.min_distance < best:
+                    best, best_pair = result.min_distance, int(pairs[k])
+                    p_link[n] = result.getNearestPoint1()  # copied: pinocchio reuses results
+                    p_other[n] = result.getNearestPoint2()
             a, b = int(first[best_pair]), int(other[best_pair])
             dist[n] = max(best, 0.0)
-            p_link[n] = best_result.getNearestPoint1()
-            p_other[n] = best_result.getNearestPoint2()
             link[n] = self.links[self._owner[a]]
             other_name[n] = self.links[self._owner[b]] if b >= 0 else self.obstacles[~b].name
             other_is_link[n] = b >= 0

@@ -146,23 +146,31 @@ class PinocchioScene:
         return np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
                         dtype=np.int64)
 
+    def place(self, q: np.ndarray) -> None:
+        """Place every object at configuration q [dof] (pinocchio, in C++) for ``distance``."""
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data,
+                                     self.pin_configuration(q))
+
+    def distance(self, pair: int) -> coal.DistanceResult:
+        """coal's distance result of pair ``pair`` where ``place`` put the objects last
+        (``min_distance`` <= 0 in contact or overlap; nearest points in the world frame). The
+        result is pinocchio's own, overwritten by the next query of the same pair."""
+        return pin.computeDistance(self.geometry, self.geometry_data, pair)
+
     def pair_distances(self, q: np.ndarray, config: np.ndarray, pair: np.ndarray) -> np.ndarray:
         """coal's distance (m; <= 0 in contact or overlap) of pair ``pair[i]`` at configuration
-        ``q[config[i]]`` (q: [N, dof]); [I]. Each configuration is placed once (pinocchio, in
-        C++), then its pairs are measured one call each."""
+        ``q[config[i]]`` (q: [N, dof]); [I]. Each configuration is placed once, then its pairs
+        are measured one call each."""
         config, pair = np.asarray(config, dtype=np.int64), np.asarray(pair, dtype=np.int64)
         out = np.empty(len(config))
-        model, data, geometry, gdata = (self.model, self.data, self.geometry,
-                                        self.geometry_data)
         order = np.argsort(config, kind="stable")
         placed = -1
         for i, n, p in zip(order.tolist(), config[order].tolist(), pair[order].tolist(),
                            strict=True):
             if n != placed:
-                pin.updateGeometryPlacements(model, data, geometry, gdata,
-                                             self.pin_configuration(q[n]))
+                self.place(q[n])
                 placed = n
-            out[i] = pin.computeDistance(geometry, gdata, p).min_distance
+            out[i] = self.distance(p).min_distance
         return out
 
     def object_poses(self, q: np.ndarray) -> np.ndarray:
