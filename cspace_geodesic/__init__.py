@@ -65,6 +65,8 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "Metrics": "field.metrics",
     "evaluate": "field.metrics",
     "evaluation_set": "field.metrics",
+    "DataFit": "field.data_fit",
+    "FitReport": "field.data_fit",
     # training
     "TrainResult": "training.trainer",
     "train_field": "training.trainer",

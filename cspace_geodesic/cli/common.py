@@ -88,6 +88,7 @@ def train_config_from_args(args: argparse.Namespace,
     overrides = {k: v for k, v in (("seed", args.seed), ("max_iterations", args.max_iterations),
                                    ("device", args.device),
                                    ("method", getattr(args, "method", None)),
+                                   ("convergence", getattr(args, "convergence", None)),
                                    ("checkpoint_every", getattr(args, "checkpoint_every", None)),
                                    ("all_pairs", getattr(args, "all_pairs", None) or None))
                  if v is not None}

@@ -4,6 +4,7 @@ robot_commands.py) and ``query``."""
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
@@ -72,6 +73,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", type=Path, default=None, help="output folder (default runs/NAME)")
     tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
     tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
+    tr.add_argument("--convergence", choices=("fit", "paper"), default=None,
+                    help="stopping rule: 'fit' (default: every loss term settled and the data "
+                         "fit; an unfit plateau raises the data weight and trains on) or "
+                         "'paper' (the paper's: the total loss settled)")
     tr.add_argument("--device", default=None, help="torch device (default cpu)")
     tr.add_argument("--method", choices=sorted(METHODS), default=None,
                     help="boundary encoding: the Soner condition (default) or the NTField speed "
@@ -153,7 +158,8 @@ def command_train(args: argparse.Namespace) -> None:
         run.field.save(staging, extra={"data": {"size": data_size, "noise": noise},
                                        "train_result": run.result.to_json()})
         write_json(staging / "metrics.json", {"metrics": run.metrics.to_json(),
-                                              "train": run.result.to_json()})
+                                              "train": run.result.to_json(),
+                                              "data_fit": run.fit.to_json()})
         if run.dataset is not None:
             run.dataset.save(staging / "data.npz")
         size = "inf" if data_size is None else data_size
@@ -166,10 +172,15 @@ def command_train(args: argparse.Namespace) -> None:
     if not args.quiet:
         m, r = run.metrics, run.result
         print(f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
-              f"{'converged' if r.converged else 'not converged'}"
+              f"{'converged' if r.converged else 'not converged'}, {r.rule} rule"
+              f"{f', {len(r.escapes)} plateau escapes' if r.escapes else ''}"
               f"{f', resumed from {r.resumed_from}' if r.resumed_from else ''}) -> {out}")
         print(f"e_distance {m.e_distance:.4f}  e_gradient {m.e_gradient:.4f}  "
               f"e_boundary {m.e_boundary:.4f}  mean |Δd| {m.mean_abs_distance:.4f}")
+        print(run.fit.summary())
+    warning = run.fit.warning()
+    if warning:  # on stderr, also with --quiet: a doubtful field must not pass unnoticed
+        print(f"warning: {warning}", file=sys.stderr)
 
 
 def command_query(args: argparse.Namespace) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -193,6 +194,9 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
         figure = lambda path: robot_field_figure(path, run.field, run.data.paths)  # noqa: E731
     run.save(out, config, metrics=metrics.to_json() if metrics else None, figure=figure)
     remove_checkpoint(checkpoints)
+    fit = run.data_fit(config)
+    if fit.warning():  # on stderr, also with --quiet
+        print(f"warning: {fit.warning()}", file=sys.stderr)
     if not args.quiet:
         r = run.result
         pairs = " between random pairs (all-pairs field)" if train.all_pairs else ""
@@ -203,8 +207,10 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
         print(f"{domain.name}: {run.data.n_paths} data paths{pairs}, {run.data.n_points} data "
               f"points{refined}; "
               f"trained {r.iterations} iterations ({r.iterations_per_second:.1f} it/s, "
-              f"{'converged' if r.converged else 'not converged'}) in "
+              f"{'converged' if r.converged else 'not converged'}, {r.rule} rule"
+              f"{f', {len(r.escapes)} plateau escapes' if r.escapes else ''}) in "
               f"{run.seconds['train']:.0f} s -> {out}")
+        print(fit.summary())
         if metrics:
             print(f"against FMM: max |Δd| {metrics.metrics.e_distance:.4f} "
                   f"({100 * metrics.e_distance_relative:.2f}% of {metrics.max_distance:.3f}), "

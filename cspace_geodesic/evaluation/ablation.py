@@ -78,7 +78,7 @@ def variant_config(trial: Trial) -> TrainConfig:
     if trial.variant not in VARIANTS:
         raise ValueError(f"unknown variant {trial.variant!r}; expected one of {VARIANTS}")
     config = TrainConfig(seed=trial.seed, max_iterations=trial.max_iterations,
-                         min_iterations=trial.min_iterations)
+                         min_iterations=trial.min_iterations, convergence="paper")
     if trial.variant == "improved":
         config = config.replace(**IMPROVED)
     if trial.variant == "speed":
@@ -94,8 +94,15 @@ farthest-point placement instead of uniformly (it changes nothing without data).
 def trial_config(trial: Trial) -> dict[str, Any]:
     """Everything that decides a trial's numbers besides the code: the trial's fields, the
     goal region and the full training configuration."""
-    return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(),
-            "train": asdict(variant_config(trial))}
+    train = asdict(variant_config(trial))
+    if train["convergence"] == "paper":  # the paper's rule reads none of the fit rule's
+        for name in FIT_RULE_FIELDS:     # fields: trial ids stay those of the records made
+            del train[name]              # before the fit rule existed (issue 28)
+    return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(), "train": train}
+
+
+FIT_RULE_FIELDS = ("convergence", "fit_tolerance", "escape_factor")
+"""TrainConfig fields that only the 'fit' stopping rule reads."""
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:

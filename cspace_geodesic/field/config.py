@@ -26,6 +26,17 @@ class TrainConfig:
     """Converged when the two window means differ by less than this."""
     learning_rate: float = 1e-3
     """Adam learning rate."""
+    convergence: str = "fit"
+    """The stopping rule (training/convergence.py): 'fit' (settled in every loss term *and*
+    the data tuples fit to ``fit_tolerance`` plus their noise level; a settled, unfit field
+    has its data weight raised and trains on; a collapsed fit brings back the best weights)
+    or 'paper' (the paper's:
+    the total loss settled; the reproduction tables use it)."""
+    fit_tolerance: float = 0.02
+    """'fit' rule: the data is fit when the mean relative residual |d − d_label| / d_label
+    of its tuples is at most this plus the labels' noise level."""
+    escape_factor: float = 4.0
+    """'fit' rule: each settled, unfit plateau multiplies the data term's weight by this."""
     batch_interior: int = 256
     """Interior points per iteration (Eikonal loss)."""
     batch_boundary: int = 256
@@ -99,6 +110,15 @@ class TrainConfig:
         if self.curriculum_iterations < 0:
             raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
                              f"{self.curriculum_iterations}")
+        if self.convergence not in ("fit", "paper"):
+            raise InputError(f"config field 'convergence' must be 'fit' or 'paper', got "
+                             f"{self.convergence!r}")
+        if not self.fit_tolerance >= 0:
+            raise InputError(f"config field 'fit_tolerance' must be >= 0, got "
+                             f"{self.fit_tolerance}")
+        if not self.escape_factor > 1:
+            raise InputError(f"config field 'escape_factor' must be > 1, got "
+                             f"{self.escape_factor}")
         if self.curriculum_metric not in ("graph", "euclidean"):
             raise InputError(f"config field 'curriculum_metric' must be 'graph' or "
                              f"'euclidean', got {self.curriculum_metric!r}")

@@ -16,7 +16,7 @@ import hashlib
 import json
 import logging
 from contextlib import suppress
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +33,7 @@ from cspace_geodesic.training.adaptive_sampling import ResidualResampler
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FILE = "checkpoint.json"
-FORMAT = 1
+FORMAT = 2
 _NOT_RUN_DEFINING = ("checkpoint_every", "device")
 """Config fields that may change between a run and its resumption."""
 
@@ -52,6 +52,18 @@ class LoopState:
     """(model, optimizer) state dicts to roll back to on divergence."""
     seconds: float
     """Training time spent before this checkpoint (all sessions)."""
+    paper_stop: int | None = None
+    """Where the paper's stopping rule first held (None: not yet)."""
+    escapes: list[int] = field(default_factory=list)
+    """Iterations of the 'fit' rule's plateau escapes."""
+    restores: list[int] = field(default_factory=list)
+    """Iterations at which the 'fit' rule brought back the best-fitting weights."""
+    best_fit: float = float("inf")
+    """The best mean relative data residual measured so far."""
+    best_state: tuple[dict, dict] | None = None
+    """(model, optimizer) state dicts of that best fit."""
+    progress: tuple[float, int] = (float("inf"), 0)
+    """The 'fit' rule's last progress of the data fit: (fit, iteration)."""
 
 
 def run_identity(domain: Domain, goal: np.ndarray, data: DataSource,
@@ -102,6 +114,9 @@ class Checkpointer:
             "terms": {k: torch.tensor(v, dtype=torch.float64) for k, v in state.terms.items()},
             "torch_rng": torch.get_rng_state(),
         }
+        if state.best_state is not None:
+            tensors["best_model"] = _cpu(state.best_state[0])
+            tensors["best_optimizer"] = _cpu(state.best_state[1])
         if resampler is not None and resampler._pool is not None:
             tensors["resampler_pool"] = torch.from_numpy(
                 np.asarray(resampler._pool, dtype=np.float64))
@@ -113,6 +128,11 @@ class Checkpointer:
             write_atomic(self.directory / name, lambda tmp: torch.save(tensors, tmp))
             meta = {"format": FORMAT, "iteration": state.iteration,
                     "rollbacks": state.rollbacks, "seconds": state.seconds,
+                    "paper_stop": state.paper_stop, "escapes": state.escapes,
+                    "restores": state.restores,
+                    "best_fit": None if state.best_state is None else state.best_fit,
+                    "progress": [None if not np.isfinite(state.progress[0]) else
+                                 state.progress[0], state.progress[1]],
                     "state_file": name, "sha256": _sha256(self.directory / name),
                     "rng": rng.bit_generator.state, "run": self.identity}
             write_json(self.file, meta)
@@ -149,7 +169,14 @@ class Checkpointer:
             state = LoopState(
                 iteration=int(meta["iteration"]), rollbacks=int(meta["rollbacks"]),
                 losses=t["losses"].tolist(), terms={k: v.tolist() for k, v in t["terms"].items()},
-                good_state=(t["good_model"], t["good_optimizer"]), seconds=float(meta["seconds"]))
+                good_state=(t["good_model"], t["good_optimizer"]), seconds=float(meta["seconds"]),
+                paper_stop=meta["paper_stop"], escapes=[int(e) for e in meta["escapes"]],
+                restores=[int(r) for r in meta["restores"]],
+                best_fit=float("inf") if meta["best_fit"] is None else float(meta["best_fit"]),
+                best_state=((t["best_model"], t["best_optimizer"]) if "best_model" in t
+                            else None),
+                progress=(float("inf") if meta["progress"][0] is None
+                          else float(meta["progress"][0]), int(meta["progress"][1])))
         except Exception as exc:  # torch and numpy raise many types for foreign content
             raise InputError(f"{state_path}: corrupted or incompatible checkpoint "
                              f"({type(exc).__name__}: {str(exc)[:200]})") from None
@@ -170,12 +197,16 @@ class Checkpointer:
             raise InputError(f"{self.file}: field 'format' is {meta.get('format')!r}; this "
                              f"version reads format {FORMAT}")
         kinds = {"iteration": int, "rollbacks": int, "seconds": float, "state_file": str,
-                 "sha256": str, "rng": dict, "run": dict}
+                 "sha256": str, "rng": dict, "run": dict, "escapes": list, "restores": list,
+                 "progress": list}
         for key, kind in kinds.items():
             value = meta.get(key)
             if not isinstance(value, kind) and not (kind is float and isinstance(value, int)):
                 raise InputError(f"{self.file}: field {key!r} must be {kind.__name__}, got "
                                  f"{value!r}")
+        if meta.get("paper_stop") is not None and not isinstance(meta["paper_stop"], int):
+            raise InputError(f"{self.file}: field 'paper_stop' must be int or null, got "
+                             f"{meta['paper_stop']!r}")
         if Path(meta["state_file"]).name != meta["state_file"]:
             raise InputError(f"{self.file}: field 'state_file' must be a file name in the "
                              f"checkpoint folder, got {meta['state_file']!r}")
@@ -185,11 +216,11 @@ class Checkpointer:
         for key in sorted(set(stored) | set(self.identity)):
             a, b = stored.get(key), self.identity.get(key)
             if key == "config" and isinstance(a, dict) and isinstance(b, dict):
-                for field in sorted(set(a) | set(b)):
-                    if a.get(field) != b.get(field):
+                for name in sorted(set(a) | set(b)):
+                    if a.get(name) != b.get(name):
                         raise InputError(
-                            f"{self.file}: written for another run: config field {field!r} was "
-                            f"{a.get(field)!r}, now {b.get(field)!r}; resume with the same "
+                            f"{self.file}: written for another run: config field {name!r} was "
+                            f"{a.get(name)!r}, now {b.get(name)!r}; resume with the same "
                             f"settings, or start afresh in another folder")
             elif a != b:
                 raise InputError(f"{self.file}: written for another run: field {key!r} was "

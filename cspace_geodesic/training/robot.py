@@ -18,10 +18,11 @@ import numpy as np
 
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.data.dataset import add_noise
+from cspace_geodesic.data.dataset import Dataset, add_noise
 from cspace_geodesic.data.goal_paths import (
     PathData,
     PathDataConfig,
+    hold_out_paths,
     merge_path_data,
     ompl_path_data,
     shell_paths_config,
@@ -32,6 +33,7 @@ from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
 from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.data_fit import FitReport, fit_report
 from cspace_geodesic.field.field import METADATA_FILE, Field
 from cspace_geodesic.samples.bank import SampleBank, load_or_create_bank
 from cspace_geodesic.samples.banked_domain import BankedDomain
@@ -39,10 +41,13 @@ from cspace_geodesic.samples.goal_region import GoalRegionConfig, goal_region_ba
 from cspace_geodesic.samples.margin import MarginConfig, shrink_bank
 from cspace_geodesic.training.trainer import TrainResult, train_field
 
-ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0)
+ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper")
 """Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
-Soner weight of 100. Measured on planar2 (experiments/soner_weight_planar2.py: 2000 iterations,
-10 paths, 100 queries), raw planning success for Soner weight 1 / 10 / 30 / 100: 81% / 82% /
+Soner weight of 100. The stopping rule stays the paper's on the arms: the fit rule (the 2D
+default, docs/convergence.md) was measured on polygons only, and OMPL's labels are upper
+bounds a field cannot fit like exact ones; ``train`` reports the data fit either way.
+The Soner weight, measured on planar2 (experiments/soner_weight_planar2.py: 2000 iterations,
+10 paths, 100 queries): raw planning success for Soner weight 1 / 10 / 30 / 100: 81% / 82% /
 79% / 100% (mean distance error 0.9% / 1.3% / 1.4% / 2.6%): thin C-space obstacles get few
 boundary points per batch, and with a low weight the descent runs into them."""
 
@@ -101,6 +106,15 @@ class RobotRun:
     refine: list[dict] | None = None
     """Rounds of refinement from failures applied after training (planning/refine.py), or
     None."""
+    held_out: Dataset | None = None
+    """Tuples of the held-out data paths (``hold_out_paths``), never trained on; None for an
+    all-pairs run."""
+
+    def data_fit(self, config: RobotDataConfig) -> FitReport:
+        """The field's fit of the data trained on and of the held-out paths' tuples."""
+        limit = self.field.config.fit_tolerance + label_noise(config)
+        return fit_report(self.field.model, self.field.goal, self.data.dataset, self.held_out,
+                          limit)
 
     def save(self, directory: str | Path, config: RobotDataConfig, metrics: dict | None = None,
              figure: Callable[[Path], None] | None = None) -> None:
@@ -110,8 +124,10 @@ class RobotRun:
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         summary = {"robot_hash": self.robot_hash, "robot_config": asdict(config),
-                   "data": self.data.summary(), "train_result": self.result.to_json(),
-                   "seconds": self.seconds}
+                   "data": {**self.data.summary(), "held_out_points":
+                            0 if self.held_out is None else len(self.held_out)},
+                   "train_result": self.result.to_json(),
+                   "data_fit": self.data_fit(config).to_json(), "seconds": self.seconds}
         if self.refine is not None:
             summary["refine"] = self.refine
         with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
@@ -129,6 +145,20 @@ class RobotRun:
                 figure(staging / "field.png")
             for item in staging.iterdir():
                 item.replace(out / item.name)
+
+
+OMPL_LABEL_ALLOWANCE = 0.05
+"""The relative residual allowed for OMPL labels beyond ``RobotDataConfig.noise``: a label is
+the length of a shortcut path, an upper bound of the geodesic, which a field that keeps
+‖∇d‖ = 1 cannot follow exactly. Fields trained with the robot defaults fit their own OMPL
+tuples to a mean relative residual of 6 % (planar2, the quick pipeline) and 11 % (panda)
+(docs/convergence.md); with ``fit_tolerance`` 2 % the limit is 7 %, and a field is called
+doubtful above 2.5 × that (17.5 %) on its held-out paths."""
+
+
+def label_noise(config: RobotDataConfig) -> float:
+    """The labels' relative noise level the 'fit' rule allows a robot run."""
+    return config.noise + OMPL_LABEL_ALLOWANCE
 
 
 REGION_COVERED_SHARE = 0.01
@@ -195,27 +225,33 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     t0 = time.perf_counter()
     banked = training_domain(domain, config, goal, cache_dir, progress)
     t1 = time.perf_counter()
+    held: Dataset | None = None
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
     else:
-        parts = [ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir)]
-        if config.shell is not None:
-            parts.append(ompl_path_data(domain, goal, config.shell, workers, ray_address,
-                                        cache_dir))
-        data = merge_path_data(parts)
+        configs = [config.data] + ([config.shell] if config.shell is not None else [])
+        split = [hold_out_paths(ompl_path_data(domain, goal, c, workers, ray_address,
+                                               cache_dir), c.spacing) for c in configs]
+        data = merge_path_data([kept for kept, _ in split])
+        held = Dataset.concatenate([h for _, h in split], domain.dim)
     labelled = data.dataset
     if config.margin is not None:
         labelled = drop_within_margin(domain, labelled, goal, config.margin)
+        held = None if held is None else drop_within_margin(domain, held, goal, config.margin)
     t2 = time.perf_counter()
     noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
+    if held is not None:
+        held = add_noise(held, config.noise,
+                         np.random.default_rng(np.random.SeedSequence([train.seed, 6])))
     field, result = train_field(banked, goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,
-                                resume=resume)
+                                resume=resume, label_noise=label_noise(config))
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, banked.bank, domain_hash(domain),
-                    {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked)
+                    {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked,
+                    held_out=held)
 
 
 def load_robot_field(directory: str | Path, robot: str | Path | None = None,

@@ -8,7 +8,8 @@
 - ``loss_terms``: d and ∇d of every part in one pass, the field method's physics terms
   (field/methods.py) and the data term;
 - ``RollbackGuard``: a NaN or a loss jump restores the last good weights, learning rate halved;
-- ``ConvergenceRule``: at least ``min_iterations``, then stop when the window mean settles;
+- the stopping rule (training/convergence.py): the paper's (the window mean settles) or the
+  default fit-aware one (every term settled *and* the data fit; an unfit plateau is escaped);
 - ``LoopCheckpoints``: save the whole loop state every ``checkpoint_every`` iterations and
   resume from it bit for bit (training/checkpoint.py).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -26,11 +28,12 @@ import torch
 from tqdm.auto import tqdm
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.data.sources import DataSource
+from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.endpoints import check_endpoint
 from cspace_geodesic.field.closed_form import batch_distance_and_gradient
 from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.data_fit import model_fit
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.field.losses import TrainingBatch, data_loss
 from cspace_geodesic.field.methods import field_method
@@ -39,6 +42,13 @@ from cspace_geodesic.field.speed_model import SpeedTarget
 from cspace_geodesic.samples.curriculum import GrowingRegion
 from cspace_geodesic.training.adaptive_sampling import ResidualResampler
 from cspace_geodesic.training.checkpoint import Checkpointer, LoopState, run_identity
+from cspace_geodesic.training.convergence import (
+    BestFit,
+    ConvergenceRule,
+    FitAwareRule,
+    PlateauEscape,
+    Verdict,
+)
 
 log = logging.getLogger(__name__)
 
@@ -64,33 +74,26 @@ class TrainResult:
     """Final Adam learning rate (halved by each rollback)."""
     resumed_from: int = 0
     """Iteration the run resumed from (0: a fresh start)."""
+    rule: str = "paper"
+    """The stopping rule ('fit' or 'paper', ``TrainConfig.convergence``)."""
+    paper_stop: int | None = None
+    """The iteration at which the paper's rule held first (None: never); where a 'paper' run
+    stops."""
+    escapes: tuple[int, ...] = ()
+    """Iterations at which the 'fit' rule found a settled, unfit plateau and cut the learning
+    rate."""
+    restores: tuple[int, ...] = ()
+    """Iterations at which the 'fit' rule found the data fit collapsed and brought back the
+    best-fitting weights (the last may be the end of training)."""
+    fit_limit: float | None = None
+    """The mean relative data residual the 'fit' rule accepts (None: no data, or 'paper')."""
 
     def to_json(self) -> dict:
         out = asdict(self)
         del out["losses"]
+        for name in ("escapes", "restores"):
+            out[name] = list(getattr(self, name))
         return out
-
-
-class ConvergenceRule:
-    """At least ``min_iterations``; then stop when the mean loss of the last ``window``
-    iterations differs from that of the previous ``window`` by less than ``tolerance``."""
-
-    def __init__(self, min_iterations: int, window: int, tolerance: float) -> None:
-        self.min_iterations, self.window, self.tolerance = min_iterations, window, tolerance
-        self.losses: list[float] = []
-
-    def add(self, loss: float) -> bool:
-        """Record one iteration's loss; True when training should stop."""
-        self.losses.append(loss)
-        n, w = len(self.losses), self.window
-        if n < max(self.min_iterations, 2 * w):
-            return False
-        last = np.mean(self.losses[-w:])
-        prev = np.mean(self.losses[-2 * w:-w])
-        return abs(last - prev) < self.tolerance
-
-    def recent_mean(self) -> float:
-        return float(np.mean(self.losses[-self.window:])) if self.losses else float("nan")
 
 
 def seeded_model(bounds: np.ndarray, config: TrainConfig) -> GeodesicModel:
@@ -273,21 +276,54 @@ class LoopCheckpoints:
             return 0, 0.0
         self.guard.rollbacks, self.guard.good_state = state.rollbacks, state.good_state
         self.rule.losses, self.terms.values = state.losses, state.terms
+        self.rule.paper_stop = state.paper_stop
+        self.rule.escapes = list(state.escapes)
+        best = getattr(self.rule, "best", None)
+        if best is not None:
+            best.restores, best.best = list(state.restores), state.best_fit
+            best.best_state, best.progress = state.best_state, state.progress
         return state.iteration, state.seconds
 
     def save_if_due(self, it: int, seconds: float) -> None:
         """Save after iteration ``it`` when it is a checkpoint iteration before the last."""
         every = self.config.checkpoint_every
+        best = getattr(self.rule, "best", None)
         if every and it % every == 0 and it < self.config.max_iterations:
             self.checkpointer.save(
                 LoopState(it, self.guard.rollbacks, self.rule.losses, self.terms.values,
-                          self.guard.good_state, seconds),
+                          self.guard.good_state, seconds, self.rule.paper_stop,
+                          list(self.rule.escapes), list(getattr(self.rule, "restores", [])),
+                          best.best if best is not None else float("inf"),
+                          best.best_state if best is not None else None,
+                          best.progress if best is not None else (float("inf"), 0)),
                 self.model, self.optimizer, self.rng, self.resampler)
+
+
+MIN_LEARNING_RATE = 1e-5
+"""The 'fit' rule's escapes never cut the learning rate below this."""
+
+
+def stopping_rule(model: GeodesicModel, optimizer: torch.optim.Optimizer, goal: np.ndarray,
+                  data: DataSource, config: TrainConfig, terms: TermLog, label_noise: float
+                  ) -> ConvergenceRule:
+    """``config.convergence``'s rule; it starts counting once the curriculum region covers the
+    domain. The 'fit' rule measures the fit on the whole fixed dataset (fresh exact data, the
+    paper's infinite-data mode, and no data: settling is enough)."""
+    start = config.min_iterations + config.curriculum_iterations
+    if config.convergence == "paper":
+        return ConvergenceRule(start, config.window, config.tolerance)
+    labels = data.data if isinstance(data, FixedData) and len(data.data) else None
+    fit = None if labels is None else (lambda: model_fit(model, labels, goal))
+    best = None if fit is None else BestFit(fit, model, optimizer, MIN_LEARNING_RATE)
+    return FitAwareRule(start, config.window, config.tolerance, lambda: terms.values, fit,
+                        config.fit_tolerance + label_noise, best)
 
 
 def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: TrainConfig,
                 progress: bool = True, checkpoint_dir: str | Path | None = None,
-                resume: bool = False, initial: torch.nn.Module | None = None
+                resume: bool = False, initial: torch.nn.Module | None = None,
+                label_noise: float = 0.0,
+                on_paper_stop: Callable[[GeodesicModel, int], None] | None = None
                 ) -> tuple[Field, TrainResult]:
     """Train d(·, goal) on ``domain``; returns the trained Field and what training did.
 
@@ -298,7 +334,11 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     each physics point gets its own y from ``domain.sample_interior`` (a BankedDomain: the free
     bank), each data tuple its own goal (``Dataset.goals``, required); ``goal`` is then only
     the field's default goal. ``initial``: a model of the same method and size whose weights
-    training starts from (fine-tuning, planning/refine.py) instead of seeded ones. goal: [dim].
+    training starts from (fine-tuning, planning/refine.py) instead of seeded ones.
+    ``label_noise``: the data labels' relative noise level (the paper's η; an allowance for
+    OMPL's upper bounds), added to ``config.fit_tolerance`` by the 'fit' rule.
+    ``on_paper_stop(model, iteration)`` is called once, where the paper's rule first holds
+    (a sweep measures both rules in one run while nothing differs before it). goal: [dim].
     """
     goal = check_endpoint(domain, goal, "goal")
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
@@ -308,10 +348,9 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         model.train()
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     sampler = BatchSampler(domain, goal, data, config)
-    # the convergence rule starts counting once the curriculum region covers the domain
-    rule = ConvergenceRule(config.min_iterations + config.curriculum_iterations, config.window,
-                           config.tolerance)
     guard, terms_log = RollbackGuard(model, optimizer, config), TermLog()
+    rule = stopping_rule(model, optimizer, goal, data, config, terms_log, label_noise)
+    escape = PlateauEscape(config.escape_factor)
     checkpoints = None if checkpoint_dir is None else LoopCheckpoints(
         Checkpointer(checkpoint_dir, run_identity(domain, goal, data, config)), config, model,
         optimizer, rng, sampler.resampler, guard, rule, terms_log)
@@ -322,12 +361,15 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     while it < config.max_iterations:
         optimizer.zero_grad(set_to_none=True)
         terms = loss_terms(model, sampler.draw(model, it, rng), config)
+        scale = escape.data_scale(len(rule.escapes))
+        if "data" in terms and scale != 1.0:
+            terms["data"] = terms["data"] * scale
         loss = sum(terms.values())
         value = float(loss.detach())
         if guard.diverged(value, rule):
             guard.roll_back(it, value)
             it = guard.good_iteration(it, config.window)
-            del rule.losses[it:]
+            rule.truncate(it)
             terms_log.truncate(it)
             bar.n = it
             continue
@@ -339,18 +381,33 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
             guard.remember()
             bar.set_postfix(loss=f"{rule.recent_mean():.2e}")
         bar.update(1)
-        if rule.add(value):
+        stopped_before = rule.paper_stop is not None
+        verdict = rule.add(value)
+        if on_paper_stop is not None and not stopped_before and rule.paper_stop is not None:
+            on_paper_stop(model, it)
+        if verdict is Verdict.STOP:
             converged = True
             break
+        if verdict is Verdict.ESCAPE:
+            log.info("iteration %d: the data is not fit and the fit does not improve; data "
+                     "weight x%g", it, escape.data_scale(len(rule.escapes)))
+        if verdict is Verdict.RESTORED:
+            guard.remember()
         if checkpoints is not None:
             checkpoints.save_if_due(it, prior_seconds + time.perf_counter() - start)
     bar.close()
+    best = getattr(rule, "best", None)
+    if not converged and best is not None:
+        best.restore_if_collapsed(it)  # never end on a collapsed fit
     session = time.perf_counter() - start
     result = TrainResult(
         iterations=it, converged=converged, final_loss=rule.recent_mean(),
         final_terms=terms_log.final(config.window), seconds=prior_seconds + session,
         iterations_per_second=(it - resumed_from) / session if session > 0 else float("nan"),
         rollbacks=guard.rollbacks, learning_rate=float(optimizer.param_groups[0]["lr"]),
-        resumed_from=resumed_from, losses=tuple(rule.losses))
+        resumed_from=resumed_from, losses=tuple(rule.losses), rule=config.convergence,
+        paper_stop=rule.paper_stop, escapes=tuple(rule.escapes),
+        restores=tuple(getattr(rule, "restores", ())),
+        fit_limit=getattr(rule, "limit", None) if getattr(rule, "fit", None) else None)
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result

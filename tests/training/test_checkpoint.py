@@ -174,7 +174,7 @@ def test_damaged_checkpoints_are_refused(domains, data10, saved):
         cg.train_field(domains["non_convex"], GOAL, FixedData(data10), config,
                        checkpoint_dir=folder, resume=True)
     for text, message in (("{not json", "not a readable checkpoint"),
-                          ('{"format": 1, "iteration": "x"}', "field 'iteration' must be int"),
+                          ('{"format": 2, "iteration": "x"}', "field 'iteration' must be int"),
                           (json.dumps({**meta, "state_file": "../../etc/passwd"}),
                            "field 'state_file' must be a file name"),
                           ("[]", "expected a JSON object")):

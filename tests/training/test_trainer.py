@@ -6,18 +6,9 @@ from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.field.methods import METHODS, FieldMethod
 from cspace_geodesic.field.model import GeodesicModel
-from cspace_geodesic.training.trainer import BatchSampler, ConvergenceRule, seeded_model
+from cspace_geodesic.training.trainer import BatchSampler, seeded_model
 
 GOAL = np.array([-0.5, 0.5])
-
-
-def test_convergence_rule():
-    rule = ConvergenceRule(min_iterations=300, window=100, tolerance=1e-4)
-    stops = [rule.add(1.0) for _ in range(300)]
-    assert not any(stops[:299]) and stops[299]  # flat loss: stops at the minimum
-    rule = ConvergenceRule(min_iterations=10, window=100, tolerance=1e-4)
-    stops = [rule.add(1.0 - 1e-5 * i) for i in range(400)]  # 1e-3 drop per window
-    assert not any(stops)
 
 
 @pytest.mark.slow

@@ -1,0 +1,200 @@
+"""Seeds as a measurement: max and mean error over 10 seeds, the paper's stopping rule against
+the fit-aware default, on the built-in domains and on narrow-passage polygons of our own.
+
+Run: .venv/bin/python experiments/robustness_sweep.py [--domains ...] [--seeds 0 ... 9]
+     [--data 10 100] [--workers 2]
+Each (domain, data size, seed) trains once with the default 'fit' rule; the paper's rule's
+result is the same run's field where that rule first held (``on_paper_stop``), as long as the
+fit rule changed nothing before (no restore, no escape): else a second run with
+``convergence = "paper"`` gives it. Records go to experiments/results/robustness/runs/ (one
+JSON each; a record already there is kept, so an interrupted sweep goes on where it stopped),
+the summary to experiments/results/robustness/summary.{json,md} and the figure to
+robustness.png. Errors are against the exact geodesic (reference/exact_polygon.py) on the
+fixed 4 000-point evaluation set. Seeds draw the data points and the weights; goals are fixed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).parent
+OUT = HERE / "results" / "robustness"
+DOMAINS: dict[str, tuple[str, tuple[float, float]]] = {
+    "convex": ("convex", (-0.5, 0.5)),
+    "non_convex": ("non_convex", (-0.5, 0.5)),
+    "non_simply_connected": ("non_simply_connected", (-0.5, 0.5)),
+    "maze": ("experiments/domains/maze.geojson", (-0.75, -0.75)),
+    "comb": ("experiments/domains/comb.geojson", (-0.45, 0.85)),
+    "spiral": ("experiments/domains/spiral.geojson", (0.0, 0.0)),
+}
+"""Name -> (domain argument, goal). The polygons are written by
+experiments/domains/make_domains.py."""
+GOOD = 0.15
+"""A run 'finds the field' when its max error is at most this (issue 28's target)."""
+
+
+def record_path(domain: str, size: int, seed: int) -> Path:
+    return OUT / "runs" / f"{domain}-n{size}-s{seed}.json"
+
+
+def run_one(job: tuple[str, int, int]) -> dict:
+    """Train one (domain, size, seed) with the fit rule (and, when needed, the paper's)."""
+    import torch
+
+    from cspace_geodesic.domains.loading import load_domain
+    from cspace_geodesic.field.config import TrainConfig
+    from cspace_geodesic.field.field import Field
+    from cspace_geodesic.field.metrics import evaluate, evaluation_set
+    from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+    from cspace_geodesic.training.polygon import train_polygon
+
+    torch.set_num_threads(1)
+    name, size, seed = job
+    spec, goal_xy = DOMAINS[name]
+    domain, goal = load_domain(HERE.parent / spec if spec.endswith(".geojson") else spec), \
+        np.array(goal_xy)
+    evalset = evaluation_set(domain, ExactPolygonReference(domain, goal))
+    config = TrainConfig(seed=seed)
+    seen: dict = {}
+
+    def at_paper_stop(model, iteration: int) -> None:
+        was = model.training
+        model.eval()
+        seen["metrics"] = evaluate(Field(model=model, domain=domain, goal=goal, config=config),
+                                   evalset).to_json()
+        seen["iteration"] = iteration
+        model.train(was)
+
+    t0 = time.perf_counter()
+    fit = train_polygon(domain, goal, size, 0.0, config, progress=False, evalset=evalset,
+                        on_paper_stop=at_paper_stop)
+    fit_seconds = time.perf_counter() - t0
+    changed = [e for e in (*fit.result.escapes, *fit.result.restores)
+               if fit.result.paper_stop is None or e <= fit.result.paper_stop]
+    if seen and not changed:
+        paper = {"metrics": seen["metrics"], "iterations": seen["iteration"],
+                 "seconds": fit_seconds * seen["iteration"] / fit.result.iterations,
+                 "from": "the fit run at the paper's stop"}
+    else:
+        t0 = time.perf_counter()
+        run = train_polygon(domain, goal, size, 0.0, config.replace(convergence="paper"),
+                            progress=False, evalset=evalset)
+        paper = {"metrics": run.metrics.to_json(), "iterations": run.result.iterations,
+                 "seconds": time.perf_counter() - t0, "from": "a run of its own"}
+    rec = {"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
+           "fit": {"metrics": fit.metrics.to_json(), "iterations": fit.result.iterations,
+                   "seconds": fit_seconds, "converged": fit.result.converged,
+                   "escapes": list(fit.result.escapes), "restores": list(fit.result.restores),
+                   "data_fit": fit.fit.to_json()},
+           "paper": paper}
+    path = record_path(name, size, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rec, indent=1))
+    return rec
+
+
+def summarise(records: list[dict]) -> tuple[dict, str]:
+    """Per (domain, size, rule): seeds found (max error <= GOOD), median / worst max error,
+    median mean error, median seconds; and a markdown table."""
+    rows, table = [], []
+    keys = sorted({(r["domain"], r["data"]) for r in records},
+                  key=lambda k: (list(DOMAINS).index(k[0]), k[1]))
+    for name, size in keys:
+        rs = [r for r in records if r["domain"] == name and r["data"] == size]
+        row = {"domain": name, "data": size, "seeds": len(rs)}
+        for rule in ("paper", "fit"):
+            emax = np.array([r[rule]["metrics"]["e_distance"] for r in rs])
+            emean = np.array([r[rule]["metrics"]["mean_abs_distance"] for r in rs])
+            secs = np.array([r[rule]["seconds"] for r in rs])
+            row[rule] = {"found": int((emax <= GOOD).sum()), "median_max": float(np.median(emax)),
+                         "worst_max": float(emax.max()), "median_mean": float(np.median(emean)),
+                         "median_seconds": float(np.median(secs))}
+        row["doubtful"] = int(sum(r["fit"]["data_fit"]["doubtful"] for r in rs))
+        row["doubtful_and_bad"] = int(sum(r["fit"]["data_fit"]["doubtful"]
+                                          and r["fit"]["metrics"]["e_distance"] > GOOD
+                                          for r in rs))
+        row["bad"] = int(sum(r["fit"]["metrics"]["e_distance"] > GOOD for r in rs))
+        rows.append(row)
+        p, f = row["paper"], row["fit"]
+        table.append(f"| {name} | {size} | {len(rs)} | {p['found']} | {f['found']} | "
+                     f"{p['median_max']:.3f} / {p['worst_max']:.2f} | "
+                     f"{f['median_max']:.3f} / {f['worst_max']:.2f} | "
+                     f"{p['median_mean']:.4f} | {f['median_mean']:.4f} | "
+                     f"{p['median_seconds']:.0f} | {f['median_seconds']:.0f} | "
+                     f"{row['doubtful_and_bad']} of {row['bad']} |")
+    head = ("| domain | data | seeds | found, paper | found, fit | max error paper (median / "
+            "worst) | max error fit | mean error paper (median) | mean error fit | s paper | "
+            "s fit | bad fit runs flagged doubtful |\n|" + "---|" * 12)
+    return {"good": GOOD, "rows": rows}, head + "\n" + "\n".join(table) + "\n"
+
+
+def figure(records: list[dict], path: Path) -> None:
+    """Max error per seed, paper's rule against the fit rule, one panel per data size."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = sorted({r["data"] for r in records})
+    names = [n for n in DOMAINS if any(r["domain"] == n for r in records)]
+    fig, axes = plt.subplots(1, len(sizes), figsize=(6 * len(sizes), 4.2), squeeze=False)
+    for ax, size in zip(axes[0], sizes, strict=True):
+        for i, name in enumerate(names):
+            rs = [r for r in records if r["domain"] == name and r["data"] == size]
+            for j, (rule, colour) in enumerate((("paper", "tab:red"), ("fit", "tab:blue"))):
+                e = [r[rule]["metrics"]["e_distance"] for r in rs]
+                x = i + (j - 0.5) * 0.3 + np.linspace(-0.06, 0.06, len(e))
+                ax.scatter(x, e, s=14, color=colour,
+                           label=(f"{rule} rule" if i == 0 else None))
+        ax.axhline(GOOD, color="grey", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(names)), names, rotation=20)
+        ax.set_title(f"{size} exact data points: max |d − d_gt| per seed")
+        ax.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    from cspace_geodesic.core.atomic_io import write_json
+    from cspace_geodesic.core.provenance import capture, stamped
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--domains", nargs="+", choices=list(DOMAINS), default=list(DOMAINS))
+    p.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
+    p.add_argument("--data", type=int, nargs="+", default=[100, 10])
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--summary-only", action="store_true",
+                   help="tabulate the records already there, train nothing")
+    args = p.parse_args()
+    capture()
+    jobs = [(d, n, s) for n in args.data for d in args.domains for s in args.seeds]
+    todo = [j for j in jobs if not record_path(*j).exists()]
+    if todo and not args.summary_only:
+        from tqdm.auto import tqdm
+
+        with ProcessPoolExecutor(args.workers) as pool:
+            for rec in tqdm(pool.map(run_one, todo), total=len(todo), desc="sweep"):
+                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']}: max error paper "
+                      f"{rec['paper']['metrics']['e_distance']:.3f}, fit "
+                      f"{rec['fit']['metrics']['e_distance']:.3f}", flush=True)
+    records = [json.loads(record_path(*j).read_text()) for j in jobs if record_path(*j).exists()]
+    summary, table = summarise(records)
+    write_json(OUT / "summary.json", stamped(summary, {"args": vars(args)}))
+    (OUT / "summary.md").write_text(
+        "# Robustness over seeds: the paper's stopping rule against the fit rule\n\n"
+        f"Re-run: `.venv/bin/python experiments/robustness_sweep.py` (records kept in runs/; "
+        f"delete them to retrain). 'found': seeds with max error <= {GOOD}.\n\n" + table)
+    figure(records, OUT / "robustness.png")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()

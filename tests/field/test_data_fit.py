@@ -1,0 +1,90 @@
+"""The data-fit report: residuals against the labels, the held-out tuples, the warning."""
+
+import json
+
+import numpy as np
+import pytest
+
+import cspace_geodesic as cg
+from cspace_geodesic.cli.app import main
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.data.goal_paths import PathData, hold_out_paths, label_path
+from cspace_geodesic.field.data_fit import DOUBT_FACTOR, FitReport, fit_of, model_fit
+from cspace_geodesic.training.polygon import held_out_size
+from cspace_geodesic.training.trainer import seeded_model
+
+GOAL = np.array([-0.5, 0.5])
+
+
+def test_residuals_against_hand_computed_values():
+    labels = Dataset(np.zeros((3, 2)), np.array([1.0, 2.0, 4.0]),
+                     np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]))
+    fit = fit_of(np.array([1.5, 2.0, 3.0]), np.array([[1.0, 0.0], [1.0, 0.0], [-2.0, 0.0]]),
+                 labels)
+    assert fit.mean_distance == pytest.approx(0.5) and fit.max_distance == pytest.approx(1.0)
+    assert fit.mean_relative == pytest.approx((0.5 + 0 + 0.25) / 3)
+    assert fit.mean_angle_deg == pytest.approx(90.0) and fit.max_angle_deg == pytest.approx(180)
+    assert fit.label_mean == pytest.approx(7 / 3)
+
+
+def test_model_fit_is_the_field_evaluated_on_the_tuples(domains):
+    d = domains["non_convex"]
+    labels = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 40,
+                               np.random.default_rng(0))
+    config = cg.TrainConfig(seed=2)
+    model = seeded_model(d.bounds, config)
+    field = cg.Field(model=model, domain=d, goal=GOAL, config=config)
+    dist, grad = field(labels.points)
+    expected = fit_of(dist, grad, labels)
+    got = model_fit(model, labels, GOAL, chunk=7)  # chunks of 7: the same numbers
+    assert got.mean_distance == pytest.approx(expected.mean_distance, rel=1e-5)
+    assert got.mean_angle_deg == pytest.approx(expected.mean_angle_deg, rel=1e-4)
+
+
+def test_doubtful_only_when_the_held_out_residual_is_large():
+    def fit(rel: float) -> cg.DataFit:
+        return cg.DataFit(10, rel, rel, rel, 1.0, 2.0, 1.0)
+    assert not FitReport(fit(0.01), fit(DOUBT_FACTOR * 0.02 * 0.99), 0.02).doubtful
+    report = FitReport(fit(0.01), fit(DOUBT_FACTOR * 0.02 * 1.01), 0.02)
+    assert report.doubtful and "doubtful" in report.warning()
+    assert FitReport(fit(0.5), None, 0.02).warning() is None  # nothing held out: no claim
+    assert json.loads(json.dumps(report.to_json()))["doubtful"] is True
+
+
+def test_held_out_tuples_are_drawn_besides_the_training_data(domains):
+    config = cg.TrainConfig(seed=0, max_iterations=20, min_iterations=20)
+    run = cg.train_polygon(domains["non_convex"], GOAL, 30, 0.0, config, progress=False)
+    assert held_out_size(30) == 10 and held_out_size(300) == 30 and held_out_size(0) == 0
+    assert len(run.dataset) == 30 and len(run.held_out) == 10
+    assert not np.isin(run.held_out.points[:, 0], run.dataset.points[:, 0]).any()
+    # the training data is what it was before held-out tuples existed (same generator)
+    same = cg.sample_dataset(domains["non_convex"], run.reference, 30,
+                             np.random.default_rng(np.random.SeedSequence([0, 0])))
+    np.testing.assert_array_equal(run.dataset.points, same.points)
+    assert run.fit.train.tuples == 30 and run.fit.held_out.tuples == 10
+
+
+def test_whole_paths_are_held_out():
+    rng = np.random.default_rng(0)
+    paths = tuple(np.cumsum(rng.normal(size=(4, 3)), axis=0) for _ in range(12))
+    ds = Dataset.concatenate([label_path(p, 0.1) for p in paths], 3)
+    data = PathData(ds, paths, np.ones(12), 0, 0.0, None, False)
+    train, held = hold_out_paths(data, 0.1)
+    assert train.n_paths == 10  # paths 11 and 1 (the last, and every tenth before it)
+    assert len(train.dataset) + len(held) == len(ds)
+    np.testing.assert_array_equal(held.points, Dataset.concatenate(
+        [label_path(paths[i], 0.1) for i in (1, 11)], 3).points)
+    few = PathData(ds, paths[:4], np.ones(4), 0, 0.0, None, False)
+    assert len(hold_out_paths(few, 0.1)[1]) == 0  # fewer than 5 paths: nothing held out
+
+
+def test_train_reports_the_fit_and_warns_on_a_doubtful_field(tmp_path, capsys):
+    out = tmp_path / "field"
+    assert main(["train", "non_convex", "--goal", "-0.5,0.5", "--data", "20", "--seed", "0",
+                 "--max-iterations", "5", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "data fit — trained on (20)" in captured.out and "held out (10)" in captured.out
+    assert "warning: the field is doubtful" in captured.err  # 5 iterations fit nothing
+    report = json.loads((out / "metrics.json").read_text())["data_fit"]
+    assert report["doubtful"] and report["held_out"]["tuples"] == 10
+    assert report["limit"] == pytest.approx(cg.TrainConfig().fit_tolerance)
