@@ -21,10 +21,11 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import time
 import zipfile
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -359,23 +360,17 @@ def merge_path_data(parts: list[PathData]) -> PathData:
                     sum(p.seconds for p in parts), first.path, all(p.from_cache for p in parts))
 
 
-HELD_OUT_MIN_PATHS = 5
-"""Fewer paths than this: none is held out (each is a large share of the data)."""
+HELD_OUT_SEED = 7919
+"""Added to a data config's seed for its held-out paths (other starts, other OMPL runs)."""
 
 
-def hold_out_paths(data: PathData, spacing: float) -> tuple[PathData, Dataset]:
-    """Split ``data`` into the paths trained on and the tuples of held-out paths: the last path
-    and every tenth before it (10 %, at least one), none when there are fewer than
-    ``HELD_OUT_MIN_PATHS``. Whole paths are held out, since the tuples along one path are
-    near copies of each other; both parts are labelled at ``spacing`` as ``label_path``."""
-    n, dim = data.n_paths, data.dataset.points.shape[1]
-    held = set(range(n - 1, -1, -10)) if n >= HELD_OUT_MIN_PATHS else set()
-    kept = tuple(p for i, p in enumerate(data.paths) if i not in held)
-    train = _from_paths(kept, spacing, dim, data.failures, data.seconds, data.path,
-                        data.from_cache)
-    held_out = Dataset.concatenate([label_path(data.paths[i], spacing) for i in sorted(held)],
-                                   dim)
-    return train, held_out
+def held_out_config(config: PathDataConfig) -> PathDataConfig:
+    """The paths whose tuples are held out from training: 10 % of ``config.paths`` (at least
+    one), planned like them from starts of another seed. Planned besides the training paths,
+    so the training data is what it is without them (whole paths: the tuples along one path
+    are near copies of each other, single held-out tuples would measure nothing)."""
+    return replace(config, paths=max(1, math.ceil(0.1 * config.paths)),
+                   seed=config.seed + HELD_OUT_SEED)
 
 
 def _from_paths(paths: tuple[np.ndarray, ...], spacing: float, dim: int, failures: int,

@@ -22,7 +22,7 @@ from cspace_geodesic.data.dataset import Dataset, add_noise
 from cspace_geodesic.data.goal_paths import (
     PathData,
     PathDataConfig,
-    hold_out_paths,
+    held_out_config,
     merge_path_data,
     ompl_path_data,
     shell_paths_config,
@@ -107,8 +107,8 @@ class RobotRun:
     """Rounds of refinement from failures applied after training (planning/refine.py), or
     None."""
     held_out: Dataset | None = None
-    """Tuples of the held-out data paths (``hold_out_paths``), never trained on; None for an
-    all-pairs run."""
+    """Tuples of the held-out data paths (``held_out_config``: 10 % more paths, planned like
+    the training ones and never trained on); None for an all-pairs run or without paths."""
 
     def data_fit(self, config: RobotDataConfig) -> FitReport:
         """The field's fit of the data trained on and of the held-out paths' tuples."""
@@ -229,11 +229,14 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
     else:
-        configs = [config.data] + ([config.shell] if config.shell is not None else [])
-        split = [hold_out_paths(ompl_path_data(domain, goal, c, workers, ray_address,
-                                               cache_dir), c.spacing) for c in configs]
-        data = merge_path_data([kept for kept, _ in split])
-        held = Dataset.concatenate([h for _, h in split], domain.dim)
+        parts = [ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir)]
+        if config.shell is not None:
+            parts.append(ompl_path_data(domain, goal, config.shell, workers, ray_address,
+                                        cache_dir))
+        data = merge_path_data(parts)
+        if config.data.paths:
+            held = ompl_path_data(domain, goal, held_out_config(config.data), workers,
+                                  ray_address, cache_dir).dataset
     labelled = data.dataset
     if config.margin is not None:
         labelled = drop_within_margin(domain, labelled, goal, config.margin)

@@ -41,6 +41,11 @@ def test_train_writes_everything(trained):
     metrics = json.loads((trained / "metrics.json").read_text())
     assert metrics["e_distance_relative"] > 0 and metrics["max_distance"] > 1
     assert not list(trained.glob(".*"))
+    summary = json.loads((trained / "train.json").read_text())
+    fit = summary["data_fit"]  # 3 paths trained on, one more held out
+    assert fit["train"]["tuples"] == meta["data"]["points"]
+    assert fit["held_out"]["tuples"] == summary["data"]["held_out_points"] > 0
+    assert summary["train_result"]["rule"] == "paper"  # robots keep the paper's rule
 
 
 def test_plan_round_trip(trained, tmp_path, capsys):

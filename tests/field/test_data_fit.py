@@ -8,7 +8,7 @@ import pytest
 import cspace_geodesic as cg
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.data.dataset import Dataset
-from cspace_geodesic.data.goal_paths import PathData, hold_out_paths, label_path
+from cspace_geodesic.data.goal_paths import PathDataConfig, held_out_config
 from cspace_geodesic.field.data_fit import DOUBT_FACTOR, FitReport, fit_of, model_fit
 from cspace_geodesic.training.polygon import held_out_size
 from cspace_geodesic.training.trainer import seeded_model
@@ -64,18 +64,12 @@ def test_held_out_tuples_are_drawn_besides_the_training_data(domains):
     assert run.fit.train.tuples == 30 and run.fit.held_out.tuples == 10
 
 
-def test_whole_paths_are_held_out():
-    rng = np.random.default_rng(0)
-    paths = tuple(np.cumsum(rng.normal(size=(4, 3)), axis=0) for _ in range(12))
-    ds = Dataset.concatenate([label_path(p, 0.1) for p in paths], 3)
-    data = PathData(ds, paths, np.ones(12), 0, 0.0, None, False)
-    train, held = hold_out_paths(data, 0.1)
-    assert train.n_paths == 10  # paths 11 and 1 (the last, and every tenth before it)
-    assert len(train.dataset) + len(held) == len(ds)
-    np.testing.assert_array_equal(held.points, Dataset.concatenate(
-        [label_path(paths[i], 0.1) for i in (1, 11)], 3).points)
-    few = PathData(ds, paths[:4], np.ones(4), 0, 0.0, None, False)
-    assert len(hold_out_paths(few, 0.1)[1]) == 0  # fewer than 5 paths: nothing held out
+def test_held_out_paths_are_planned_besides_the_training_ones():
+    config = PathDataConfig(paths=10, seed=3)
+    held = held_out_config(config)
+    assert held.paths == 1 and held.seed != config.seed and held.planner == config.planner
+    assert held_out_config(PathDataConfig(paths=2)).paths == 1
+    assert held_out_config(PathDataConfig(paths=40)).paths == 4
 
 
 def test_train_reports_the_fit_and_warns_on_a_doubtful_field(tmp_path, capsys):
