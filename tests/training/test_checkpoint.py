@@ -209,3 +209,24 @@ def test_robot_training_resumes_to_the_same_weights(tmp_path, one_thread):
     assert_same_weights(runs[0].field.model.state_dict(), runs[1].field.model.state_dict())
     meta = json.loads((tmp_path / CHECKPOINT_FILE).read_text())
     assert meta["run"]["bank"].startswith("planar2-") and meta["run"]["data"].startswith("Fixed")
+
+
+def test_the_fit_rule_state_survives_a_resume(domains, data10, tmp_path, one_thread):
+    """With a fit tolerance of 0 the fit rule escapes (data weight x4) and keeps its best
+    weights; resuming from the last checkpoint (150) must bring back the escapes, the best
+    state and the patience, and reach the same weights and events as the run itself. Not
+    restoring the escapes (the data scale falls back to 1) fails it, checked; the best state
+    is not exercised (no collapse after 150 in this run)."""
+    d = domains["non_convex"]
+    config = SMALL.replace(max_iterations=200, min_iterations=30, checkpoint_every=50,
+                           fit_tolerance=0.0, tolerance=1.0)
+    field, result = cg.train_field(d, GOAL, FixedData(data10), config, progress=False,
+                                   checkpoint_dir=tmp_path)
+    assert result.rule == "fit" and any(e <= 150 for e in result.escapes), result
+    assert json.loads((tmp_path / CHECKPOINT_FILE).read_text())["iteration"] == 150
+    again, resumed = cg.train_field(d, GOAL, FixedData(data10), config, progress=False,
+                                    checkpoint_dir=tmp_path, resume=True)
+    assert resumed.resumed_from == 150
+    assert (resumed.escapes, resumed.restores) == (result.escapes, result.restores)
+    assert resumed.final_loss == result.final_loss
+    assert_same_weights(field.model.state_dict(), again.model.state_dict())
