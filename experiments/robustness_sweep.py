@@ -72,8 +72,12 @@ def run_one(job: tuple[str, int, int]) -> dict:
         model.train(was)
 
     t0 = time.perf_counter()
-    fit = train_polygon(domain, goal, size, 0.0, config, progress=False, evalset=evalset,
-                        on_paper_stop=at_paper_stop)
+    try:
+        fit = train_polygon(domain, goal, size, 0.0, config, progress=False, evalset=evalset,
+                            on_paper_stop=at_paper_stop)
+    except RuntimeError as exc:  # diverged past max_rollbacks: a result too, not a crash
+        return _save({"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
+                      "error": str(exc)})
     fit_seconds = time.perf_counter() - t0
     changed = [e for e in (*fit.result.escapes, *fit.result.restores)
                if fit.result.paper_stop is None or e <= fit.result.paper_stop]
@@ -93,7 +97,11 @@ def run_one(job: tuple[str, int, int]) -> dict:
                    "escapes": list(fit.result.escapes), "restores": list(fit.result.restores),
                    "data_fit": fit.fit.to_json()},
            "paper": paper}
-    path = record_path(name, size, seed)
+    return _save(rec)
+
+
+def _save(rec: dict) -> dict:
+    path = record_path(rec["domain"], rec["data"], rec["seed"])
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(rec, indent=1))
     return rec
@@ -182,11 +190,18 @@ def main() -> None:
 
         with ProcessPoolExecutor(args.workers) as pool:
             for rec in tqdm(pool.map(run_one, todo), total=len(todo), desc="sweep"):
-                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']}: max error paper "
-                      f"{rec['paper']['metrics']['e_distance']:.3f}, fit "
-                      f"{rec['fit']['metrics']['e_distance']:.3f}", flush=True)
+                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']}: " + (
+                    f"failed: {rec['error']}" if "error" in rec else
+                    f"max error paper {rec['paper']['metrics']['e_distance']:.3f}, fit "
+                    f"{rec['fit']['metrics']['e_distance']:.3f}"), flush=True)
     records = [json.loads(record_path(*j).read_text()) for j in jobs if record_path(*j).exists()]
+    failed = [r for r in records if "error" in r]
+    records = [r for r in records if "error" not in r]
     summary, table = summarise(records)
+    summary["failed"] = failed
+    if failed:
+        names = ", ".join(f"{r['domain']} n={r['data']} seed {r['seed']}" for r in failed)
+        table += f"\nFailed runs (training diverged past its rollbacks): {names}\n"
     write_json(OUT / "summary.json", stamped(summary, {"args": vars(args)}))
     (OUT / "summary.md").write_text(
         "# Robustness over seeds: the paper's stopping rule against the fit rule\n\n"

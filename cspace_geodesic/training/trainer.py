@@ -226,10 +226,11 @@ class RollbackGuard:
         self.rollbacks += 1
         if self.rollbacks > self.config.max_rollbacks:
             raise RuntimeError(f"training diverged {self.rollbacks} times; last loss {value}")
+        rates = [group["lr"] for group in self.optimizer.param_groups]  # in effect now
         self.model.load_state_dict(self.good_state[0])
         self.optimizer.load_state_dict(self.good_state[1])
-        for group in self.optimizer.param_groups:
-            group["lr"] *= 0.5
+        for group, rate in zip(self.optimizer.param_groups, rates, strict=True):
+            group["lr"] = 0.5 * rate  # halved again at each rollback to the same state
         log.warning("iteration %d: loss %s diverged; rolled back, learning rate now %.2e",
                     it, value, self.optimizer.param_groups[0]["lr"])
 

@@ -32,15 +32,16 @@ def test_data_beats_physics_only_on_the_non_convex_domain(domains):
 
 
 class NanOnce(DataSource):
-    """Real data, except one batch of NaN distances at a chosen call."""
+    """Real data, except batches of NaN distances at chosen calls (``at``: one or several)."""
 
-    def __init__(self, data: Dataset, at: int) -> None:
-        self.inner, self.at, self.calls = FixedData(data), at, 0
+    def __init__(self, data: Dataset, at: int | tuple[int, ...]) -> None:
+        self.inner, self.calls = FixedData(data), 0
+        self.at = (at,) if isinstance(at, int) else at
 
     def batch(self, size, rng):
         self.calls += 1
         b = self.inner.batch(size, rng)
-        if self.calls == self.at:
+        if self.calls in self.at:
             return Dataset(b.points, np.full_like(b.distance, np.nan), b.gradient)
         return b
 
@@ -55,6 +56,19 @@ def test_nan_loss_rolls_back_and_lowers_the_learning_rate(domains, caplog):
     assert np.isfinite(result.final_loss)
     assert np.all(np.isfinite(field.distance(data.points)))
     assert "rolled back" in caplog.text
+
+
+def test_each_rollback_to_the_same_state_halves_the_learning_rate_again(domains):
+    """Two NaN batches in a row (calls 15 and 16): both roll back to the state of step 10;
+    the learning rate must be 1/4 of the start, not 1/2 twice (the state's own rate halved
+    each time, which made a run that diverges at once after its good state diverge the same
+    way until it gave up: issue 28's sweep, comb, at a data weight of 1000)."""
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    config = cg.TrainConfig(seed=0, max_iterations=30, min_iterations=30, window=10)
+    _, result = cg.train_field(d, GOAL, NanOnce(data, at=(15, 16)), config, progress=False)
+    assert result.rollbacks == 2 and result.iterations == 30
+    assert result.learning_rate == pytest.approx(config.learning_rate / 4)
 
 
 def test_rollback_drops_the_losses_of_the_discarded_steps(domains):
