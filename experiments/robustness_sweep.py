@@ -6,7 +6,7 @@ Run: .venv/bin/python experiments/robustness_sweep.py [--domains ...] [--seeds 0
 Each (domain, data size, seed) trains once with the default 'fit' rule; the paper's rule's
 result is the same run's field where that rule first held (``on_paper_stop``), as long as the
 fit rule changed nothing before (no restore, no escape): else a second run with
-``convergence = "paper"`` gives it. Records go to experiments/results/robustness/runs/ (one
+``convergence = "paper"`` gives it. Records go to experiments/results/robustness/records/ (one
 JSON each; a record already there is kept, so an interrupted sweep goes on where it stopped),
 the summary to experiments/results/robustness/summary.{json,md} and the figure to
 robustness.png. Errors are against the exact geodesic (reference/exact_polygon.py) on the
@@ -40,7 +40,7 @@ GOOD = 0.15
 
 
 def record_path(domain: str, size: int, seed: int) -> Path:
-    return OUT / "runs" / f"{domain}-n{size}-s{seed}.json"
+    return OUT / "records" / f"{domain}-n{size}-s{seed}.json"
 
 
 def run_one(job: tuple[str, int, int]) -> dict:
@@ -205,7 +205,7 @@ def main() -> None:
     write_json(OUT / "summary.json", stamped(summary, {"args": vars(args)}))
     (OUT / "summary.md").write_text(
         "# Robustness over seeds: the paper's stopping rule against the fit rule\n\n"
-        f"Re-run: `.venv/bin/python experiments/robustness_sweep.py` (records kept in runs/; "
+        f"Re-run: `.venv/bin/python experiments/robustness_sweep.py` (records kept in records/; "
         f"delete them to retrain). 'found': seeds with max error <= {GOOD}.\n\n" + table)
     figure(records, OUT / "robustness.png")
     print(table)
