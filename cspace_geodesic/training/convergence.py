@@ -59,6 +59,18 @@ class ConvergenceRule:
         """The first iteration at which the paper's rule held."""
         self.escapes: list[int] = []
         """Iterations at which an escape was taken (the paper's rule takes none)."""
+        self.best: BestFit | None = None
+        """The best-fitting weights kept (the paper's rule keeps none)."""
+
+    @property
+    def restores(self) -> list[int]:
+        """Iterations at which the best weights were brought back."""
+        return [] if self.best is None else self.best.restores
+
+    @property
+    def fit_limit(self) -> float | None:
+        """The mean relative data residual accepted (None: no fit is asked)."""
+        return None
 
     def paper_settled(self) -> bool:
         """The paper's test on the loss history as it is now."""
@@ -104,8 +116,8 @@ class FitAwareRule(ConvergenceRule):
         self.last_fit: DataFit | None = None
 
     @property
-    def restores(self) -> list[int]:
-        return [] if self.best is None else self.best.restores
+    def fit_limit(self) -> float | None:
+        return None if self.fit is None else self.limit
 
     def add(self, loss: float) -> Verdict:
         self.losses.append(loss)
@@ -211,10 +223,6 @@ class BestFit:
         log.info("iteration %d: data fit collapsed (mean relative residual %.3f, best %.3f); "
                  "best weights restored, learning rate %.2e", iteration, now, self.best, lr)
         return True
-
-    def restore_if_collapsed(self, iteration: int) -> bool:
-        """At the end of training: the best weights when the fit now has collapsed."""
-        return self.check(iteration)
 
 
 COLLAPSE_FACTOR = 1.5

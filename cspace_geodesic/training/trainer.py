@@ -80,8 +80,8 @@ class TrainResult:
     """The iteration at which the paper's rule held first (None: never); where a 'paper' run
     stops."""
     escapes: tuple[int, ...] = ()
-    """Iterations at which the 'fit' rule found a settled, unfit plateau and cut the learning
-    rate."""
+    """Iterations at which the 'fit' rule found the data unfit on a plateau (settled, or no
+    progress for its patience) and raised the data weight."""
     restores: tuple[int, ...] = ()
     """Iterations at which the 'fit' rule found the data fit collapsed and brought back the
     best-fitting weights (the last may be the end of training)."""
@@ -279,7 +279,7 @@ class LoopCheckpoints:
         self.rule.losses, self.terms.values = state.losses, state.terms
         self.rule.paper_stop = state.paper_stop
         self.rule.escapes = list(state.escapes)
-        best = getattr(self.rule, "best", None)
+        best = self.rule.best
         if best is not None:
             best.restores, best.best = list(state.restores), state.best_fit
             best.best_state, best.progress = state.best_state, state.progress
@@ -288,12 +288,12 @@ class LoopCheckpoints:
     def save_if_due(self, it: int, seconds: float) -> None:
         """Save after iteration ``it`` when it is a checkpoint iteration before the last."""
         every = self.config.checkpoint_every
-        best = getattr(self.rule, "best", None)
+        best = self.rule.best
         if every and it % every == 0 and it < self.config.max_iterations:
             self.checkpointer.save(
                 LoopState(it, self.guard.rollbacks, self.rule.losses, self.terms.values,
                           self.guard.good_state, seconds, self.rule.paper_stop,
-                          list(self.rule.escapes), list(getattr(self.rule, "restores", [])),
+                          list(self.rule.escapes), list(self.rule.restores),
                           best.best if best is not None else float("inf"),
                           best.best_state if best is not None else None,
                           best.progress if best is not None else (float("inf"), 0)),
@@ -397,9 +397,8 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         if checkpoints is not None:
             checkpoints.save_if_due(it, prior_seconds + time.perf_counter() - start)
     bar.close()
-    best = getattr(rule, "best", None)
-    if not converged and best is not None:
-        best.restore_if_collapsed(it)  # never end on a collapsed fit
+    if not converged and rule.best is not None:
+        rule.best.check(it)  # never end on a collapsed fit: restores the best if it collapsed
     session = time.perf_counter() - start
     result = TrainResult(
         iterations=it, converged=converged, final_loss=rule.recent_mean(),
@@ -408,7 +407,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         rollbacks=guard.rollbacks, learning_rate=float(optimizer.param_groups[0]["lr"]),
         resumed_from=resumed_from, losses=tuple(rule.losses), rule=config.convergence,
         paper_stop=rule.paper_stop, escapes=tuple(rule.escapes),
-        restores=tuple(getattr(rule, "restores", ())),
-        fit_limit=getattr(rule, "limit", None) if getattr(rule, "fit", None) else None)
+        restores=tuple(rule.restores),
+        fit_limit=rule.fit_limit)
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result
