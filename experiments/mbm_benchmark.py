@@ -49,6 +49,7 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.roadmap import RoadmapConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -98,6 +99,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--cache-dir", type=Path, default=None,
                    help="banks and data paths cache (default WORK/cache, so that a problem's "
                         "data + training time is measured from an empty cache)")
+    p.add_argument("--goal-graph", type=int, default=None, metavar="NODES",
+                   help="train with --goal-graph NODES (dense near-goal labels; 0: none; "
+                        "default: train's)")
     p.add_argument("--refine-rounds", type=int, default=None, metavar="K",
                    help="train with --refine-rounds K (refinement from failures; train's "
                         "default: none)")
@@ -155,6 +159,9 @@ def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConf
     config = RobotDataConfig(n_free=args.free or 20_000, n_boundary=args.boundary or 10_000,
                              bank_seed=args.seed, data=data)
     config = with_default_levers(domain, config)
+    if args.goal_graph is not None:
+        config = replace(config, goal_graph=None if args.goal_graph == 0 else replace(
+            config.goal_graph or GoalGraphConfig(seed=args.seed), nodes=args.goal_graph))
     if config.shell is not None and (args.paths is not None or args.roadmap_nodes is not None):
         config = replace(config, shell=replace(config.shell, roadmap=roadmap,
                                                paths=config.shell.paths if args.paths is None
@@ -422,7 +429,7 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
-KEYED_WHEN_SET = {"refine_rounds", "mplib"}
+KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph"}
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
 

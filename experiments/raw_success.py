@@ -24,6 +24,11 @@ and the K data paths with the descent not projected on the limits; every other l
   random starts (not the held-out ones) planned, roadmap paths from the failed ones added as
   data, the field fine-tuned (``--refine-rounds``, ``--refine-starts``,
   ``--refine-iterations``);
+- ``bellman``: the Bellman-consistency loss over certified local steps (training/bellman.py)
+  weighted ``--bellman-weight``, step ``--bellman-step`` (fraction of the bounds' diagonal);
+- ``graph``: dense distance-only labels near the goal from a checked graph, shortened through
+  visible ancestors (data/goal_graph.py; ``--graph-nodes`` within ``--graph-radius``);
+- ``rawgraph``: the same labels without the shortcuts (raw graph distances);
 - ``descents``: with ``refine``, each round's failed descents also seed a bank of free and
   boundary samples along their final stretch (samples/descent_bank.py) that supplies
   ``--descent-share`` of every batch of the fine-tuning.
@@ -56,6 +61,7 @@ from tqdm import tqdm
 from cspace_geodesic.cli.robot_commands import refined_run
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import PathDataConfig, shell_paths_config
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -68,13 +74,13 @@ from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.samples.descent_bank import DescentBankConfig
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.samples.margin import MarginConfig
-from cspace_geodesic.training.robot import RobotDataConfig, train_robot
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, train_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
 PARTS = ("project", "region", "shell", "margin", "pairmargin", "nolimits", "dataweight", "refine",
-         "descents")
+         "descents", "bellman", "graph", "rawgraph")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -140,6 +146,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "or additive (field/additive_model.py)")
     p.add_argument("--data-weight", type=float, default=10.0,
                    help="data loss weight of the 'dataweight' lever")
+    p.add_argument("--bellman-weight", type=float, default=10.0,
+                   help="'bellman' lever: weight of the Bellman-consistency loss")
+    p.add_argument("--bellman-step", type=float, default=TrainConfig().bellman_step,
+                   help="'bellman' lever: step length as a fraction of the bounds' diagonal")
+    p.add_argument("--bellman-reach", type=float, default=0.0,
+                   help="'bellman' lever: longest step toward another anchor, as a fraction of "
+                        "the bounds' diagonal (0: steps of --bellman-step in random directions)")
+    p.add_argument("--graph-nodes", type=int, default=GoalGraphConfig().nodes,
+                   help="'graph' lever: free nodes of the goal graph")
+    p.add_argument("--graph-radius", type=float, default=GoalGraphConfig().radius,
+                   help="'graph' lever: radius of the goal graph's ball (rad)")
     p.add_argument("--refine-rounds", type=int, default=3,
                    help="'refine' lever: rounds of data from failed starts + fine-tuning")
     p.add_argument("--refine-starts", type=int, default=100,
@@ -190,10 +207,17 @@ def lever_configs(args: argparse.Namespace, lever: str
             pair_quantile=args.pair_quantile if "pairmargin" in parts else None))
     if "nolimits" in parts:
         config = replace(config, limit_soner=False)
-    train = TrainConfig(seed=args.train_seed, min_iterations=args.iterations,
+    if parts & {"graph", "rawgraph"}:
+        config = replace(config, goal_graph=GoalGraphConfig(
+            nodes=args.graph_nodes, radius=args.graph_radius, seed=args.train_seed,
+            shortcut="rawgraph" not in parts))
+    train = ROBOT_TRAIN_CONFIG.replace(seed=args.train_seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0,
                         weight_data=args.data_weight if "dataweight" in parts else 1.0,
                         method=args.method)
+    if "bellman" in parts:
+        train = train.replace(weight_bellman=args.bellman_weight, bellman_step=args.bellman_step,
+                              bellman_reach=args.bellman_reach)
     return config, train, DescentConfig(project_limits="project" in parts)
 
 

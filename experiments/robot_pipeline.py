@@ -27,10 +27,14 @@ from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import CompareConfig, compare
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
-from cspace_geodesic.training.robot import RobotDataConfig, train_robot, with_default_levers
+from cspace_geodesic.training.robot import (
+    ROBOT_TRAIN_CONFIG,
+    RobotDataConfig,
+    train_robot,
+    with_default_levers,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -86,8 +90,9 @@ def main(argv: list[str] | None = None) -> None:
                                                   seed=args.seed))
     if not args.no_levers:  # what `train ROBOT.toml` adds (docs/raw-success.md)
         config = with_default_levers(domain, config)
-    train = TrainConfig(seed=args.seed, min_iterations=args.iterations,
-                        max_iterations=args.iterations, weight_soner=args.weight_soner)
+    train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, min_iterations=args.iterations,
+                                       max_iterations=args.iterations,
+                                       weight_soner=args.weight_soner)
     t0 = time.perf_counter()
     print(f"[{name}] sample banks, OMPL data ({args.paths} paths), train "
           f"({args.iterations} iterations) ...", flush=True)

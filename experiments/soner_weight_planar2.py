@@ -19,9 +19,8 @@ from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.training.robot import RobotDataConfig, train_robot
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, train_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,8 +38,8 @@ def main() -> None:
     starts = domain.sample_interior(100, np.random.default_rng(np.random.SeedSequence([0, 4])))
     rows = []
     for w in args.weights:
-        train = TrainConfig(seed=0, min_iterations=args.iterations,
-                            max_iterations=args.iterations, weight_soner=w)
+        train = ROBOT_TRAIN_CONFIG.replace(seed=0, min_iterations=args.iterations,
+                                           max_iterations=args.iterations, weight_soner=w)
         run = train_robot(domain, config, train, progress=False)
         m = fmm_metrics(run.field)
         results = [NeuralPlanner(run.field).plan(s) for s in starts]

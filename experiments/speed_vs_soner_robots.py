@@ -33,11 +33,11 @@ from cspace_geodesic.data.goal_paths import PathDataConfig, ompl_path_data
 from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.samples.bank import load_or_create_bank
 from cspace_geodesic.samples.banked_domain import BankedDomain
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG
 from cspace_geodesic.training.trainer import train_field
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,8 +88,8 @@ def main(argv: list[str] | None = None) -> None:
         paths=args.paths, budget=args.path_budget, planner=args.path_planner,
         max_failures=args.max_failures, seed=args.seed),
         workers=args.workers)
-    base = TrainConfig(seed=args.seed, min_iterations=args.iterations,
-                       max_iterations=args.iterations)
+    base = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, min_iterations=args.iterations,
+                                      max_iterations=args.iterations, weight_soner=1.0)
     configs = {"soner": base.replace(weight_soner=100.0),
                "speed": base.replace(method="speed", speed_d_min=args.d_min,
                                      speed_d_max=args.d_max)}

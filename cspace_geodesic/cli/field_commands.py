@@ -53,6 +53,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--shell-paths", type=int, default=None, metavar="K",
                     help="robot: short data paths from 0.3-1.5 rad around the goal (0: none; "
                          "default: RobotDataConfig's)")
+    tr.add_argument("--goal-graph", type=int, default=None, metavar="NODES",
+                    help="robot: dense distance labels from a checked graph of NODES free "
+                         "configurations within 2 rad of the goal (0: none; default: "
+                         "RobotDataConfig's levers, docs/raw-success.md)")
     tr.add_argument("--margin", type=float, default=None, metavar="METRES",
                     help="robot: learn the free space shrunk by this workspace clearance (0: "
                          "none; default: RobotDataConfig's)")
@@ -123,7 +127,7 @@ def command_train(args: argparse.Namespace) -> None:
                         ("--workers", args.workers), ("--ray", args.ray),
                         ("--cache-dir", args.cache_dir), ("--goal-region", args.goal_region),
                         ("--shell-paths", args.shell_paths), ("--margin", args.margin),
-                        ("--refine-rounds", args.refine_rounds),
+                        ("--goal-graph", args.goal_graph), ("--refine-rounds", args.refine_rounds),
                         ("--all-pairs", args.all_pairs or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")

@@ -88,8 +88,9 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 
 
 def with_lever_flags(config, args: argparse.Namespace):
-    """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths`` and ``--margin``
-    applied where given."""
+    """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths``, ``--margin``
+    and ``--goal-graph`` applied where given."""
+    from cspace_geodesic.data.goal_graph import GoalGraphConfig
     from cspace_geodesic.data.goal_paths import shell_paths_config
     from cspace_geodesic.samples.goal_region import GoalRegionConfig
     from cspace_geodesic.samples.margin import MarginConfig
@@ -117,6 +118,12 @@ def with_lever_flags(config, args: argparse.Namespace):
                              f"{args.margin}")
         config = replace(config, margin=replace(config.margin or MarginConfig(),
                                                 delta=args.margin) if args.margin else None)
+    if args.goal_graph is not None:
+        if args.goal_graph < 0:
+            raise InputError(f"--goal-graph: expected a node count >= 0, got {args.goal_graph}")
+        config = replace(config, goal_graph=replace(
+            config.goal_graph or GoalGraphConfig(seed=config.data.seed),
+            nodes=args.goal_graph) if args.goal_graph else None)
     return config
 
 
@@ -173,6 +180,8 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     config = with_default_levers(domain, config)
     if args.paths == 0 and args.shell_paths is None:  # no OMPL data: no default shell paths
         config = replace(config, shell=None)
+    if train.all_pairs:  # the goal's levers are for a goal-conditioned field (flags still refused)
+        config = replace(config, region=None, goal_graph=None)
     config = with_lever_flags(config, args)
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"

@@ -37,6 +37,22 @@ class TrainConfig:
     of its tuples is at most this plus the labels' noise level."""
     escape_factor: float = 4.0
     """'fit' rule: each settled, unfit plateau multiplies the data term's weight by this."""
+    weight_bellman: float = 0.0
+    """Weight of the Bellman-consistency loss over certified local steps
+    (training/bellman.py); 0: off (the paper's losses only)."""
+    bellman_step: float = 0.02
+    """Bellman: the step length ρ as a fraction of the diagonal of the domain's bounds."""
+    bellman_reach: float = 0.0
+    """Bellman: 0 for steps of length ρ in random directions; > 0 for steps toward random
+    other anchors of the pool, capped at this fraction of the bounds' diagonal."""
+    bellman_directions: int = 16
+    """Bellman: candidate steps per anchor (one toward the goal, the rest random)."""
+    batch_bellman: int = 256
+    """Bellman: anchors per iteration, drawn from the step pool."""
+    bellman_pool: int = 4096
+    """Bellman: anchors in the step pool (their steps are certified once per refresh)."""
+    bellman_refresh: int = 1000
+    """Bellman: draw a new step pool every this many iterations."""
     batch_interior: int = 256
     """Interior points per iteration (Eikonal loss)."""
     batch_boundary: int = 256
@@ -97,11 +113,12 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         positive = ("min_iterations", "max_iterations", "window", "batch_interior",
-                    "batch_boundary", "batch_data", "width", "layers")
+                    "batch_boundary", "batch_data", "width", "layers", "bellman_directions",
+                    "batch_bellman", "bellman_pool", "bellman_refresh")
         for name in positive:
             if getattr(self, name) < 1:
                 raise InputError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
-        for name in ("tolerance", "learning_rate", "divergence_factor"):
+        for name in ("tolerance", "learning_rate", "divergence_factor", "bellman_step"):
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
         if self.checkpoint_every < 0:
@@ -139,13 +156,17 @@ class TrainConfig:
         if not 0.0 <= self.adaptive_fraction <= 1.0:
             raise InputError(f"config field 'adaptive_fraction' must be in [0, 1], got "
                              f"{self.adaptive_fraction}")
-        for name in ("weight_eikonal", "weight_soner", "weight_data"):
+        for name in ("weight_eikonal", "weight_soner", "weight_data", "weight_bellman",
+                     "bellman_reach"):
             if getattr(self, name) < 0:
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
         if self.all_pairs and (self.curriculum_iterations or self.adaptive_fraction):
             raise InputError("config field 'all_pairs' cannot be combined with "
                              "'curriculum_iterations' or 'adaptive_fraction' (both grow from "
                              "one goal)")
+        if self.all_pairs and self.weight_bellman:
+            raise InputError("config field 'weight_bellman' cannot be combined with "
+                             "'all_pairs' (the Bellman targets are toward one goal)")
         if self.max_iterations < self.min_iterations:
             raise InputError(f"config: max_iterations ({self.max_iterations}) is below "
                              f"min_iterations ({self.min_iterations})")

@@ -33,9 +33,10 @@ class DataFit:
     mean_relative: float
     """mean |d − d_label| / max(d_label, LABEL_FLOOR)."""
     mean_angle_deg: float
-    """mean angle between ∇d and ∇d_label, degrees."""
+    """mean angle between ∇d and ∇d_label, degrees (over the tuples with a gradient label;
+    NaN when none has one)."""
     max_angle_deg: float
-    """max angle between ∇d and ∇d_label, degrees."""
+    """max angle between ∇d and ∇d_label, degrees (likewise)."""
     label_mean: float
     """mean d_label (the labels' scale)."""
 
@@ -51,11 +52,12 @@ def fit_of(distance: np.ndarray, gradient: np.ndarray, labels: Dataset) -> DataF
     g = np.asarray(gradient, dtype=np.float64)
     norms = np.linalg.norm(g, axis=1) * np.linalg.norm(labels.gradient, axis=1)
     cos = np.clip((g * labels.gradient).sum(axis=1) / np.maximum(norms, 1e-12), -1.0, 1.0)
-    angle = np.degrees(np.arccos(cos))
+    angle = np.degrees(np.arccos(cos))[np.isfinite(labels.gradient).all(axis=1)]
     return DataFit(
         tuples=len(labels), mean_distance=float(err.mean()), max_distance=float(err.max()),
         mean_relative=float((err / np.maximum(labels.distance, LABEL_FLOOR)).mean()),
-        mean_angle_deg=float(angle.mean()), max_angle_deg=float(angle.max()),
+        mean_angle_deg=float(angle.mean()) if len(angle) else float("nan"),
+        max_angle_deg=float(angle.max()) if len(angle) else float("nan"),
         label_mean=float(labels.distance.mean()))
 
 

@@ -39,5 +39,8 @@ def soner_loss(grad: torch.Tensor, normal: torch.Tensor) -> torch.Tensor:
 
 def data_loss(dist: torch.Tensor, grad: torch.Tensor, dist_gt: torch.Tensor,
               grad_gt: torch.Tensor) -> torch.Tensor:
-    """mean ‖d − d_gt‖² + ‖∇d − ∇d_gt‖²; dist [N], grad [N, dim]."""
-    return ((dist - dist_gt) ** 2 + ((grad - grad_gt) ** 2).sum(dim=1)).mean()
+    """mean ‖d − d_gt‖² + ‖∇d − ∇d_gt‖²; dist [N], grad [N, dim]. A tuple whose ∇d_gt is NaN
+    is a distance-only label (data/goal_graph.py): its gradient term is 0."""
+    known = torch.isfinite(grad_gt).all(dim=1)
+    gradient_term = ((grad - torch.nan_to_num(grad_gt)) ** 2).sum(dim=1)
+    return ((dist - dist_gt) ** 2 + torch.where(known, gradient_term, 0.0)).mean()

@@ -19,6 +19,7 @@ import numpy as np
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset, add_noise
+from cspace_geodesic.data.goal_graph import GoalGraphConfig, goal_graph
 from cspace_geodesic.data.goal_paths import (
     PathData,
     PathDataConfig,
@@ -78,6 +79,9 @@ class RobotDataConfig:
     """Learn the geodesic of the free space shrunk by this workspace margin (samples/margin.py):
     boundary points moved onto the shrunk boundary, data tuples inside the margin dropped
     (None: the free space itself)."""
+    goal_graph: GoalGraphConfig | None = None
+    """Dense distance-only labels near the goal from a checked graph, shortened through
+    visible ancestors (data/goal_graph.py), added to the data tuples (None: none)."""
 
     def __post_init__(self) -> None:
         for name in ("n_free", "n_boundary"):
@@ -219,6 +223,8 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
     if train.all_pairs and config.region is not None:
         raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
+    if train.all_pairs and config.goal_graph is not None:
+        raise InputError("goal-graph labels are toward one goal, not for an all-pairs field")
     if train.all_pairs and config.margin is not None:
         raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
                          "not all-pairs")
@@ -238,6 +244,9 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
             held = ompl_path_data(domain, goal, held_out_config(config.data), workers,
                                   ray_address, cache_dir).dataset
     labelled = data.dataset
+    if config.goal_graph is not None:
+        labelled = Dataset.concatenate(
+            [labelled, goal_graph(banked, goal, config.goal_graph, progress).dataset()], domain.dim)
     if config.margin is not None:
         labelled = drop_within_margin(domain, labelled, goal, config.margin)
         held = None if held is None else drop_within_margin(domain, held, goal, config.margin)

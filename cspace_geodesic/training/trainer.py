@@ -20,7 +20,7 @@ import copy
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,7 @@ from cspace_geodesic.field.model import GeodesicModel
 from cspace_geodesic.field.speed_model import SpeedTarget
 from cspace_geodesic.samples.curriculum import GrowingRegion
 from cspace_geodesic.training.adaptive_sampling import ResidualResampler
+from cspace_geodesic.training.bellman import StepPool, StepSet, bellman_loss, bellman_targets
 from cspace_geodesic.training.checkpoint import Checkpointer, LoopState, run_identity
 from cspace_geodesic.training.convergence import (
     BestFit,
@@ -124,13 +125,33 @@ class BatchSampler:
         self.speed_target = (SpeedTarget(config.speed_s_const, config.speed_d_min,
                                          config.speed_d_max)
                              if field_method(config.method).uses_speed else None)
+        self.pool = (StepPool(domain, goal, config.bellman_pool, config.bellman_directions,
+                              config.bellman_step, config.bellman_refresh, config.seed,
+                              self.device, config.bellman_reach)
+                     if config.weight_bellman > 0 else None)
 
     def tensor(self, a: np.ndarray) -> torch.Tensor:
         """A float32 tensor on the training device."""
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
-    def draw(self, model: GeodesicModel, it: int, rng: np.random.Generator) -> TrainingBatch:
-        """The batch of iteration ``it`` (``model`` scores the adaptive pool)."""
+    def draw(self, model: GeodesicModel, it: int, rng: np.random.Generator
+             ) -> tuple[TrainingBatch, StepSet | None]:
+        """The batch of iteration ``it`` (``model`` scores the adaptive pool) and, with the
+        Bellman term on, its anchors and steps (drawn last, after the data batch; their
+        points are the batch's 'bellman' part)."""
+        batch = self._draw(model, it, rng)
+        if self.pool is None:
+            return batch, None
+        pool = self.pool.at(it)
+        index = torch.as_tensor(rng.integers(len(pool), size=self.config.batch_bellman),
+                                device=self.device)
+        steps = pool.take(index)
+        points, goals = dict(batch.points), dict(batch.goals)
+        points["bellman"], goals["bellman"] = steps.anchors, self.goal
+        return replace(batch, points=points, goals=goals), steps
+
+    def _draw(self, model: GeodesicModel, it: int, rng: np.random.Generator) -> TrainingBatch:
+        """The paper's parts of the batch of iteration ``it``."""
         points: dict[str, torch.Tensor] = {}
         normals = speed = None
         if self.config.use_physics:
@@ -171,17 +192,22 @@ class BatchSampler:
         return points, normals, speed
 
 
-def loss_terms(model: GeodesicModel, batch: TrainingBatch, config: TrainConfig
-               ) -> dict[str, torch.Tensor]:
-    """The weighted loss terms of one batch, in the order 'eikonal', 'soner', 'data': d and ∇d
-    of every part in one pass (``config.training_step``), the physics terms of
-    ``config.method`` (field/methods.py), and the data term."""
+def loss_terms(model: GeodesicModel, batch: TrainingBatch, config: TrainConfig,
+               steps: StepSet | None = None) -> dict[str, torch.Tensor]:
+    """The weighted loss terms of one batch, in the order 'eikonal', 'soner', 'data',
+    'bellman': d and ∇d of every part in one pass (``config.training_step``), the physics
+    terms of ``config.method`` (field/methods.py), the data term, and with ``steps`` (the
+    batch's 'bellman' anchors) the Bellman term (training/bellman.py)."""
     fields = batch_distance_and_gradient(model, batch.goals, batch.points, config.training_step)
     terms = field_method(config.method).physics_terms(fields, batch, config)
     if "data" in fields:
         dd, gd = fields["data"]
         terms["data"] = config.weight_data * data_loss(dd, gd, batch.data_distance,
                                                        batch.data_gradient)
+    if steps is not None:
+        target, valid = bellman_targets(model, steps, batch.goals["bellman"])
+        terms["bellman"] = config.weight_bellman * bellman_loss(fields["bellman"][0], target,
+                                                                valid)
     if not terms:
         raise InputError("nothing to train: physics losses are off and there is no data")
     return terms
@@ -238,7 +264,7 @@ class RollbackGuard:
 class TermLog:
     """Each loss term's value per iteration (0 where a term is off)."""
 
-    NAMES = ("eikonal", "soner", "data")
+    NAMES = ("eikonal", "soner", "data", "bellman")
 
     def __init__(self) -> None:
         self.values: dict[str, list[float]] = {k: [] for k in self.NAMES}
@@ -361,7 +387,8 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
                unit="it", leave=False, mininterval=0.5)
     while it < config.max_iterations:
         optimizer.zero_grad(set_to_none=True)
-        terms = loss_terms(model, sampler.draw(model, it, rng), config)
+        batch, steps = sampler.draw(model, it, rng)
+        terms = loss_terms(model, batch, config, steps)
         scale = escape.data_scale(len(rule.escapes))
         if "data" in terms and scale != 1.0:
             terms["data"] = terms["data"] * scale

@@ -151,6 +151,27 @@ class NoData(DataSource):
         return None
 
 
+def test_bellman_anchors_are_drawn_after_the_data_batch(domains):
+    """With the Bellman term, the paper's parts are drawn exactly as without it, then the
+    anchors' indices into the step pool."""
+    d = domains["non_convex"]
+    data = cg.sample_dataset(d, cg.ExactPolygonReference(d, GOAL), 10, np.random.default_rng(0))
+    plain = cg.TrainConfig(batch_interior=7, batch_boundary=5, batch_data=4)
+    config = plain.replace(weight_bellman=1.0, batch_bellman=6, bellman_pool=50)
+    model = seeded_model(d.bounds, config)
+    batch, steps = BatchSampler(d, GOAL, FixedData(data), config).draw(
+        model, 0, np.random.default_rng(9))
+    base, _ = BatchSampler(d, GOAL, FixedData(data), plain).draw(
+        model, 0, rng := np.random.default_rng(9))
+    index = rng.integers(50, size=6)
+    assert list(batch.points) == ["interior", "boundary", "data", "bellman"]
+    for name in ("interior", "boundary", "data"):
+        np.testing.assert_array_equal(batch.points[name].numpy(), base.points[name].numpy())
+    pool = BatchSampler(d, GOAL, FixedData(data), config).pool.at(0)
+    np.testing.assert_array_equal(steps.anchors.numpy(), pool.anchors[index].numpy())
+    np.testing.assert_array_equal(batch.points["bellman"].numpy(), steps.anchors.numpy())
+
+
 @pytest.mark.parametrize("all_pairs", [False, True])
 def test_batch_sampler_draws_in_the_documented_order(domains, all_pairs):
     """Interior, boundary, a y per physics point (all pairs), data: the order seeds and
@@ -164,7 +185,8 @@ def test_batch_sampler_draws_in_the_documented_order(domains, all_pairs):
                             all_pairs=all_pairs)
     sampler = BatchSampler(d, GOAL, FixedData(data), config)
     model = seeded_model(d.bounds, config)
-    batch = sampler.draw(model, 0, np.random.default_rng(9))
+    batch, steps = sampler.draw(model, 0, np.random.default_rng(9))
+    assert steps is None  # no Bellman term: nothing drawn after the data batch
     rng = np.random.default_rng(9)
     x, (xb, nb) = d.sample_interior(7, rng), d.sample_boundary(5, rng)
     ys = [d.sample_interior(7, rng), d.sample_interior(5, rng)] if all_pairs else []

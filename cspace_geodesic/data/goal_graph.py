@@ -1,0 +1,172 @@
+"""Dense distance labels near the goal from a checked graph, made near-geodesic by shortcuts.
+
+Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it;
+each node is joined to its ``neighbours`` nearest, every edge checked at the Domain's
+resolution (``checked_segments``, one batched call), and one Dijkstra from the goal gives the
+graph distance D. Graph distances are upper bounds of the geodesic, 1.1–1.2× it on the panda
+(zig-zags through the nodes), which a field with ‖∇d‖ = 1 cannot follow; so each node's label
+is shortened along its shortest-path tree: d(x) = min over ancestors a of x that x sees (a
+free straight segment) of ‖x − a‖ + d(a), the ancestors tried at tree depths 1, 2, 4, 8, …
+above x and the goal itself, in order of depth (an ancestor's label is final before its
+descendants'). The labels are distance-only data tuples (gradient NaN: ``data_loss`` skips
+their gradient term): the predecessor directions are too noisy to be gradient labels
+(issue 26: neighbouring nodes' directions differ by a median 45°).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+from tqdm.auto import tqdm
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.dataset import Dataset
+from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.certification import checked_segments
+
+
+@dataclass(frozen=True)
+class GoalGraphConfig:
+    """The graph of dense near-goal labels."""
+
+    nodes: int = 10_000
+    """Free nodes uniform in the ball around the goal."""
+    radius: float = 2.0
+    """Radius of the ball (the domain's units: rad)."""
+    neighbours: int = 12
+    """Edges per node to its nearest nodes."""
+    shortcut: bool = True
+    """Shorten the graph distances through visible ancestors (False: raw graph distances)."""
+    seed: int = 0
+    """Seed of the nodes."""
+
+    def __post_init__(self) -> None:
+        if self.nodes < 1 or self.neighbours < 1:
+            raise InputError(f"goal graph: nodes and neighbours must be >= 1, got "
+                             f"{self.nodes}, {self.neighbours}")
+        if not self.radius > 0:
+            raise InputError(f"goal graph: radius must be > 0, got {self.radius}")
+
+
+@dataclass(frozen=True)
+class GoalGraph:
+    """The checked graph's nodes and their labels; node 0 is the goal."""
+
+    nodes: np.ndarray
+    """[N, dim]."""
+    graph_distance: np.ndarray
+    """Dijkstra distance to the goal through checked edges [N] (inf: cut off)."""
+    label: np.ndarray
+    """The shortened distance [N] (<= graph_distance; inf: cut off)."""
+    visible: np.ndarray
+    """Whether the straight segment from each node to the goal is free, bool [N]."""
+    checked_segments: int
+    """Segments checked to build it."""
+
+    def dataset(self) -> Dataset:
+        """The reachable nodes but the goal as distance-only tuples (gradient NaN)."""
+        keep = np.isfinite(self.label)
+        keep[0] = False
+        points = self.nodes[keep]
+        return Dataset(points, self.label[keep], np.full(points.shape, np.nan))
+
+
+def sample_goal_ball(domain: Domain, goal: np.ndarray, radius: float, n: int,
+                     rng: np.random.Generator, max_rounds: int = 1000) -> np.ndarray:
+    """n points [n, dim] uniform in the free part of the ball of ``radius`` around ``goal``
+    (and inside the domain's bounds); InputError when the ball looks empty."""
+    dim = len(goal)
+    found: list[np.ndarray] = []
+    have = 0
+    for _ in range(max_rounds):
+        m = max(64, 2 * (n - have))
+        direction = rng.normal(size=(m, dim))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        x = goal + radius * rng.uniform(size=(m, 1)) ** (1.0 / dim) * direction
+        low, high = domain.bounds
+        x = x[np.all((x >= low) & (x <= high), axis=1)]
+        x = x[domain.contains(x)] if len(x) else x
+        found.append(x)
+        have += len(x)
+        if have >= n:
+            return np.concatenate(found)[:n]
+    raise InputError(f"goal graph: found {have} of {n} free points within {radius} of the "
+                     f"goal {goal.tolist()} in {max_rounds} rounds")
+
+
+def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalGraphConfig(),
+               progress: bool = False) -> GoalGraph:
+    """Build the graph and its labels (module docstring), the stages on a progress bar.
+    goal: [dim]."""
+    goal = np.asarray(goal, dtype=np.float64)
+    bar = tqdm(total=4, desc="goal graph", unit="stage", disable=not progress, leave=False)
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
+    nodes = np.concatenate([goal[None], sample_goal_ball(domain, goal, config.radius,
+                                                         config.nodes, rng)])
+    bar.update()
+    n = len(nodes)
+    k = min(config.neighbours + 1, n)
+    _, idx = cKDTree(nodes).query(nodes, k=k)
+    a = np.repeat(np.arange(n), k - 1)
+    b = np.asarray(idx)[:, 1:].reshape(-1)
+    pairs = np.unique(np.sort(np.stack([a, b], axis=1), axis=1), axis=0)
+    free = checked_segments(domain, nodes[pairs[:, 0]], nodes[pairs[:, 1]])
+    bar.update()
+    pairs = pairs[free]
+    length = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
+    graph = csr_matrix((length, (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    distance, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
+    visible = checked_segments(domain, nodes, np.broadcast_to(goal, nodes.shape))
+    visible[0] = True
+    bar.update()
+    checked = len(free) + n
+    label = distance.copy()
+    if config.shortcut:
+        label, extra = shortcut_labels(domain, nodes, distance, pred, visible)
+        checked += extra
+    bar.update()
+    bar.close()
+    return GoalGraph(nodes, distance, label, visible, checked)
+
+
+def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pred: np.ndarray,
+                    visible: np.ndarray) -> tuple[np.ndarray, int]:
+    """Labels [N] shortened through the ancestors each node sees (module docstring), and the
+    number of segments checked. pred: Dijkstra predecessors from node 0 (< 0: none)."""
+    n = len(nodes)
+    reach = np.isfinite(distance)
+    parent = np.where(pred >= 0, pred, 0)
+    depth = np.zeros(n, dtype=np.int64)
+    order = np.argsort(distance)  # parents before children
+    for i in order[1:]:
+        if reach[i]:
+            depth[i] = depth[parent[i]] + 1
+    ancestors, jump = [], parent.copy()
+    for _ in range(int(np.ceil(np.log2(max(2, depth.max() + 1))))):
+        ancestors.append(jump)
+        jump = jump[jump]
+    label = distance.copy()
+    direct = np.linalg.norm(nodes - nodes[0], axis=1)
+    label[visible & reach] = direct[visible & reach]
+    tries = np.stack(ancestors, axis=1)  # [N, J]: depths 1, 2, 4, ... above (0: the goal)
+    rows = np.nonzero(reach & ~visible)[0]
+    ok = np.zeros((n, tries.shape[1]), dtype=bool)
+    if len(rows):
+        a = np.repeat(rows, tries.shape[1])
+        b = tries[rows].reshape(-1)
+        useful = b != 0  # the goal was checked as ``visible``
+        sees = np.zeros(len(a), dtype=bool)
+        sees[useful] = checked_segments(domain, nodes[a[useful]], nodes[b[useful]])
+        ok[rows] = sees.reshape(len(rows), -1)
+    for level in range(1, depth.max() + 1):
+        at = rows[depth[rows] == level]
+        if not len(at):
+            continue
+        through = np.where(ok[at], np.linalg.norm(
+            nodes[at, None, :] - nodes[tries[at]], axis=2) + label[tries[at]], np.inf)
+        label[at] = np.minimum(label[at], through.min(axis=1))
+    return label, int(ok.size)

@@ -1,0 +1,76 @@
+"""Dense near-goal labels from a checked graph: upper bounds of the geodesic, made
+near-geodesic by the shortcuts, distance-only tuples the data loss trains on."""
+
+import numpy as np
+import pytest
+import torch
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.goal_graph import GoalGraphConfig, goal_graph, sample_goal_ball
+from cspace_geodesic.domains.loading import load_domain
+from cspace_geodesic.field.losses import data_loss
+from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+
+GOAL = np.array([-0.5, 0.5])
+
+
+@pytest.fixture(scope="module")
+def graph_and_truth():
+    domain = load_domain("non_simply_connected")
+    graph = goal_graph(domain, GOAL, GoalGraphConfig(nodes=1500, radius=1.5, neighbours=8))
+    exact = ExactPolygonReference(domain, GOAL)(graph.nodes)[0]
+    return domain, graph, exact
+
+
+def test_labels_are_upper_bounds_made_near_geodesic(graph_and_truth):
+    """Every label is a length of a free path (>= the exact geodesic); the raw graph distance
+    zig-zags through the nodes, the shortcut labels are within 1 % of the geodesic at the
+    median and never above the graph distance. Labels taken through a blocked segment would
+    fall below the geodesic behind the hole."""
+    _, graph, exact = graph_and_truth
+    reach = np.isfinite(graph.label)
+    assert reach.mean() > 0.99
+    far = reach & (exact > 0.1)
+    assert np.all(graph.label[reach] >= exact[reach] - 1e-9)
+    assert np.all(graph.label[reach] <= graph.graph_distance[reach] + 1e-12)
+    raw = np.median(graph.graph_distance[far] / exact[far])
+    short = np.median(graph.label[far] / exact[far])
+    assert raw > 1.02 and short < 1.01
+    blocked = far & ~graph.visible
+    assert blocked.sum() > 50
+    euclid = np.linalg.norm(graph.nodes - GOAL, axis=1)
+    assert np.median(graph.label[blocked] / euclid[blocked]) > 1.05  # the detour is kept
+    np.testing.assert_allclose(graph.label[graph.visible], euclid[graph.visible], atol=1e-12)
+
+
+def test_raw_graph_distances_without_shortcuts(graph_and_truth):
+    domain, _, _ = graph_and_truth
+    raw = goal_graph(domain, GOAL, GoalGraphConfig(nodes=300, radius=1.5, neighbours=8,
+                                                   shortcut=False))
+    np.testing.assert_array_equal(raw.label, raw.graph_distance)
+
+
+def test_dataset_is_distance_only_and_the_loss_skips_its_gradient(graph_and_truth):
+    _, graph, _ = graph_and_truth
+    data = graph.dataset()
+    assert len(data) == int(np.isfinite(graph.label[1:]).sum())
+    assert np.isnan(data.gradient).all() and np.all(data.distance > 0)
+    d = torch.tensor([1.0, 2.0])
+    g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    labels = torch.tensor([[0.0, 1.0], [float("nan"), float("nan")]])
+    loss = data_loss(d, g, torch.tensor([1.5, 2.0]), labels)
+    assert float(loss) == pytest.approx((0.25 + 2.0 + 0.0) / 2)
+
+
+def test_ball_sampling_and_bad_configs():
+    domain = load_domain("non_convex")
+    rng = np.random.default_rng(0)
+    x = sample_goal_ball(domain, GOAL, 0.3, 200, rng)
+    assert x.shape == (200, 2) and domain.contains(x).all()
+    assert np.linalg.norm(x - GOAL, axis=1).max() <= 0.3
+    with pytest.raises(InputError, match="radius"):
+        GoalGraphConfig(radius=0.0)
+    with pytest.raises(InputError, match="nodes and neighbours"):
+        GoalGraphConfig(nodes=0)
+    with pytest.raises(InputError, match="free points within"):
+        sample_goal_ball(domain, np.array([5.0, 5.0]), 0.1, 10, rng, max_rounds=3)
