@@ -58,8 +58,8 @@ def test_dataset_is_distance_only_and_the_loss_skips_its_gradient(graph_and_trut
     d = torch.tensor([1.0, 2.0])
     g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
     labels = torch.tensor([[0.0, 1.0], [float("nan"), float("nan")]])
-    loss = data_loss(d, g, torch.tensor([1.5, 2.0]), labels)
-    assert float(loss) == pytest.approx((0.25 + 2.0 + 0.0) / 2)
+    loss = data_loss(d, g, torch.tensor([1.5, 2.5]), labels)
+    assert float(loss) == pytest.approx((0.25 + 2.0 + 0.25) / 2)  # the 2nd: distance only
 
 
 def test_ball_sampling_and_bad_configs():
@@ -74,3 +74,36 @@ def test_ball_sampling_and_bad_configs():
         GoalGraphConfig(nodes=0)
     with pytest.raises(InputError, match="free points within"):
         sample_goal_ball(domain, np.array([5.0, 5.0]), 0.1, 10, rng, max_rounds=3)
+
+
+def test_a_field_trained_on_the_labels_follows_the_detour():
+    """The lever's mechanism, on the maze (experiments/domains/): the same short training
+    with the graph's distance-only labels added puts the field nearer the geodesic at nodes
+    whose straight way to the goal is blocked than without them (measured: median error 0.59
+    against 0.98). Fails if the labels are dropped (ratio 1), if their NaN gradients poison
+    the loss (non-finite), or if their distance term is masked along with the gradient's."""
+    from pathlib import Path
+
+    from cspace_geodesic.data.dataset import Dataset, sample_dataset
+    from cspace_geodesic.data.sources import FixedData
+    from cspace_geodesic.field.config import TrainConfig
+    from cspace_geodesic.training.trainer import train_field
+
+    goal = np.array([-0.75, -0.75])
+    maze = Path(__file__).resolve().parents[2] / "experiments" / "domains" / "maze.geojson"
+    domain = load_domain(maze)
+    graph = goal_graph(domain, goal, GoalGraphConfig(nodes=800, radius=4.0, neighbours=8))
+    reference = ExactPolygonReference(domain, goal)
+    exact = reference(graph.nodes)[0]
+    few = sample_dataset(domain, reference, 10, np.random.default_rng(3))
+    config = TrainConfig(min_iterations=300, max_iterations=300, width=32, layers=3,
+                         batch_interior=64, batch_boundary=64, batch_data=128,
+                         convergence="paper")
+    blocked = np.isfinite(graph.label) & ~graph.visible & (exact > 0.3)
+    assert blocked.sum() > 300
+    errors = []
+    for data in (few, Dataset.concatenate([few, graph.dataset()], 2)):
+        field, result = train_field(domain, goal, FixedData(data), config, progress=False)
+        assert np.isfinite(result.final_loss)
+        errors.append(np.median(np.abs(field.distance(graph.nodes[blocked]) - exact[blocked])))
+    assert errors[1] < 0.75 * errors[0]
