@@ -110,7 +110,7 @@ def learn_one_by_one(run, starts: np.ndarray, queries: np.ndarray, args: argpars
                      label: str) -> dict:
     """``plan --hybrid --learn`` from each of ``starts`` in turn (learning ``label``);
     held-out success along."""
-    field, data = run.field, run.data.dataset
+    field, data = run.field, run.trained_on
     rng = np.random.default_rng(np.random.SeedSequence([args.seed, 43]))
     planner = NeuralPlanner(field)
     learned, curve, points, outcomes = [], [], 0, {"raw": 0, "learned": 0, "repair_failed": 0}

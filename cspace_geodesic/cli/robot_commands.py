@@ -236,12 +236,16 @@ def refined_run(run, train: TrainConfig, config, descent=None, progress: bool = 
     paths' points, the rounds and their time."""
     import time
 
+    from cspace_geodesic.data.dataset import Dataset
     from cspace_geodesic.planning.refine import refine_field
 
     t0 = time.perf_counter()
-    field, dataset, rounds = refine_field(run.field, run.training_domain, run.data.dataset,
-                                          train, config, descent, progress=progress)
-    return replace(run, field=field, data=replace(run.data, dataset=dataset), refine=rounds,
+    trained_on = run.trained_on  # the paths' tuples and the goal graph's labels
+    field, dataset, rounds = refine_field(run.field, run.training_domain, trained_on, train,
+                                          config, descent, progress=progress)
+    new = dataset.subset(np.arange(len(trained_on), len(dataset)))  # the rounds' points
+    paths = Dataset.concatenate([run.data.dataset, new], field.dim)
+    return replace(run, field=field, data=replace(run.data, dataset=paths), refine=rounds,
                    seconds={**run.seconds, "refine": time.perf_counter() - t0})
 
 

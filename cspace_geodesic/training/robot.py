@@ -113,6 +113,17 @@ class RobotRun:
     held_out: Dataset | None = None
     """Tuples of the held-out data paths (``held_out_config``: 10 % more paths, planned like
     the training ones and never trained on); None for an all-pairs run or without paths."""
+    labels: Dataset | None = None
+    """The goal graph's distance-only labels trained on besides the paths' tuples
+    (``RobotDataConfig.goal_graph``), or None."""
+
+    @property
+    def trained_on(self) -> Dataset:
+        """The paths' tuples and the goal graph's labels: what the field was trained on (and
+        what data.npz holds, so fine-tuning keeps both)."""
+        if self.labels is None:
+            return self.data.dataset
+        return Dataset.concatenate([self.data.dataset, self.labels], self.field.dim)
 
     def data_fit(self, config: RobotDataConfig) -> FitReport:
         """The field's fit of the data trained on and of the held-out paths' tuples."""
@@ -129,7 +140,8 @@ class RobotRun:
         out.mkdir(parents=True, exist_ok=True)
         summary = {"robot_hash": self.robot_hash, "robot_config": asdict(config),
                    "data": {**self.data.summary(), "held_out_points":
-                            0 if self.held_out is None else len(self.held_out)},
+                            0 if self.held_out is None else len(self.held_out),
+                            "goal_graph_labels": 0 if self.labels is None else len(self.labels)},
                    "train_result": self.result.to_json(),
                    "data_fit": self.data_fit(config).to_json(), "seconds": self.seconds}
         if self.refine is not None:
@@ -137,7 +149,7 @@ class RobotRun:
         with tempfile.TemporaryDirectory(dir=out, prefix=".partial-") as tmp:
             staging = Path(tmp)
             self.field.save(staging, extra=summary, final=out)
-            self.data.dataset.save(staging / "data.npz")
+            self.trained_on.save(staging / "data.npz")
             counts = np.array([len(p) for p in self.data.paths], dtype=np.int64)
             with open(staging / "paths.npz", "wb") as fh:
                 np.savez(fh, vertices=np.concatenate(self.data.paths) if self.data.paths else
@@ -185,12 +197,17 @@ def ball_share(domain: CSpaceDomain, radius: float) -> float:
 def with_default_levers(domain: CSpaceDomain, config: RobotDataConfig) -> RobotDataConfig:
     """``config`` with the levers ``train ROBOT.toml`` uses by default, from the measurement of
     docs/raw-success.md: shell data paths (40 short RRT-Connect paths from 0.3-1.5 rad around
-    the goal), and goal-region banks where a uniform bank leaves the goal region empty
-    (``REGION_COVERED_SHARE``). The margin and the other levers stay off by default."""
+    the goal), and where a uniform bank leaves the goal region empty
+    (``REGION_COVERED_SHARE``) goal-region banks and the goal graph's dense labels
+    (data/goal_graph.py; it lifts the panda's raw success several-fold and leaves planar2's at
+    100 %, so it stays off where the region is covered). The margin and the other levers stay
+    off by default."""
     region = GoalRegionConfig()
     if ball_share(domain, max(region.radii)) >= REGION_COVERED_SHARE:
         region = None
-    return replace(config, region=region, shell=shell_paths_config(40, config.data.seed))
+    graph = None if region is None else GoalGraphConfig(seed=config.data.seed)
+    return replace(config, region=region, shell=shell_paths_config(40, config.data.seed),
+                   goal_graph=graph)
 
 
 def training_domain(domain: CSpaceDomain, config: RobotDataConfig, goal: np.ndarray,
@@ -244,12 +261,15 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
             held = ompl_path_data(domain, goal, held_out_config(config.data), workers,
                                   ray_address, cache_dir).dataset
     labelled = data.dataset
-    if config.goal_graph is not None:
-        labelled = Dataset.concatenate(
-            [labelled, goal_graph(banked, goal, config.goal_graph, progress).dataset()], domain.dim)
+    labels = (None if config.goal_graph is None else
+              goal_graph(banked, goal, config.goal_graph, progress).dataset())
     if config.margin is not None:
         labelled = drop_within_margin(domain, labelled, goal, config.margin)
         held = None if held is None else drop_within_margin(domain, held, goal, config.margin)
+        labels = None if labels is None else drop_within_margin(domain, labels, goal,
+                                                                config.margin)
+    if labels is not None:
+        labelled = Dataset.concatenate([labelled, labels], domain.dim)
     t2 = time.perf_counter()
     noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
@@ -263,7 +283,7 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, banked.bank, domain_hash(domain),
                     {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked,
-                    held_out=held)
+                    held_out=held, labels=labels)
 
 
 def load_robot_field(directory: str | Path, robot: str | Path | None = None,

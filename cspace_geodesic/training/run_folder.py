@@ -128,6 +128,11 @@ def _read_dataset(path: Path, dim: int) -> Dataset:
         raise InputError(f"{path}: points have {data.points.shape[1]} coordinates, the field "
                          f"{dim}")
     arrays = (data.points, data.distance, data.gradient)
-    if not all(np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) for a in arrays):
-        raise InputError(f"{path}: points, distance and gradient must be finite floats")
+    if not all(np.issubdtype(a.dtype, np.floating) for a in arrays) or not (
+            np.all(np.isfinite(data.points)) and np.all(np.isfinite(data.distance))):
+        raise InputError(f"{path}: points and distance must be finite floats")
+    partly = np.isnan(data.gradient).any(axis=1) & ~np.isnan(data.gradient).all(axis=1)
+    if np.any(np.isinf(data.gradient)) or partly.any():
+        raise InputError(f"{path}: each gradient must be finite, or all NaN (a distance-only "
+                         f"label of the goal graph)")
     return data

@@ -223,18 +223,22 @@ def test_train_with_no_paths_saves_an_empty_paths_file(tmp_path):
 def test_train_lever_flags_reach_the_run(tmp_path):
     out = tmp_path / "out"
     assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "0.3,0.8",
-                 "--shell-paths", "2", "--margin", "0.02", "--out", str(out)]) == 0
+                 "--shell-paths", "2", "--margin", "0.02", "--goal-graph", "200",
+                 "--out", str(out)]) == 0
     config = json.loads((out / "train.json").read_text())["robot_config"]
     assert config["region"]["radii"] == [0.3, 0.8]
+    assert config["goal_graph"]["nodes"] == 200 and config["goal_graph"]["radius"] == 2.0
     assert config["shell"]["paths"] == 2 and config["shell"]["shell"] == [0.3, 1.5]
     assert config["margin"]["delta"] == 0.02
     with np.load(out / "paths.npz") as z:
         assert len(z["counts"]) == 3 + 2  # the K data paths and the shell paths
     off = tmp_path / "off"
     assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "none",
-                 "--shell-paths", "0", "--margin", "0", "--out", str(off)]) == 0
+                 "--shell-paths", "0", "--margin", "0", "--goal-graph", "0",
+                 "--out", str(off)]) == 0
     config = json.loads((off / "train.json").read_text())["robot_config"]
     assert config["region"] is None and config["shell"] is None and config["margin"] is None
+    assert config["goal_graph"] is None
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -242,6 +246,7 @@ def test_train_lever_flags_reach_the_run(tmp_path):
     (["--goal-region", "-1"], "goal region radii"),
     (["--shell-paths", "-2"], "--shell-paths: expected a count"),
     (["--margin", "-0.1"], "--margin: expected a workspace clearance"),
+    (["--goal-graph", "-5"], "--goal-graph: expected a node count"),
 ])
 def test_bad_lever_flags_write_nothing(tmp_path, capsys, extra, message):
     out = tmp_path / "out"
@@ -251,7 +256,8 @@ def test_bad_lever_flags_write_nothing(tmp_path, capsys, extra, message):
 
 
 def test_lever_flags_are_for_robots(tmp_path, capsys):
-    for extra in (["--goal-region", "0.5"], ["--shell-paths", "3"], ["--margin", "0.02"]):
+    for extra in (["--goal-region", "0.5"], ["--shell-paths", "3"], ["--margin", "0.02"],
+                  ["--goal-graph", "100"]):
         run_fails(["train", "convex", "--goal", "0,0", *extra, "--out", str(tmp_path / "o")],
                   capsys, "robot configs")
 
@@ -266,6 +272,7 @@ def test_default_levers_follow_the_measurement():
     assert planar2.shell.paths == 40 and planar2.shell.shell == (0.3, 1.5)
     panda = with_default_levers(robot_domain("panda"), RobotDataConfig())
     assert panda.region is not None and panda.region.radii == (0.5, 1.5)
+    assert planar2.goal_graph is None and panda.goal_graph.nodes == 10_000
     assert ball_share(robot_domain("panda"), 1.5) < 0.01 < ball_share(robot_domain("planar2"), 1.5)
     assert panda.margin is None and panda.limit_soner
 

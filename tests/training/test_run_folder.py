@@ -11,6 +11,7 @@ from robot_fixtures import CACHE_DIR, SMALL_RUN, robot_domain
 
 from cspace_geodesic.core.dataclass_json import dataclass_from_json
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import shell_paths_config
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
@@ -23,7 +24,7 @@ LEVERS = replace(SMALL_RUN, region=GoalRegionConfig(radii=(0.5,), n_free=200, n_
 
 def test_robot_config_reads_back_from_its_json():
     config = replace(LEVERS, margin=MarginConfig(), shell=shell_paths_config(4, 1),
-                     limit_soner=False)
+                     limit_soner=False, goal_graph=GoalGraphConfig(nodes=50, seed=3))
     text = json.dumps(asdict(config))
     assert dataclass_from_json(RobotDataConfig, json.loads(text), "t") == config
     assert dataclass_from_json(RobotDataConfig, {}, "t") == RobotDataConfig()
@@ -56,3 +57,23 @@ def test_a_saved_run_rebuilds_its_training_domain(tmp_path):
     np.testing.assert_array_equal(rebuilt.bank.normals, trained.bank.normals)
     assert [s for _, s in rebuilt.regions] == [s for _, s in trained.regions] == [0.5]
     np.testing.assert_array_equal(rebuilt.regions[0][0].free, trained.regions[0][0].free)
+
+
+def test_a_saved_run_keeps_its_goal_graph_labels(tmp_path):
+    """data.npz holds what the field was trained on: the paths' tuples, then the goal graph's
+    distance-only labels (gradient NaN), so fine-tuning a saved run keeps both."""
+    config = replace(SMALL_RUN, goal_graph=GoalGraphConfig(nodes=120, radius=1.0))
+    run = train_robot(robot_domain("planar2"), config,
+                      TrainConfig(seed=0, min_iterations=2, max_iterations=2),
+                      cache_dir=CACHE_DIR, progress=False)
+    assert run.labels is not None and 100 < len(run.labels) <= 120
+    assert np.isnan(run.labels.gradient).all()
+    run.save(tmp_path, config)
+    saved = load_run_folder(tmp_path)
+    n = len(run.data.dataset)
+    assert len(saved.dataset) == n + len(run.labels)
+    np.testing.assert_array_equal(saved.dataset.distance[n:], run.labels.distance)
+    assert np.isfinite(saved.dataset.gradient[:n]).all()
+    summary = json.loads((tmp_path / "train.json").read_text())
+    assert summary["data"]["goal_graph_labels"] == len(run.labels)
+    assert summary["robot_config"]["goal_graph"]["nodes"] == 120
