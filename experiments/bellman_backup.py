@@ -31,6 +31,7 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import rerun_command, stamped
 from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+from cspace_geodesic.reference.fixed_field import FixedField
 from cspace_geodesic.training.bellman import StepPool, bellman_loss, bellman_targets
 
 HERE = Path(__file__).parent
@@ -40,24 +41,6 @@ DOMAINS = {"non_simply_connected": ("non_simply_connected", (-0.5, 0.5)),
 SETTINGS = [("short", f, 0.0, k) for f in (0.02, 0.05, 0.1, 0.2) for k in (16, 64)] + [
     ("long", 0.02, r, k) for r in (0.1, 0.35, 1.0) for k in (16, 64)]
 """(kind, ρ fraction, reach fraction, directions K)."""
-
-
-class FixedField(torch.nn.Module):
-    """A field given in closed form: the exact geodesic (0 outside the domain, where only
-    a step through the boundary reaches) or, without a reference, the Euclidean distance."""
-
-    def __init__(self, reference: ExactPolygonReference | None) -> None:
-        super().__init__()
-        self.reference = reference
-
-    def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        if self.reference is None:
-            return torch.linalg.vector_norm(x - y, dim=1)
-        points = x.double().numpy()
-        inside = self.reference.domain.contains(points)
-        out = np.zeros(len(points))
-        out[inside] = self.reference(points[inside])[0]
-        return torch.as_tensor(out, dtype=torch.float32)
 
 
 def measure(name: str, kind: str, fraction: float, reach: float, k: int) -> dict:

@@ -146,6 +146,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "or additive (field/additive_model.py)")
     p.add_argument("--data-weight", type=float, default=10.0,
                    help="data loss weight of the 'dataweight' lever")
+    p.add_argument("--convergence", choices=("paper", "fit"), default="paper",
+                   help="stopping rule's bookkeeping over the fixed iterations (TrainConfig."
+                        "convergence): paper (train's robot default: nothing changes the "
+                        "training) or fit (best-fit restores and data-weight escapes)")
     p.add_argument("--bellman-weight", type=float, default=10.0,
                    help="'bellman' lever: weight of the Bellman-consistency loss")
     p.add_argument("--bellman-step", type=float, default=TrainConfig().bellman_step,
@@ -215,6 +219,8 @@ def lever_configs(args: argparse.Namespace, lever: str
                         max_iterations=args.iterations, weight_soner=100.0,
                         weight_data=args.data_weight if "dataweight" in parts else 1.0,
                         method=args.method)
+    if args.convergence != "paper":
+        train = train.replace(convergence=args.convergence)
     if "bellman" in parts:
         train = train.replace(weight_bellman=args.bellman_weight, bellman_step=args.bellman_step,
                               bellman_reach=args.bellman_reach)

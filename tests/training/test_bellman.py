@@ -11,6 +11,7 @@ from cspace_geodesic.data.sources import FixedData
 from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+from cspace_geodesic.reference.fixed_field import FixedField
 from cspace_geodesic.training.bellman import (
     StepPool,
     bellman_loss,
@@ -21,24 +22,6 @@ from cspace_geodesic.training.bellman import (
 from cspace_geodesic.training.trainer import train_field
 
 GOAL = np.array([-0.5, 0.5])
-
-
-class Reference(torch.nn.Module):
-    """A 'model' answering the exact geodesic (or the Euclidean distance) to the goal, and 0
-    outside the domain (where only a step through the boundary could reach)."""
-
-    def __init__(self, reference: ExactPolygonReference | None, goal: np.ndarray) -> None:
-        super().__init__()
-        self.reference, self.goal = reference, goal
-
-    def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        if self.reference is None:
-            return torch.linalg.vector_norm(x - y, dim=1)
-        points = x.double().numpy()
-        inside = self.reference.domain.contains(points)
-        out = np.zeros(len(points))
-        out[inside] = self.reference(points[inside])[0]
-        return torch.as_tensor(out, dtype=torch.float32)
 
 
 def test_candidate_steps_first_toward_goal_all_at_rho():
@@ -81,14 +64,14 @@ def test_targets_bound_the_geodesic_and_see_the_obstacles():
     goal = torch.tensor(GOAL, dtype=torch.float32)
     steps = StepPool(domain, GOAL, 1000, 16, 0.02, 100, 0, torch.device("cpu")).at(0)
     exact = torch.as_tensor(reference(steps.anchors.double().numpy())[0], dtype=torch.float32)
-    target, valid = bellman_targets(Reference(reference, GOAL), steps, goal)
+    target, valid = bellman_targets(FixedField(reference), steps, goal)
     assert valid.float().mean() > 0.99
     gap = (target - exact)[valid]
     assert gap.min() > -1e-4
     rho = step_length(domain, 0.02)
     assert gap.mean() < 0.05 * rho
     euclid = torch.linalg.vector_norm(steps.anchors - goal, dim=1)
-    e_target, _ = bellman_targets(Reference(None, GOAL), steps, goal)
+    e_target, _ = bellman_targets(FixedField(None), steps, goal)
     blocked = valid & ~steps.visible
     assert blocked.sum() > 50
     assert (e_target - euclid)[valid].min() > -1e-5  # d(x') >= |x' - g|: never below
