@@ -98,11 +98,17 @@ def trial_config(trial: Trial) -> dict[str, Any]:
     if train["convergence"] == "paper":  # the paper's rule reads none of the fit rule's
         for name in FIT_RULE_FIELDS:     # fields: trial ids stay those of the records made
             del train[name]              # before the fit rule existed (issue 28)
+    if train["weight_bellman"] == 0:     # likewise the Bellman term's, when it is off
+        for name in BELLMAN_FIELDS:      # (issue 26)
+            del train[name]
     return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(), "train": train}
 
 
 FIT_RULE_FIELDS = ("convergence", "fit_tolerance", "escape_factor")
 """TrainConfig fields that only the 'fit' stopping rule reads."""
+BELLMAN_FIELDS = ("weight_bellman", "bellman_step", "bellman_reach", "bellman_directions",
+                  "batch_bellman", "bellman_pool", "bellman_refresh")
+"""TrainConfig fields that only the Bellman term (training/bellman.py) reads."""
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:
