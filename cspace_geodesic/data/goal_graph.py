@@ -41,6 +41,10 @@ class GoalGraphConfig:
     """Edges per node to its nearest nodes."""
     shortcut: bool = True
     """Shorten the graph distances through visible ancestors (False: raw graph distances)."""
+    spread: str = "volume"
+    """How the nodes fill the ball: 'volume' (uniform in it: in many joints nearly all near the
+    rim) or 'radius' (the distance to the goal uniform in [0, radius]: as many nodes per
+    radial shell, so the final approach has nodes too)."""
     seed: int = 0
     """Seed of the nodes."""
 
@@ -50,6 +54,9 @@ class GoalGraphConfig:
                              f"{self.nodes}, {self.neighbours}")
         if not self.radius > 0:
             raise InputError(f"goal graph: radius must be > 0, got {self.radius}")
+        if self.spread not in ("volume", "radius"):
+            raise InputError(f"goal graph: spread must be 'volume' or 'radius', got "
+                             f"{self.spread!r}")
 
 
 @dataclass(frozen=True)
@@ -76,9 +83,11 @@ class GoalGraph:
 
 
 def sample_goal_ball(domain: Domain, goal: np.ndarray, radius: float, n: int,
-                     rng: np.random.Generator, max_rounds: int = 1000) -> np.ndarray:
-    """n points [n, dim] uniform in the free part of the ball of ``radius`` around ``goal``
-    (and inside the domain's bounds); InputError when the ball looks empty."""
+                     rng: np.random.Generator, max_rounds: int = 1000,
+                     spread: str = "volume") -> np.ndarray:
+    """n free points [n, dim] (inside the domain's bounds) in the ball of ``radius`` around
+    ``goal``: uniform in it (``spread`` 'volume'), or with the distance to the goal uniform in
+    [0, radius] ('radius'); InputError when the ball looks empty."""
     dim = len(goal)
     found: list[np.ndarray] = []
     have = 0
@@ -86,7 +95,8 @@ def sample_goal_ball(domain: Domain, goal: np.ndarray, radius: float, n: int,
         m = max(64, 2 * (n - have))
         direction = rng.normal(size=(m, dim))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        x = goal + radius * rng.uniform(size=(m, 1)) ** (1.0 / dim) * direction
+        power = 1.0 / dim if spread == "volume" else 1.0
+        x = goal + radius * rng.uniform(size=(m, 1)) ** power * direction
         low, high = domain.bounds
         x = x[np.all((x >= low) & (x <= high), axis=1)]
         x = x[domain.contains(x)] if len(x) else x
@@ -106,7 +116,8 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     bar = tqdm(total=4, desc="goal graph", unit="stage", disable=not progress, leave=False)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
     nodes = np.concatenate([goal[None], sample_goal_ball(domain, goal, config.radius,
-                                                         config.nodes, rng)])
+                                                         config.nodes, rng,
+                                                         spread=config.spread)])
     bar.update()
     n = len(nodes)
     k = min(config.neighbours + 1, n)

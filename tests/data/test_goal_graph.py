@@ -68,6 +68,12 @@ def test_ball_sampling_and_bad_configs():
     x = sample_goal_ball(domain, GOAL, 0.3, 200, rng)
     assert x.shape == (200, 2) and domain.contains(x).all()
     assert np.linalg.norm(x - GOAL, axis=1).max() <= 0.3
+    near = sample_goal_ball(domain, GOAL, 0.3, 400, np.random.default_rng(1), spread="radius")
+    far = sample_goal_ball(domain, GOAL, 0.3, 400, np.random.default_rng(1))
+    r_near, r_far = (np.linalg.norm(p - GOAL, axis=1) for p in (near, far))
+    assert np.median(r_near) < 0.8 * np.median(r_far)  # radius-uniform: about 0.15 vs 0.21
+    with pytest.raises(InputError, match="spread"):
+        GoalGraphConfig(spread="shell")
     with pytest.raises(InputError, match="radius"):
         GoalGraphConfig(radius=0.0)
     with pytest.raises(InputError, match="nodes and neighbours"):
