@@ -27,6 +27,7 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.certification import checked_segments
+from cspace_geodesic.samples.goal_region import sample_around, sample_ball
 
 
 @dataclass(frozen=True)
@@ -83,29 +84,14 @@ class GoalGraph:
 
 
 def sample_goal_ball(domain: Domain, goal: np.ndarray, radius: float, n: int,
-                     rng: np.random.Generator, max_rounds: int = 1000,
-                     spread: str = "volume") -> np.ndarray:
-    """n free points [n, dim] (inside the domain's bounds) in the ball of ``radius`` around
-    ``goal``: uniform in it (``spread`` 'volume'), or with the distance to the goal uniform in
-    [0, radius] ('radius'); InputError when the ball looks empty."""
-    dim = len(goal)
-    found: list[np.ndarray] = []
-    have = 0
-    for _ in range(max_rounds):
-        m = max(64, 2 * (n - have))
-        direction = rng.normal(size=(m, dim))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        power = 1.0 / dim if spread == "volume" else 1.0
-        x = goal + radius * rng.uniform(size=(m, 1)) ** power * direction
-        low, high = domain.bounds
-        x = x[np.all((x >= low) & (x <= high), axis=1)]
-        x = x[domain.contains(x)] if len(x) else x
-        found.append(x)
-        have += len(x)
-        if have >= n:
-            return np.concatenate(found)[:n]
-    raise InputError(f"goal graph: found {have} of {n} free points within {radius} of the "
-                     f"goal {goal.tolist()} in {max_rounds} rounds")
+                     rng: np.random.Generator, spread: str = "volume") -> np.ndarray:
+    """n free points [n, dim] in the ball of ``radius`` around ``goal``: uniform in it
+    (``spread`` 'volume', as ``samples.goal_region.sample_ball``), or with the distance to the
+    goal uniform in [0, radius] ('radius'); InputError when the ball looks empty."""
+    if spread == "volume":
+        return sample_ball(domain, goal, radius, n, rng)
+    return sample_around(domain, goal, n, rng, lambda m, g: radius * g.uniform(size=(m, 1)),
+                         f"within {radius} rad (uniform in the radius)")
 
 
 def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalGraphConfig(),

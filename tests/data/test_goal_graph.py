@@ -78,8 +78,8 @@ def test_ball_sampling_and_bad_configs():
         GoalGraphConfig(radius=0.0)
     with pytest.raises(InputError, match="nodes and neighbours"):
         GoalGraphConfig(nodes=0)
-    with pytest.raises(InputError, match="free points within"):
-        sample_goal_ball(domain, np.array([5.0, 5.0]), 0.1, 10, rng, max_rounds=3)
+    with pytest.raises(InputError, match="free configurations within 0.1 rad"):
+        sample_goal_ball(domain, np.array([5.0, 5.0]), 0.1, 10, rng)
 
 
 def test_a_field_trained_on_the_labels_follows_the_detour():
