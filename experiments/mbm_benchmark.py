@@ -440,6 +440,9 @@ def problem_key(args: argparse.Namespace, problem: dict) -> str:
                 if k not in ("problems", "scenarios", "limit", "workers", "ray", "screenshots",
                              "out", "work", "cache_dir")
                 and not (k in KEYED_WHEN_SET and v is None)}
+    if args.goal_graph is None:
+        # train's default since the goal graph became one: rows made before it are stale
+        settings["goal_graph"] = f"default:{GoalGraphConfig().nodes}"
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": args.robot.read_text()}, sort_keys=True)

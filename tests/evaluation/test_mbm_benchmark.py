@@ -59,3 +59,22 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
     _benchmark().main(argv)
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
+
+
+
+def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
+    """The key names train's default goal graph when --goal-graph is not given: a row made with
+    the graph off, or under another default node count, is trained again."""
+    from dataclasses import replace
+
+    mb = _benchmark()
+    problem = mb.find_problems(SHARED.parent, ["box"], 1)[0]
+    default = mb.problem_key(mb.parse_args(["--queries", "10"]), problem)
+    assert default != mb.problem_key(mb.parse_args(["--queries", "10", "--goal-graph", "0"]),
+                                     problem)
+    assert default == mb.problem_key(mb.parse_args(["--queries", "10", "--workers", "2"]),
+                                     problem)
+    original = mb.GoalGraphConfig
+    monkeypatch.setattr(mb, "GoalGraphConfig",
+                        lambda **kw: replace(original(**kw), nodes=original().nodes + 1))
+    assert mb.problem_key(mb.parse_args(["--queries", "10"]), problem) != default
