@@ -15,6 +15,8 @@ folder's train.json). "quoted" names the READMEs that cite the result's file.
 Report (CI; always exit 0):  .venv/bin/python experiments/check_results.py
 Strict (exit 1 when a result is not current; ``--quoted`` only those the READMEs quote):
                              .venv/bin/python experiments/check_results.py --strict
+Portable (rewrite absolute machine paths in the results relative to the checkout):
+                             .venv/bin/python experiments/check_results.py --portable
 """
 
 from __future__ import annotations
@@ -31,12 +33,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cspace_geodesic.core.atomic_io import write_json
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.portable_paths import portable_text
 from cspace_geodesic.core.provenance import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = "experiments/results"
 READMES = ("README.md", "experiments/README.md")
+TEXT_RESULTS = (".json", ".md", ".csv", ".txt")
+"""Result files read as text (paths made portable, ``--portable``)."""
 PRODUCERS: list[tuple[str, str]] = [
     ("trials/*.json", "cspace_geodesic/evaluation/ablation.py"),
     ("quantity_*", "experiments/ablation_quantity.py"),
@@ -473,6 +478,22 @@ def mark(reports: list[Report]) -> int:
     return n
 
 
+def make_portable(files: list[str]) -> int:
+    """Rewrite the absolute paths in these result files (text: .json, .md, .csv, .txt)
+    relative to the checkout (core/portable_paths.py); the number of files changed."""
+    n = 0
+    for rel in files:
+        path = ROOT / rel
+        if path.suffix not in TEXT_RESULTS or not path.is_file():
+            continue
+        text = path.read_text()
+        new = portable_text(text)
+        if new != text:
+            write_atomic(path, lambda tmp, new=new: tmp.write_text(new))
+            n += 1
+    return n
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--strict", action="store_true",
@@ -481,6 +502,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="with --strict: only the results the READMEs quote count")
     p.add_argument("--mark", action="store_true",
                    help="write the last commit into JSON results without provenance")
+    p.add_argument("--portable", action="store_true",
+                   help="rewrite absolute paths in the results relative to the checkout")
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
     p.add_argument("--only", default=None, metavar="GLOB",
                    help="only results matching GLOB (relative to experiments/results)")
@@ -492,6 +515,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     files = sorted(t for t in tracked if not args.only
                    or fnmatch.fnmatch(t[len(RESULTS) + 1:], args.only))
+    if args.portable:
+        print(f"made {make_portable(files)} result files portable (no absolute paths)")
     readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
     reports = [check(f, tracked, readme_text) for f in files]
     if args.mark:

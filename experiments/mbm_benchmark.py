@@ -477,9 +477,9 @@ def main(argv: list[str] | None = None) -> None:
         else:
             print(f"[mbm] {problem['name']}: {row['status']}: {row['message']}", flush=True)
         if (args.screenshots and row["status"] == "ok" and problem["scenario"] not in shots
-                and Path(row["field"]).is_dir()):
+                and (ROOT / row["field"]).is_dir()):
             shots.add(problem["scenario"])
-            screenshot(Path(row["field"]), ROOT / "docs" / "images"
+            screenshot(ROOT / row["field"], ROOT / "docs" / "images"
                        / f"mbm_{problem['scenario']}.png")
     rows = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
     summary = summarise(rows)

@@ -7,13 +7,12 @@ import shutil
 import sys
 from pathlib import Path
 
-import pytest
+from shared_problems import SHARED_MBM, needs_shared_mbm
 
 REPO = Path(__file__).resolve().parents[2]
-SHARED = REPO.parent / "shared" / "mbm" / "panda" / "box_panda"
+SHARED = SHARED_MBM / "box_panda"
 
-pytestmark = pytest.mark.skipif(not (SHARED / "scene0001.yaml").is_file(),
-                                reason="the shared MBM problems are not beside the checkout")
+pytestmark = needs_shared_mbm
 
 
 def _benchmark():

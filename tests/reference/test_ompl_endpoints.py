@@ -5,18 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
+from shared_problems import SHARED_MBM, needs_shared_mbm
 
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
 REPO = Path(__file__).resolve().parents[2]
-PROBLEM = REPO.parent / "shared" / "mbm" / "panda" / "table_pick_panda"
+PROBLEM = SHARED_MBM / "table_pick_panda"
 
 
-@pytest.mark.skipif(not (PROBLEM / "scene0001.yaml").is_file(),
-                    reason="the shared MBM problems are not beside the checkout")
+@needs_shared_mbm
 def test_aorrtc_zero_length_path_is_not_exact(tmp_path):
     """AORRTC answers this query (seed 0) with a two-state path at the goal, length 0, which
     OMPL calls exact; it is a failure, not a solution."""

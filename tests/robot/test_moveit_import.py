@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
+from shared_problems import SHARED_MBM, needs_shared_mbm
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.arm import Robot
@@ -18,9 +19,9 @@ from cspace_geodesic.robot.moveit_request import MotionRequest, load_moveit_requ
 from cspace_geodesic.robot.moveit_scene import load_moveit_scene
 
 REPO = Path(__file__).resolve().parents[2]
-MBM = Path("/work/shared/mbm/panda")
+MBM = SHARED_MBM
 MBM_SCENES = sorted(MBM.glob("*/scene*.yaml"))
-needs_mbm = pytest.mark.skipif(not MBM_SCENES, reason="no shared MotionBenchMaker problems")
+needs_mbm = needs_shared_mbm
 S = math.sqrt(0.5)
 C = math.sqrt(3) / 2
 

@@ -1,0 +1,43 @@
+"""Results written without machine paths (core/portable_paths.py), and none committed."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+from cspace_geodesic.core.portable_paths import portable, portable_text
+from cspace_geodesic.core.provenance import stamped
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_paths_in_and_beside_the_checkout_become_relative_others_keep_their_name():
+    repo = Path("/srv/x/main")
+    assert portable_text("/srv/x/main/robots/panda.toml", repo) == "robots/panda.toml"
+    assert portable_text("/srv/x/main", repo) == "."
+    assert portable_text("/srv/x/shared/mbm/a.yaml", repo) == "../shared/mbm/a.yaml"
+    assert portable_text("/tmp/cache3/p-1.npz", repo) == "<external>/p-1.npz"
+    assert (portable_text("7 obstacles from /srv/x/shared/s.yaml; goal", repo)
+            == "7 obstacles from ../shared/s.yaml; goal")
+    for text in ("s/query", "1/3 of 300 /s", "https://github.com/a/b", "runs/mbm/x.toml",
+                 "d / ‖x − g‖", "/"):
+        assert portable_text(text, repo) == text
+    assert portable({"a": ["/tmp/q/r.json", 3, None], "/srv/x/main/k": 1.5}, repo) == {
+        "a": ["<external>/r.json", 3, None], "k": 1.5}
+
+
+def test_stamped_results_hold_no_absolute_path():
+    row = stamped({"scene": str(REPO / "robots" / "panda.toml"), "cache": "/tmp/c/d.npz"},
+                  {"out": REPO / "experiments" / "results" / "x.json"})
+    assert row["scene"] == "robots/panda.toml" and row["cache"] == "<external>/d.npz"
+    assert row["provenance"]["config"]["out"] == "experiments/results/x.json"
+
+
+def test_no_committed_result_holds_an_absolute_path():
+    """Every tracked text file under experiments/results is already portable (else
+    `experiments/check_results.py --portable` rewrites it)."""
+    files = subprocess.run(["git", "ls-files", "experiments/results"], cwd=REPO, check=True,
+                           capture_output=True, text=True).stdout.split()
+    leaks = [f for f in files if Path(f).suffix in (".json", ".md", ".csv", ".txt")
+             and portable_text((REPO / f).read_text()) != (REPO / f).read_text()]
+    assert files and not leaks, leaks
