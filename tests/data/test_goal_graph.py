@@ -113,3 +113,39 @@ def test_a_field_trained_on_the_labels_follows_the_detour():
         assert np.isfinite(result.final_loss)
         errors.append(np.median(np.abs(field.distance(graph.nodes[blocked]) - exact[blocked])))
     assert errors[1] < 0.75 * errors[0]
+
+
+def test_descents_blocked_by_a_wall_before_the_goal_succeed_only_with_the_labels():
+    """A square with a wall between the goal and the upper half: descents of the learned
+    field from graph nodes above the wall (their straight way in is blocked) reach the goal
+    only when the graph's labels are in the data (measured, 80 starts, 1000 iterations, data
+    weight 10: 0 without, 13 with; the rest still cut the wall's corners). Fails if the labels
+    are dropped or carry no detour."""
+    from shapely.geometry import Polygon, box
+
+    from cspace_geodesic.data.dataset import Dataset, sample_dataset
+    from cspace_geodesic.data.sources import FixedData
+    from cspace_geodesic.domains.polygon import PolygonDomain
+    from cspace_geodesic.field.config import TrainConfig
+    from cspace_geodesic.planning.batch import plan_batch
+    from cspace_geodesic.training.trainer import train_field
+
+    shape = box(-1, -1, 1, 1).difference(box(-0.6, -0.4, 0.6, -0.3))
+    domain = PolygonDomain(Polygon(shape.exterior.coords, [h.coords for h in shape.interiors]),
+                           "wall")
+    goal = np.array([0.0, -0.6])
+    graph = goal_graph(domain, goal, GoalGraphConfig(nodes=800, radius=3.0, neighbours=8),
+                       progress=False)
+    reference = ExactPolygonReference(domain, goal)
+    few = sample_dataset(domain, reference, 10, np.random.default_rng(3))
+    starts = graph.nodes[np.isfinite(graph.label) & ~graph.visible & (graph.nodes[:, 1] > 0.2)]
+    starts = starts[:80]
+    assert len(starts) == 80
+    config = TrainConfig(min_iterations=1000, max_iterations=1000, width=64, layers=3,
+                         batch_interior=64, batch_boundary=64, batch_data=128,
+                         weight_data=10.0, convergence="paper")
+    reached = []
+    for data in (few, Dataset.concatenate([few, graph.dataset()], 2)):
+        field, _ = train_field(domain, goal, FixedData(data), config, progress=False)
+        reached.append(sum(p.success for p in plan_batch(field, starts)))
+    assert reached[0] <= 3 and reached[1] >= 8, reached
