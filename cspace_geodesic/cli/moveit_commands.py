@@ -11,11 +11,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.toml_fields import read_toml
-from cspace_geodesic.core.toml_writer import toml_dumps
 from cspace_geodesic.robot.description import (
     RobotDescription,
     load_robot_description,
@@ -80,7 +80,8 @@ def command_import_moveit(args: argparse.Namespace) -> None:
         header = "\n".join([f"Written by cspace-geodesic import-moveit from {args.scene}",
                             *([f"with the request {args.request}"] if args.request else []),
                             f"on the robot {args.robot}."])
-        _write(out, toml_dumps(mapping, header=header), copies)
+        _write(out, "".join(f"# {line}\n" for line in header.splitlines())
+               + tomli_w.dumps(mapping), copies)
     what = (f"start {np.round(request.start, 4).tolist()}, goal "
             f"{np.round(request.goal, 4).tolist()} from {args.request}" if request
             else f"goal {goal!r} of {args.robot}")

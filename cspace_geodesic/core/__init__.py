@@ -9,6 +9,6 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "write_atomic": "atomic_io", "write_json": "atomic_io", "file_lock": "atomic_io",
     "run_parallel": "parallel", "Outcome": "parallel",
     "read_toml": "toml_fields", "read_yaml": "toml_fields",
-    "dataclass_from_mapping": "toml_fields", "toml_dumps": "toml_writer",
+    "dataclass_from_mapping": "toml_fields",
     "default_cache_dir": "cache",
 })
