@@ -37,6 +37,11 @@ def run():
 
 
 def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
+    """The planner cuts each descent where ``first_invalid_segment`` says, and, checked
+    independently of that function by a plain resolution check 16x finer than the
+    certification's (no proof): every kept segment is free, and a descent the fine check
+    finds a collision in is cut at or before that segment (the proof may refuse earlier, never
+    later). Fails if the cut is made after the first refused segment or not made at all."""
     field, domain = run.field, run.field.domain
     config = DescentConfig(step=0.4, min_step=0.2)  # long steps: some land in the obstacles
     starts = domain.sample_interior(24, np.random.default_rng(5))
@@ -44,6 +49,13 @@ def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
     expected = [first_invalid_segment(domain, p, config.certify_subdivision,
                                       config.certify_proof) for p in uncut]
     assert any(e is None for e in expected) and any(e is not None for e in expected)
+    fine = CSpaceDomain(domain.robot, resolution=domain.resolution / config.certify_subdivision
+                        / 16)
+    hits = [np.flatnonzero(~fine.segment_valid(p[:-1], p[1:])) for p in uncut]
+    assert sum(len(h) > 0 for h in hits) >= 3  # the fine check sees collisions too
+    for path, bad, hit in zip(uncut, expected, hits, strict=True):
+        if len(hit):
+            assert bad is not None and bad <= hit[0]
     planner = NeuralPlanner(field, config)
     sequential = [planner.plan(s) for s in starts]
     batched = planner.plan_batch(starts)
@@ -55,6 +67,7 @@ def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
                 assert r.failure == Failure.COLLISION and len(r.path) == bad + 1
             assert first_invalid_segment(domain, r.path, config.certify_subdivision,
                                          config.certify_proof) is None
+            assert fine.segment_valid(r.path[:-1], r.path[1:]).all()
 
 
 def test_descent_and_repair_ask_the_domain_for_its_proof(run):

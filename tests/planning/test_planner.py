@@ -58,7 +58,10 @@ def test_plans_succeed_and_every_segment_is_certified():
         assert r.failure is None and not r.repaired
     for r, s in results:
         np.testing.assert_allclose(r.path[0], s)
+        assert r.success == (r.failure is None)
         assert r.success or isinstance(r.failure, Failure)
+        if not r.success:  # a failure ends away from the goal (else it would be a success)
+            assert np.linalg.norm(r.path[-1] - field.goal) > planner.config.goal_tolerance
         assert first_invalid_segment(domain, r.path, sub, prove=True) is None, r.failure
         assert fine.segment_valid(r.path[:-1], r.path[1:]).all(), r.failure
 

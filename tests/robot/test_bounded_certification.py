@@ -155,8 +155,25 @@ position = [3.1, 0.0, 0.0]
 
 
 def test_cylinder_pairs_get_the_wider_margin() -> None:
-    assert robot_domain("planar2").robot.collision.pair_has_cylinder().any()  # its posts
+    """A planar2 configuration whose closest pair is link 2 against a post (a cylinder) at
+    0.5 mm, every other pair over 1 cm away (found by bisecting from a free configuration
+    toward a contact): the proof refuses a segment there with the default margins (1 mm for
+    cylinder pairs) and proves it with the cylinder margin at the plain 0.1 mm, so the wider
+    margin is applied, to that pair only. Fails if ``pair_margin`` ignores the cylinders."""
+    collision = robot_domain("planar2").robot.collision
+    cylinder = collision.pair_has_cylinder()
+    assert cylinder.any()  # its posts
     assert not robot_domain("panda").robot.collision.pair_has_cylinder().any()  # meshes, boxes
+    q = np.array([[-1.3614298491266532, -0.5358162362010186]])
+    n_pair = len(cylinder)
+    d = collision.pair_distances(q, np.zeros(n_pair, dtype=int), np.arange(n_pair))
+    closest = np.argmin(d)
+    assert cylinder[closest] and 4e-4 < d[closest] < 6e-4
+    assert np.delete(d, closest).min() > 0.01
+    b = q + 1e-9
+    assert not prove_segments_free(collision, q, b).free[0]
+    assert prove_segments_free(collision, q, b, cylinder_margin=1e-4).free[0]
+    assert not prove_segments_free(collision, q, b, margin=6e-4, cylinder_margin=0.0).free[0]
 
 
 def test_a_link_origin_is_refused(tmp_path) -> None:
