@@ -43,6 +43,19 @@ def test_smoke_sweep_script_writes_results_and_resumes(tmp_path):
     assert all(r["status"] == "ok" and r["train"]["iterations"] == 20 for r in records)
     for name in ("quantity_faithful.md", "quantity_faithful.json", "quantity_faithful.png"):
         assert (tmp_path / name).is_file()
+    # the table is the trials' statistics, recomputed here from the trial records: population
+    # mean, std, min, max per metric in the cell of their domain and data size, and the
+    # markdown prints them (fails if a trial is dropped, a cell mixed up or a number misprinted)
+    table = json.loads((tmp_path / "quantity_faithful.json").read_text())["cells"]
+    cell = table[f"{records[0]['trial']['domain']}/{records[0]['trial']['data_size']}"]
+    md = (tmp_path / "quantity_faithful.md").read_text()
+    for metric in ("e_distance", "e_gradient", "e_boundary"):
+        values = np.array([r["metrics"][metric] for r in records])
+        assert cell[metric]["n"] == 2
+        np.testing.assert_allclose([cell[metric][k] for k in ("mean", "std", "min", "max")],
+                                   [values.mean(), values.std(), values.min(), values.max()])
+        assert f"**ours** {values.mean():.3g} ± {values.std():.3g}" in md
+    assert sum(c["e_distance"]["n"] for c in table.values()) == 2  # no other cell has trials
     stamps = [p.stat().st_mtime_ns for p in trials]
     second = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stderr

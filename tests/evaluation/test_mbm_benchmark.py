@@ -54,6 +54,15 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     table = (out / "summary.md").read_text()
     assert "| box | 2 (1) |" in table and "box-0002 (infeasible)" in table
     assert (out / "success.png").stat().st_size > 0
+    # the summary's rates are the rows' outcomes, counted here independently
+    box = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())["scenarios"]
+           }["box"]
+    random = ok["queries"][1:]
+    assert (box["problems"], box["fields"], box["random_queries"]) == (2, 1, 2)
+    assert box["raw"] == sum(q["raw"]["ok"] for q in random) / 2
+    assert box["rrtconnect"] == sum(bool(q["rrtconnect"]["ok"] and q["rrtconnect"]["length"])
+                                    for q in random) / 2
+    assert box["request_raw"] == int(ok["queries"][0]["raw"]["ok"])
     # resumable: a second run reuses both rows (same keys), nothing is trained again
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
     _benchmark().main(argv)
