@@ -53,7 +53,7 @@ def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
                         / 16)
     hits = [np.flatnonzero(~fine.segment_valid(p[:-1], p[1:])) for p in uncut]
     assert sum(len(h) > 0 for h in hits) >= 3  # the fine check sees collisions too
-    for path, bad, hit in zip(uncut, expected, hits, strict=True):
+    for bad, hit in zip(expected, hits, strict=True):
         if len(hit):
             assert bad is not None and bad <= hit[0]
     planner = NeuralPlanner(field, config)
