@@ -102,6 +102,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--goal-graph", type=int, default=None, metavar="NODES",
                    help="train with --goal-graph NODES (dense near-goal labels; 0: none; "
                         "default: train's)")
+    p.add_argument("--graph-space-nodes", type=int, default=None, metavar="N",
+                   help="the goal graph with N more nodes uniform in the whole free space "
+                        "(GoalGraphConfig.space_nodes; default: train's, none)")
     p.add_argument("--refine-rounds", type=int, default=None, metavar="K",
                    help="train with --refine-rounds K (refinement from failures; train's "
                         "default: none)")
@@ -162,6 +165,9 @@ def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConf
     if args.goal_graph is not None:
         config = replace(config, goal_graph=None if args.goal_graph == 0 else replace(
             config.goal_graph or GoalGraphConfig(seed=args.seed), nodes=args.goal_graph))
+    if args.graph_space_nodes is not None and config.goal_graph is not None:
+        config = replace(config, goal_graph=replace(config.goal_graph,
+                                                    space_nodes=args.graph_space_nodes))
     if config.shell is not None and (args.paths is not None or args.roadmap_nodes is not None):
         config = replace(config, shell=replace(config.shell, roadmap=roadmap,
                                                paths=config.shell.paths if args.paths is None
@@ -429,7 +435,7 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
-KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph"}
+KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph", "graph_space_nodes"}
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
 

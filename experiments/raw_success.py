@@ -163,6 +163,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="'graph' lever: radius of the goal graph's ball (rad)")
     p.add_argument("--graph-spread", choices=("volume", "radius"), default=GoalGraphConfig().spread,
                    help="'graph' lever: nodes uniform in the ball's volume or in the radius")
+    p.add_argument("--graph-space-nodes", type=int, default=GoalGraphConfig().space_nodes,
+                   help="'graph' lever: more nodes uniform in the whole free space")
     p.add_argument("--refine-rounds", type=int, default=3,
                    help="'refine' lever: rounds of data from failed starts + fine-tuning")
     p.add_argument("--refine-starts", type=int, default=100,
@@ -216,7 +218,8 @@ def lever_configs(args: argparse.Namespace, lever: str
     if parts & {"graph", "rawgraph"}:
         config = replace(config, goal_graph=GoalGraphConfig(
             nodes=args.graph_nodes, radius=args.graph_radius, seed=args.train_seed,
-            shortcut="rawgraph" not in parts, spread=args.graph_spread))
+            shortcut="rawgraph" not in parts, spread=args.graph_spread,
+            space_nodes=args.graph_space_nodes))
     train = ROBOT_TRAIN_CONFIG.replace(seed=args.train_seed, min_iterations=args.iterations,
                         max_iterations=args.iterations, weight_soner=100.0,
                         weight_data=args.data_weight if "dataweight" in parts else 1.0,

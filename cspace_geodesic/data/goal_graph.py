@@ -1,7 +1,7 @@
 """Dense distance labels near the goal from a checked graph, made near-geodesic by shortcuts.
 
-Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it;
-each node is joined to its ``neighbours`` nearest, every edge checked at the Domain's
+Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it
+(and, with ``space_nodes``, more uniform in the whole domain); each node is joined to its ``neighbours`` nearest, every edge checked at the Domain's
 resolution (``checked_segments``, one batched call), and one Dijkstra from the goal gives the
 graph distance D. Graph distances are upper bounds of the geodesic, 1.1–1.2× it on the panda
 (zig-zags through the nodes), which a field with ‖∇d‖ = 1 cannot follow; so each node's label
@@ -46,13 +46,16 @@ class GoalGraphConfig:
     """How the nodes fill the ball: 'volume' (uniform in it: in many joints nearly all near the
     rim) or 'radius' (the distance to the goal uniform in [0, radius]: as many nodes per
     radial shell, so the final approach has nodes too)."""
+    space_nodes: int = 0
+    """More free nodes uniform in the whole domain, in the same graph (0: none): labels for
+    starts far from the goal, outside the ball."""
     seed: int = 0
     """Seed of the nodes."""
 
     def __post_init__(self) -> None:
-        if self.nodes < 1 or self.neighbours < 1:
-            raise InputError(f"goal graph: nodes and neighbours must be >= 1, got "
-                             f"{self.nodes}, {self.neighbours}")
+        if self.nodes < 1 or self.neighbours < 1 or self.space_nodes < 0:
+            raise InputError(f"goal graph: nodes and neighbours must be >= 1 and space_nodes "
+                             f">= 0, got {self.nodes}, {self.neighbours}, {self.space_nodes}")
         if not self.radius > 0:
             raise InputError(f"goal graph: radius must be > 0, got {self.radius}")
         if self.spread not in ("volume", "radius"):
@@ -101,9 +104,11 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     goal = np.asarray(goal, dtype=np.float64)
     bar = tqdm(total=4, desc="goal graph", unit="stage", disable=not progress, leave=False)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
-    nodes = np.concatenate([goal[None], sample_goal_ball(domain, goal, config.radius,
-                                                         config.nodes, rng,
-                                                         spread=config.spread)])
+    parts = [goal[None], sample_goal_ball(domain, goal, config.radius, config.nodes, rng,
+                                          spread=config.spread)]
+    if config.space_nodes:
+        parts.append(domain.sample_interior(config.space_nodes, rng))
+    nodes = np.concatenate(parts)
     bar.update()
     n = len(nodes)
     k = min(config.neighbours + 1, n)

@@ -1,6 +1,8 @@
 """Dense near-goal labels from a checked graph: upper bounds of the geodesic, made
 near-geodesic by the shortcuts, distance-only tuples the data loss trains on."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -78,8 +80,28 @@ def test_ball_sampling_and_bad_configs():
         GoalGraphConfig(radius=0.0)
     with pytest.raises(InputError, match="nodes and neighbours"):
         GoalGraphConfig(nodes=0)
+    with pytest.raises(InputError, match="space_nodes"):
+        GoalGraphConfig(space_nodes=-1)
     with pytest.raises(InputError, match="free configurations within 0.1 rad"):
         sample_goal_ball(domain, np.array([5.0, 5.0]), 0.1, 10, rng)
+
+
+def test_space_nodes_label_the_whole_domain_beyond_the_ball():
+    """With ``space_nodes`` the graph also holds free nodes uniform in the whole domain, in
+    the same graph: labelled far outside the ball, still upper bounds of the geodesic within
+    the graph's zig-zag (ratio to the exact distance >= 1, median under 1.1)."""
+    domain = load_domain("non_simply_connected")
+    config = GoalGraphConfig(nodes=300, radius=0.3, neighbours=8, space_nodes=1200)
+    graph = goal_graph(domain, GOAL, config)
+    assert len(graph.nodes) == 1501 and domain.contains(graph.nodes).all()
+    far = np.linalg.norm(graph.nodes - GOAL, axis=1) > 0.3
+    assert far.sum() > 1000 and np.isfinite(graph.label[far]).mean() > 0.95
+    exact = ExactPolygonReference(domain, GOAL)(graph.nodes[far])[0]
+    ratio = graph.label[far] / exact
+    ratio = ratio[np.isfinite(ratio)]
+    assert ratio.min() >= 1 - 1e-6 and np.median(ratio) < 1.1
+    np.testing.assert_array_equal(goal_graph(domain, GOAL, replace(config, space_nodes=0)).nodes,
+                                  graph.nodes[:301])
 
 
 def test_a_field_trained_on_the_labels_follows_the_detour():
