@@ -1,8 +1,9 @@
 """Dense distance labels near the goal from a checked graph, made near-geodesic by shortcuts.
 
 Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it
-(and, with ``space_nodes``, more uniform in the whole domain); each node is joined to its ``neighbours`` nearest, every edge checked at the Domain's
-resolution (``checked_segments``, one batched call), and one Dijkstra from the goal gives the
+(and, with ``space_nodes``, more uniform in the whole domain); each node is joined to its
+``neighbours`` nearest, every edge checked at the Domain's resolution (``checked_segments``,
+one batched call), and one Dijkstra from the goal gives the
 graph distance D. Graph distances are upper bounds of the geodesic, 1.1–1.2× it on the panda
 (zig-zags through the nodes), which a field with ‖∇d‖ = 1 cannot follow; so each node's label
 is shortened along its shortest-path tree: d(x) = min over ancestors a of x that x sees (a
