@@ -15,6 +15,9 @@ folder's train.json). "quoted" names the READMEs that cite the result's file.
 Report (CI; always exit 0):  .venv/bin/python experiments/check_results.py
 Strict (exit 1 when a result is not current; ``--quoted`` only those the READMEs quote):
                              .venv/bin/python experiments/check_results.py --strict
+Headline (exit 1 when a result a README's headline table quotes is not current; a table is
+marked headline by ``<!-- headline: experiments/results/PATH ... -->`` just above it):
+                             .venv/bin/python experiments/check_results.py --headline
 Portable (rewrite absolute machine paths in the results relative to the checkout):
                              .venv/bin/python experiments/check_results.py --portable
 """
@@ -478,6 +481,31 @@ def mark(reports: list[Report]) -> int:
     return n
 
 
+HEADLINE = re.compile(r"<!--\s*headline:\s*(.*?)\s*-->", re.S)
+"""A README's mark of a headline table: ``<!-- headline: experiments/results/A.md B.json -->``
+just above it, naming the results the table quotes (``{a,b}`` alternatives allowed)."""
+
+
+def headline_results(text: str) -> list[str]:
+    """The result files (paths from the checkout's root) that ``text``'s headline marks name."""
+    return [path for mark in HEADLINE.findall(text) for token in mark.split()
+            for path in expand(token)]
+
+
+def headline_failures(reports: dict[str, Report], readme_text: dict[str, str]) -> list[str]:
+    """One line per result a headline table quotes that is not current (or not a committed
+    result): what the README marks and why it fails."""
+    out = []
+    for name, text in readme_text.items():
+        for path in headline_results(text):
+            r = reports.get(path)
+            if r is None:
+                out.append(f"{name}: headline result {path} is not a committed result")
+            elif r.status != "current":
+                out.append(f"{name}: headline result {path} is {r.status}: {r.reason}")
+    return out
+
+
 def make_portable(files: list[str]) -> int:
     """Rewrite the absolute paths in these result files (text: .json, .md, .csv, .txt)
     relative to the checkout (core/portable_paths.py); the number of files changed."""
@@ -502,6 +530,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="with --strict: only the results the READMEs quote count")
     p.add_argument("--mark", action="store_true",
                    help="write the last commit into JSON results without provenance")
+    p.add_argument("--headline", action="store_true",
+                   help="exit 1 when a result a README's headline table quotes (marked "
+                        "<!-- headline: PATHS -->) is not current")
     p.add_argument("--portable", action="store_true",
                    help="rewrite absolute paths in the results relative to the checkout")
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
@@ -537,6 +568,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(reports)} results: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
           + f"; quoted by the READMEs and not current: {len(bad_quoted)}",
           file=sys.stderr if args.json else sys.stdout)
+    if args.headline:
+        failures = headline_failures({r.path: r for r in reports}, readme_text)
+        for line in failures:
+            print(line)
+        n_marked = sum(len(headline_results(t)) for t in readme_text.values())
+        print(f"headline results: {n_marked} marked, {len(failures)} not current")
+        if failures:
+            return 1
     if args.strict:
         failing = bad_quoted if args.quoted else [r for r in reports if r.status != "current"]
         return 1 if failing else 0

@@ -134,3 +134,27 @@ def test_report_mode_lists_every_committed_result() -> None:
     tracked = git(REPO, "ls-files", "experiments/results").splitlines()
     assert len(listed) == len(tracked) + 1
     assert listed[-1].startswith(f"{len(tracked)} results: ")
+
+
+def test_headline_mode_fails_on_a_stale_or_missing_headline_result(checkout, capsys) -> None:
+    """``--headline``: exit 0 while the results a README's headline marks name are current;
+    exit 1, naming the result and why, once code they depend on changed or a mark names a
+    file that is not a committed result."""
+    readme = checkout / "README.md"
+    readme.write_text("# x\n\n<!-- headline: experiments/results/r.json -->\n| a |\n|---|\n")
+    git(checkout, "add", "README.md")
+    commit_all(checkout, "readme")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 0
+    (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 2\n')
+    commit_all(checkout, "code")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    assert "headline result experiments/results/r.json is stale" in capsys.readouterr().out
+    readme.write_text("<!-- headline: experiments/results/{gone,r}.json -->\n")
+    assert check_results.headline_results(readme.read_text()) == [
+        "experiments/results/gone.json", "experiments/results/r.json"]
+    commit_all(checkout, "missing")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    assert "gone.json is not a committed result" in capsys.readouterr().out
