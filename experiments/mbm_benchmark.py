@@ -102,6 +102,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--goal-graph", type=int, default=None, metavar="NODES",
                    help="train with --goal-graph NODES (dense near-goal labels; 0: none; "
                         "default: train's)")
+    p.add_argument("--convergence", choices=("paper", "fit"), default=None,
+                   help="train's stopping rule (default: train's for robots, the paper's; "
+                        "'fit': the fit rule of docs/convergence.md)")
     p.add_argument("--graph-space-nodes", type=int, default=None, metavar="N",
                    help="the goal graph with N more nodes uniform in the whole free space "
                         "(GoalGraphConfig.space_nodes; default: train's, none)")
@@ -228,6 +231,8 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
     domain = CSpaceDomain.from_toml(toml)
     config = data_config(args, domain)
     train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed)
+    if args.convergence is not None:
+        train = train.replace(convergence=args.convergence)
     if args.iterations is not None:
         train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
     try:
@@ -435,7 +440,7 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
-KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph", "graph_space_nodes"}
+KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph", "graph_space_nodes", "convergence"}
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
 
