@@ -19,6 +19,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any, TypeVar
 
+from cspace_geodesic.core.portable_paths import is_result_path, portable
+
 T = TypeVar("T")
 
 
@@ -68,7 +70,11 @@ def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> None:
 
 
 def write_json(path: str | Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON, atomically."""
+    """Write ``obj`` as indented JSON, atomically. Into the checkout's experiments/results
+    (committed results) its absolute paths are written portable (core/portable_paths.py);
+    anywhere else (a user's run folder) as they are, so its re-run commands keep working."""
+    if is_result_path(path):
+        obj = portable(obj)
     text = json.dumps(obj, indent=2, sort_keys=False) + "\n"
     write_atomic(path, lambda tmp: tmp.write_text(text))
 

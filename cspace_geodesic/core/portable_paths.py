@@ -1,7 +1,8 @@
 """Results that do not leak the machine they were made on: absolute paths written relative.
 
-Every results JSON passes through ``portable`` (``provenance.stamped`` applies it): a path inside
-the checkout becomes relative to it (``robots/panda.toml``), one beside it relative too
+Every JSON written into the checkout's experiments/results passes through ``portable``
+(``atomic_io.write_json`` applies it; a user's run folders elsewhere keep their paths): a path
+inside the checkout becomes relative to it (``robots/panda.toml``), one beside it relative too
 (``../shared/mbm/...``: the shared folder sits next to every checkout), and any other absolute
 path (a temporary cache, a home folder) keeps only its file name behind ``<external>/``. Paths
 inside longer strings (messages, commands) are rewritten the same way. Scripts run from the
@@ -24,6 +25,14 @@ colon or another slash (so not 's/query', '1/3' or a URL), then two or more comp
 not the unit in '300 /s')."""
 
 EXTERNAL = "<external>"
+
+RESULTS = REPO / "experiments" / "results"
+"""The committed results, whose JSON files are written portable."""
+
+
+def is_result_path(path: str | Path, results: Path | None = None) -> bool:
+    """Whether ``path`` lies in the committed results folder (default ``RESULTS``)."""
+    return Path(os.path.abspath(path)).is_relative_to(results or RESULTS)
 
 
 def portable_path(path: str, repo: Path = REPO) -> str:

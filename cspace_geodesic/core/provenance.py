@@ -20,8 +20,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cspace_geodesic.core.portable_paths import portable
-
 REPO = Path(__file__).resolve().parents[2]
 """The checkout the package runs from (where ``git`` is asked)."""
 MAX_DIRTY_FILES = 50
@@ -114,6 +112,6 @@ def provenance(config: Any = None, command: list[str] | None = None) -> dict[str
 
 def stamped(result: dict[str, Any], config: Any = None) -> dict[str, Any]:
     """``result`` with its ``"provenance"`` block (the form every results JSON is written in);
-    a dict of argparse arguments, a dataclass or any JSON-able value as ``config``; absolute
-    paths written relative to the checkout (``portable_paths.portable``)."""
-    return portable({**result, "provenance": provenance(config)})
+    a dict of argparse arguments, a dataclass or any JSON-able value as ``config``. Written
+    into experiments/results, its absolute paths become portable (``atomic_io.write_json``)."""
+    return {**result, "provenance": provenance(config)}

@@ -26,11 +26,25 @@ def test_paths_in_and_beside_the_checkout_become_relative_others_keep_their_name
         "a": ["<external>/r.json", 3, None], "k": 1.5}
 
 
-def test_stamped_results_hold_no_absolute_path():
+def test_results_written_into_the_results_folder_hold_no_absolute_path(tmp_path,
+                                                                      monkeypatch):
+    """write_json makes a stamped result portable inside experiments/results only; a user's
+    folder elsewhere keeps its absolute paths (its re-run command must still work)."""
+    import json
+
+    from cspace_geodesic.core import portable_paths
+    from cspace_geodesic.core.atomic_io import write_json
+
+    monkeypatch.setattr(portable_paths, "RESULTS", tmp_path / "results")
     row = stamped({"scene": str(REPO / "robots" / "panda.toml"), "cache": "/tmp/c/d.npz"},
                   {"out": REPO / "experiments" / "results" / "x.json"})
-    assert row["scene"] == "robots/panda.toml" and row["cache"] == "<external>/d.npz"
-    assert row["provenance"]["config"]["out"] == "experiments/results/x.json"
+    write_json(tmp_path / "results" / "r.json", row)
+    back = json.loads((tmp_path / "results" / "r.json").read_text())
+    assert back["scene"] == "robots/panda.toml" and back["cache"] == "<external>/d.npz"
+    assert back["provenance"]["config"]["out"] == "experiments/results/x.json"
+    write_json(tmp_path / "mine" / "r.json", row)
+    mine = json.loads((tmp_path / "mine" / "r.json").read_text())
+    assert mine["scene"] == str(REPO / "robots" / "panda.toml") and mine["cache"] == "/tmp/c/d.npz"
 
 
 def test_no_committed_result_holds_an_absolute_path():
