@@ -37,14 +37,12 @@ from pathlib import Path
 from typing import Any
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.portable_paths import portable_text
+from cspace_geodesic.core.portable_paths import TEXT_SUFFIXES, portable_text
 from cspace_geodesic.core.provenance import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = "experiments/results"
 READMES = ("README.md", "experiments/README.md")
-TEXT_RESULTS = (".json", ".md", ".csv", ".txt")
-"""Result files read as text (paths made portable, ``--portable``)."""
 PRODUCERS: list[tuple[str, str]] = [
     ("trials/*.json", "cspace_geodesic/evaluation/ablation.py"),
     ("quantity_*", "experiments/ablation_quantity.py"),
@@ -507,12 +505,12 @@ def headline_failures(reports: dict[str, Report], readme_text: dict[str, str]) -
 
 
 def make_portable(files: list[str]) -> int:
-    """Rewrite the absolute paths in these result files (text: .json, .md, .csv, .txt)
+    """Rewrite the absolute paths in these result files (the text ones, ``TEXT_SUFFIXES``)
     relative to the checkout (core/portable_paths.py); the number of files changed."""
     n = 0
     for rel in files:
         path = ROOT / rel
-        if path.suffix not in TEXT_RESULTS or not path.is_file():
+        if path.suffix not in TEXT_SUFFIXES or not path.is_file():
             continue
         text = path.read_text()
         new = portable_text(text)

@@ -16,8 +16,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[2]
-"""The checkout; paths inside it and inside its parent folder are written relative to it."""
+from cspace_geodesic.core.provenance import REPO
 
 ABSOLUTE_PATH = re.compile(r"(?<![\w.:/~\\-])/(?:[\w.+@-]+/)+[\w.+@-]+/?")
 """An absolute POSIX path inside a string: a '/' that does not follow a word, a dot, a
@@ -25,6 +24,9 @@ colon or another slash (so not 's/query', '1/3' or a URL), then two or more comp
 not the unit in '300 /s')."""
 
 EXTERNAL = "<external>"
+
+TEXT_SUFFIXES = (".json", ".md", ".csv", ".txt")
+"""Result files read as text, whose paths are checked and rewritten."""
 
 RESULTS = REPO / "experiments" / "results"
 """The committed results, whose JSON files are written portable."""

@@ -3,15 +3,15 @@
 Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it
 (and, with ``space_nodes``, more uniform in the whole domain); each node is joined to its
 ``neighbours`` nearest, every edge checked at the Domain's resolution (``checked_segments``,
-one batched call), and one Dijkstra from the goal gives the
-graph distance D. Graph distances are upper bounds of the geodesic, 1.1–1.2× it on the panda
-(zig-zags through the nodes), which a field with ‖∇d‖ = 1 cannot follow; so each node's label
-is shortened along its shortest-path tree: d(x) = min over ancestors a of x that x sees (a
-free straight segment) of ‖x − a‖ + d(a), the ancestors tried at tree depths 1, 2, 4, 8, …
-above x and the goal itself, in order of depth (an ancestor's label is final before its
-descendants'). The labels are distance-only data tuples (gradient NaN: ``data_loss`` skips
-their gradient term): the predecessor directions are too noisy to be gradient labels
-(issue 26: neighbouring nodes' directions differ by a median 45°).
+one batched call), and one Dijkstra from the goal gives the graph distance D. Graph distances
+are upper bounds of the geodesic, 1.1–1.2× it on the panda (zig-zags through the nodes), which
+a field with ‖∇d‖ = 1 cannot follow; so each node's label is shortened along its shortest-path
+tree: d(x) = min over ancestors a of x that x sees (a free straight segment) of ‖x − a‖ + d(a),
+the ancestors tried at tree depths 1, 2, 4, 8, … above x and the goal itself, in order of depth
+(an ancestor's label is final before its descendants'). The labels are distance-only data
+tuples (gradient NaN: ``data_loss`` skips their gradient term): the predecessor directions are
+too noisy to be gradient labels (issue 26: neighbouring nodes' directions differ by a median
+45°).
 """
 
 from __future__ import annotations

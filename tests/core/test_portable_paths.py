@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-from cspace_geodesic.core.portable_paths import portable, portable_text
+from cspace_geodesic.core.portable_paths import TEXT_SUFFIXES, portable, portable_text
 from cspace_geodesic.core.provenance import stamped
 
 REPO = Path(__file__).resolve().parents[2]
@@ -52,6 +52,6 @@ def test_no_committed_result_holds_an_absolute_path():
     `experiments/check_results.py --portable` rewrites it)."""
     files = subprocess.run(["git", "ls-files", "experiments/results"], cwd=REPO, check=True,
                            capture_output=True, text=True).stdout.split()
-    leaks = [f for f in files if Path(f).suffix in (".json", ".md", ".csv", ".txt")
+    leaks = [f for f in files if Path(f).suffix in TEXT_SUFFIXES
              and portable_text((REPO / f).read_text()) != (REPO / f).read_text()]
     assert files and not leaks, leaks

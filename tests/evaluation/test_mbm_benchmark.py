@@ -69,7 +69,6 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
 
 
-
 def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
     """The key names train's default goal graph when --goal-graph is not given: a row made with
     the graph off, or under another default node count, is trained again."""
