@@ -31,7 +31,7 @@ demo: $(STAMP)
 
 # Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores.
 test: $(STAMP)
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 2 --durations=25
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -214,20 +214,51 @@ def best_ompl(q: dict) -> float | None:
     return min(lengths) if lengths else None
 
 
-def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
-    """Import, train and plan one problem; the row of its JSON."""
+def import_problem(args: argparse.Namespace, problem: dict) -> tuple[Path | None, str]:
+    """The problem's robot TOML in its work folder, written by ``import-moveit``; (None, the
+    importer's message) when the request cannot be imported (e.g. its start is in collision)."""
     work = args.work / problem["name"]
     work.mkdir(parents=True, exist_ok=True)
     toml = work / "robot.toml"
-    row: dict = {"problem": problem["name"], "scenario": problem["scenario"],
-                 "scene": str(problem["scene"]), "request": str(problem["request"]),
-                 "command": command}
     err = io.StringIO()
     with redirect_stderr(err):
         rc = cli(["import-moveit", str(problem["scene"]), "--request", str(problem["request"]),
                   "--robot", str(args.robot), "--out", str(toml), "--name", problem["name"]])
-    if rc != 0:
-        return {**row, "status": "infeasible", "message": err.getvalue().strip()}
+    return (toml, "") if rc == 0 else (None, err.getvalue().strip())
+
+
+def mplib_records(args: argparse.Namespace, domain: CSpaceDomain, starts: np.ndarray,
+                  goal: np.ndarray) -> list[dict]:
+    """mplib's RRTConnect on the starts [Q, dof], each trajectory certified by the proof:
+    [{ok (certified), found, refused, seconds}]."""
+    results = plan_with_mplib(domain, starts, goal, MplibConfig(
+        planning_time=args.connect_budget, seed=args.seed))
+    return [{"ok": r.certified, "found": r.found, "refused": r.refused, "seconds": r.seconds}
+            for r in results]
+
+
+def add_mplib(args: argparse.Namespace, problem: dict, row: dict, command: str) -> dict:
+    """A stored row with mplib's records added on its own starts (mplib does not depend on the
+    field, so the row's neural and OMPL records stay valid)."""
+    toml, message = import_problem(args, problem)
+    if toml is None:
+        raise RuntimeError(f"{problem['name']}: its row is ok but it no longer imports: {message}")
+    domain = CSpaceDomain.from_toml(toml)
+    starts = np.array([q["start"] for q in row["queries"]])
+    records = mplib_records(args, domain, starts, domain.robot.goal)
+    queries = [{**q, "mplib": m} for q, m in zip(row["queries"], records, strict=True)]
+    return {**row, "queries": queries, "mplib_command": command}
+
+
+def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
+    """Import, train and plan one problem; the row of its JSON."""
+    work = args.work / problem["name"]
+    row: dict = {"problem": problem["name"], "scenario": problem["scenario"],
+                 "scene": str(problem["scene"]), "request": str(problem["request"]),
+                 "command": command}
+    toml, message = import_problem(args, problem)
+    if toml is None:
+        return {**row, "status": "infeasible", "message": message}
     domain = CSpaceDomain.from_toml(toml)
     config = data_config(args, domain)
     train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed)
@@ -260,8 +291,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
     ao = ompl_queries(domain, starts, goal, OmplConfig(
         planner=args.ao_planner, budget=args.ao_budget, simplify=0.5,
         seed=args.seed * 7919 + 5000), args.workers, args.ray)
-    external = plan_with_mplib(domain, starts, goal, MplibConfig(
-        planning_time=args.connect_budget, seed=args.seed)) if args.mplib else None
+    external = mplib_records(args, domain, starts, goal) if args.mplib else None
     queries = []
     for k, r in enumerate(raw):
         queries.append({
@@ -275,9 +305,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
                 "length": hybrid[k].length if hybrid[k].success else None,
                 "seconds": hybrid[k].seconds},
             "rrtconnect": connect[k], "ao": ao[k],
-            "mplib": None if external is None else {
-                "ok": external[k].certified, "found": external[k].found,
-                "refused": external[k].refused, "seconds": external[k].seconds}})
+            "mplib": None if external is None else external[k]})
         queries[-1]["best_ompl"] = best_ompl(queries[-1])
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
@@ -328,6 +356,43 @@ def _pct(v: float | None) -> str:
     return f"{p:.0f}%" if abs(p - round(p)) < 1e-9 else f"{p:.1f}%"
 
 
+PLANNER_NAMES = {"raw": "neural, raw descent",
+                 "hybrid": "neural hybrid (descent + certified repair)",
+                 "rrtconnect": "OMPL RRTConnect", "ao": "OMPL AO planner",
+                 "mplib": "mplib RRTConnect"}
+"""The planners of a query record, and their names in the tables."""
+
+
+def _found(q: dict, method: str) -> bool:
+    """Whether the planner returned a path it calls a solution (before our proof): the
+    descent's and the hybrid's paths are certified as they are made, OMPL's exact ones and
+    mplib's "Success" are found, then re-certified."""
+    rec = q[method]
+    if method in ("rrtconnect", "ao"):
+        return bool(rec.get("exact", rec["ok"]))
+    if method == "mplib":
+        return bool(rec["found"])
+    return bool(rec["ok"])
+
+
+def planner_counts(qs: list[dict]) -> dict[str, dict]:
+    """Per planner over the queries that recorded it: queries, found, certified, refused (found
+    but not certified), median and 90th-percentile seconds per query (all its queries)."""
+    out = {}
+    for method in PLANNER_NAMES:
+        rs = [q for q in qs if q.get(method) is not None]
+        if not rs:
+            continue
+        found = [_found(q, method) for q in rs]
+        ok = [_ok(q, method) for q in rs]
+        seconds = [q[method]["seconds"] for q in rs if "seconds" in q[method]]
+        out[method] = {"queries": len(rs), "found": int(sum(found)), "certified": int(sum(ok)),
+                       "refused": int(sum(f and not c for f, c in zip(found, ok, strict=True))),
+                       "median_seconds": _median(seconds),
+                       "p90_seconds": float(np.percentile(seconds, 90)) if seconds else None}
+    return out
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     """Per-scenario and overall figures of the problem rows."""
     groups: dict[str, list[dict]] = {}
@@ -352,6 +417,9 @@ def summarise(rows: list[dict]) -> list[dict]:
                 bool(q.get("mplib") and q["mplib"]["ok"]) for q in request),
             "mplib_refused": sum(bool(q.get("mplib") and q["mplib"]["refused"])
                                  for q in rand + request),
+            "planners": planner_counts([  # the descent's time is the batch's, per query
+                {**q, "raw": {**q["raw"], "seconds": r["raw_seconds_per_query"]}}
+                for r in ok for q in r["queries"]]),
             "cut_goal_distance": _median([q["raw"]["cut_goal_distance"] for q in rand + request
                                       if not q["raw"]["ok"]]),
             "raw_seconds": _median([r["raw_seconds_per_query"] for r in ok]),
@@ -384,6 +452,16 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
             f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
             f"{_num(s['max_minutes'], 1)} |")
+    lines += ["", "Per planner, all queries (request and random starts): found = the planner "
+              "calls it a solution (OMPL: exact; mplib: \"Success\"), certified = found and "
+              "accepted by the proof, refused = found, not accepted; seconds per query over all "
+              "its queries (raw descent: its batch's time per query).", "",
+              "| planner | queries | found | certified | refused | certified share | median s "
+              "| p90 s |", "|---" * 8 + "|"]
+    for method, c in summary[-1]["planners"].items():
+        lines.append(f"| {PLANNER_NAMES[method]} | {c['queries']} | {c['found']} | "
+                     f"{c['certified']} | {c['refused']} | {_pct(c['certified'] / c['queries'])} | "
+                     f"{_num(c['median_seconds'], 3)} | {_num(c['p90_seconds'], 3)} |")
     if summary[-1]["mplib"] is not None:
         lines += ["", "mplib RRTConnect (C++ OMPL + FCL, its trajectories certified by the same "
                   "proof): " + "; ".join(
@@ -440,17 +518,19 @@ def screenshot(field: Path, png: Path) -> None:
     print(f"{png} ({png.stat().st_size // 1024} KB)")
 
 
-KEYED_WHEN_SET = {"refine_rounds", "mplib", "goal_graph", "graph_space_nodes", "convergence"}
+KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence"}
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
+NOT_KEYED = {"problems", "scenarios", "limit", "workers", "ray", "screenshots", "out", "work",
+             "cache_dir", "mplib"}
+"""What does not decide a row: the selection, parallelism, where files go, and mplib (an
+external planner on the row's own starts: ``--mplib`` adds its records to a stored row)."""
 
 
 def problem_key(args: argparse.Namespace, problem: dict) -> str:
     """A hash of what decides a problem's row: its files' bytes and the run's settings."""
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
-                if k not in ("problems", "scenarios", "limit", "workers", "ray", "screenshots",
-                             "out", "work", "cache_dir")
-                and not (k in KEYED_WHEN_SET and v is None)}
+                if k not in NOT_KEYED and not (k in KEYED_WHEN_SET and v is None)}
     if args.goal_graph is None:
         # train's default since the goal graph became one: rows made before it are stale
         settings["goal_graph"] = f"default:{GoalGraphConfig().nodes}"
@@ -475,6 +555,11 @@ def main(argv: list[str] | None = None) -> None:
         stored = json.loads(file.read_text()) if file.is_file() else {}
         if stored.get("key") == key:
             row = stored
+            if args.mplib and row["status"] == "ok" and any(
+                    q.get("mplib") is None for q in row["queries"]):
+                print(f"[mbm] {problem['name']}: adding mplib ...", flush=True)
+                row = add_mplib(args, problem, row, command)
+                write_json(file, row)
         else:
             print(f"[mbm] {problem['name']} ...", flush=True)
             row = stamped({**run_problem(args, problem, command), "key": key},
@@ -494,7 +579,8 @@ def main(argv: list[str] | None = None) -> None:
                        / f"mbm_{problem['scenario']}.png")
     rows = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
     summary = summarise(rows)
-    commands = list(dict.fromkeys(r["command"] for r in rows))
+    commands = list(dict.fromkeys([r["command"] for r in rows]
+                                  + [r["mplib_command"] for r in rows if "mplib_command" in r]))
     write_atomic(args.out / "summary.md",
                  lambda tmp: tmp.write_text(markdown(summary, commands, args.queries)))
     write_json(args.out / "summary.json", stamped({"scenarios": summary}, {"problems": len(rows)}))

@@ -4,10 +4,10 @@ instead, as an external baseline whose paths the project's proof certifies.
 mplib 0.2.1 needs numpy < 2 and pinocchio's wheel numpy >= 2 (tried: beside numpy 2 mplib
 imports, then crashes when a planner is built), so mplib runs in an environment of its own
 (``.venv-mplib``, made by the README's set-up) as a subprocess: the problem goes to
-experiments/mplib_runner.py as a JSON file, the trajectories come back as one. The problem is the
-Domain's own: its URDF rewritten with mesh paths relative to the copy and every joint's limits
-set to the configured ones (active joints) or to the held value (the others), its SRDF, its
-obstacles. Each returned trajectory is then certified like every other path
+``mplib_runner.py`` (beside this module, run by path) as a JSON file, the trajectories come back
+as one. The problem is the Domain's own: its URDF rewritten with mesh paths relative to the copy
+and every joint's limits set to the configured ones (active joints) or to the held value (the
+others), its SRDF, its obstacles. Each returned trajectory is then certified like every other path
 (``first_invalid_segment`` with the neural paths' settings): found = mplib's "Success" with a
 path from the start to the goal, certified = found and accepted, refused = found, not accepted.
 """
@@ -34,7 +34,8 @@ from cspace_geodesic.robot.resources import resolve_mesh_uri
 PYTHON_VARIABLE = "CSPACE_GEODESIC_MPLIB_PYTHON"
 """Environment variable naming mplib's Python (default: ``.venv-mplib/bin/python`` beside the
 environment this runs in)."""
-RUNNER = Path(__file__).resolve().parents[2] / "experiments" / "mplib_runner.py"
+RUNNER = Path(__file__).resolve().with_name("mplib_runner.py")
+"""The script mplib's environment runs (it imports nothing of this package)."""
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
 
+import pytest
 from shared_problems import SHARED_MBM, needs_shared_mbm
+
+from cspace_geodesic.evaluation.mplib_baseline import mplib_python
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED = SHARED_MBM / "box_panda"
@@ -67,6 +71,25 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
     _benchmark().main(argv)
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
+    # the per-planner table counts found / certified / refused from the rows
+    counts = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())[
+        "scenarios"]}["all"]["planners"]
+    for method in ("raw", "rrtconnect", "ao"):
+        assert counts[method]["certified"] == sum(_benchmark()._ok(q, method)
+                                                  for q in ok["queries"])
+    assert counts["rrtconnect"]["found"] == sum(q["rrtconnect"]["exact"] for q in ok["queries"])
+    if mplib_python() is None and not os.environ.get("CI"):
+        pytest.skip("mplib's environment (.venv-mplib, made by `make install`) is absent")
+    # --mplib adds mplib's records to the stored row on its own starts; nothing is trained again
+    _benchmark().main([*argv, "--mplib"])
+    row = json.loads((out / "problems" / "box-0001.json").read_text())
+    assert row["key"] == ok["key"] and row["seconds"] == ok["seconds"]
+    assert [q["raw"] for q in row["queries"]] == [q["raw"] for q in ok["queries"]]
+    for q in row["queries"]:
+        assert set(q["mplib"]) == {"ok", "found", "refused", "seconds"}
+        assert q["mplib"]["refused"] == (q["mplib"]["found"] and not q["mplib"]["ok"])
+    assert "mplib RRTConnect |" in (out / "summary.md").read_text()
+    assert "--mplib" in row["mplib_command"]
 
 
 def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):

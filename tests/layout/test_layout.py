@@ -148,15 +148,14 @@ def test_viz_is_installed_inside_the_package():
 
 def test_every_experiment_script_imports():
     """Each script of experiments/ imports (without running) against the current layout;
-    mplib_runner.py in mplib's own environment, where that is installed."""
-    scripts = sorted(p.stem for p in (REPO / "experiments").glob("*.py")
-                     if p.stem != "mplib_runner")
-    from cspace_geodesic.evaluation.mplib_baseline import mplib_python
+    the package's mplib runner in mplib's own environment, where that is installed."""
+    scripts = sorted(p.stem for p in (REPO / "experiments").glob("*.py"))
+    from cspace_geodesic.evaluation.mplib_baseline import RUNNER, mplib_python
 
     mplib = mplib_python()
     if mplib is not None:
-        subprocess.run([str(mplib), "-c", "import sys; sys.path.insert(0, 'experiments'); "
-                        "import mplib_runner"], check=True, cwd=REPO)
+        subprocess.run([str(mplib), "-c", f"import sys; sys.path.insert(0, {str(RUNNER.parent)!r})"
+                        "; import mplib_runner"], check=True, cwd=REPO)
     code = ("import importlib, sys; sys.path.insert(0, 'experiments'); bad = []\n"
             f"for name in {scripts!r}:\n"
             "    try:\n        importlib.import_module(name)\n"

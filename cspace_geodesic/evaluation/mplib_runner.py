@@ -1,7 +1,7 @@
 """Plan with mplib (C++ OMPL RRTConnect + FCL) in mplib's own environment: a problem file in, a
 result file out. Run by ``cspace_geodesic.evaluation.mplib_baseline`` as
 
-    .venv-mplib/bin/python experiments/mplib_runner.py PROBLEM.json RESULT.json
+    .venv-mplib/bin/python cspace_geodesic/evaluation/mplib_runner.py PROBLEM.json RESULT.json
 
 with nothing of this project imported (mplib 0.2.1 needs numpy < 2, pinocchio's wheel numpy >= 2:
 they do not share an environment). The problem holds the URDF (mesh paths relative to it),
