@@ -27,6 +27,7 @@ from cspace_geodesic.core.cache import default_cache_dir
 from cspace_geodesic.core.chunking import DEFAULT_CHUNK, check_chunk, chunk_slices, map_rows
 from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.robot.broad_phase import SphereFilter, bounding_box, bounding_sphere
+from cspace_geodesic.robot.containment import Containment, SolidShape, solid_shape
 from cspace_geodesic.robot.kinematics import Kinematics
 from cspace_geodesic.robot.link_spheres import (
     DEFAULT_SPHERES,
@@ -37,7 +38,13 @@ from cspace_geodesic.robot.link_spheres import (
 from cspace_geodesic.robot.motion_bound import object_motion_radii
 from cspace_geodesic.robot.obstacle import Obstacle
 from cspace_geodesic.robot.pinocchio_scene import GJK_TOLERANCE, PinocchioScene
-from cspace_geodesic.robot.scene import coal_geometry, load_mesh, scene_geometries
+from cspace_geodesic.robot.scene import (
+    coal_geometry,
+    is_hollow,
+    load_mesh,
+    obstacle_meshes,
+    scene_geometries,
+)
 from cspace_geodesic.robot.sphere_checker import ScenePrimitive, SphereChecker
 from cspace_geodesic.robot.urdf_model import UrdfModel
 
@@ -95,6 +102,7 @@ class RobotCollision:
         self._geometry: list[coal.CollisionGeometry] = []  # per robot object, [M]
         self._owner: list[int] = []  # link index of each object
         origins, spheres = [], []
+        solids: list[SolidShape] = []  # per robot object, then per obstacle
         self.object_spheres: list[ShapeSpheres] = []
         """Covering spheres of each robot object (object frame, robot/link_spheres.py), [M]."""
         self._shape_kind: list[str] = []  # box | sphere | cylinder | mesh, per object
@@ -105,7 +113,10 @@ class RobotCollision:
                 if key not in meshes:
                     meshes[key] = load_mesh(s.mesh_file, s.params, f"link {s.link!r}")
                 mesh = meshes[key]
-            self._geometry.append(coal_geometry(s.shape, s.params, mesh))
+            self._geometry.append(coal_geometry(s.shape, s.params, mesh,
+                                                f"{s.mesh_file} (link {s.link!r})"))
+            solids.append(solid_shape(s.shape, s.params, mesh,
+                                      mesh is not None and is_hollow(mesh)))
             self._owner.append(self.links.index(s.link))
             origins.append(s.origin)
             spheres.append(bounding_sphere(s.shape, s.params, mesh))
@@ -118,7 +129,10 @@ class RobotCollision:
             self._shape_kind.append(s.shape)
         self._origins = np.stack(origins) if origins else np.zeros((0, 4, 4))
         self.obstacles = obstacles
-        self._scene = scene_geometries(obstacles)
+        scene_meshes = obstacle_meshes(obstacles)
+        self._scene = scene_geometries(obstacles, scene_meshes)
+        solids += [solid_shape(ob.shape, ob.params, m, m is not None and is_hollow(m))
+                   for ob, m in zip(obstacles, scene_meshes, strict=True)]
         self._scene_at = [_transform(ob.pose()) for ob in obstacles]
         self._moving = [self.links[k] in moving for k in self._owner]
         adjacent = model.adjacent_pairs()
@@ -135,9 +149,8 @@ class RobotCollision:
                 moves = self._moving[i] or self._moving[j]
                 if moves and a != b and pair not in adjacent and pair not in disabled:
                     self.self_pairs.append((i, j))
-        boxes = [bounding_box(ob.shape, ob.params, load_mesh(ob.mesh_file, ob.params,
-                                                             f"obstacle {ob.name!r}")
-                              if ob.shape == "mesh" else None) for ob in obstacles]
+        boxes = [bounding_box(ob.shape, ob.params, m)
+                 for ob, m in zip(obstacles, scene_meshes, strict=True)]
         self._filter = SphereFilter(
             centers=[c for c, _ in spheres], radii=[r for _, r in spheres],
             moving=[k for k, m in enumerate(self._moving) if m], pairs=self.self_pairs,
@@ -155,7 +168,8 @@ class RobotCollision:
             [(self.links[k], o, g) for k, o, g in zip(self._owner, self._origins, self._geometry,
                                                       strict=True)],
             [(ob.name, ob.pose(), g) for ob, g in zip(obstacles, self._scene, strict=True)],
-            first, other)
+            first, other, solids)
+        self._solids = solids
         """The robot and scene in pinocchio + coal, one configuration at a time in C++
         (robot/pinocchio_scene.py); its pair ``p`` is ``checked_pairs`` pair ``p``."""
         self.static_collisions = self._static_check()
@@ -189,6 +203,14 @@ class RobotCollision:
                 if coal.collide(self._geometry[k], at, geom, ob_at, self._collision_request,
                                 coal.CollisionResult()):
                     hits.append((self.links[self._owner[k]], ob.name))
+        # a static link inside a closed non-convex mesh obstacle, or one inside such a link
+        n_obj = len(self._geometry)
+        first = np.repeat(static, len(self.obstacles))
+        second = np.tile(np.arange(len(self.obstacles)) + n_obj, len(static))
+        placements = np.concatenate([poses, np.stack([ob.pose() for ob in self.obstacles])])
+        for p in Containment(self._solids, first, second).contained(placements).tolist():
+            hits.append((self.links[self._owner[first[p]]],
+                         self.obstacles[second[p] - n_obj].name))
         return list(dict.fromkeys(hits))
 
     @contextmanager

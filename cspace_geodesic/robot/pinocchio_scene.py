@@ -22,9 +22,26 @@ import numpy as np
 import pinocchio as pin
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.containment import Containment, SolidShape
 
 GJK_TOLERANCE = 1e-9
 """GJK's convergence tolerance in every collision and distance request."""
+
+
+def configure_request(request: coal.CollisionRequest | coal.DistanceRequest) -> None:
+    """Set a coal request as every query of the project asks (pinocchio's, and
+    experiments/distance_margins.py's measurement of coal's distance error)."""
+    with warnings.catch_warnings():  # enable_cached_gjk_guess is deprecated, still read
+        warnings.simplefilter("ignore", DeprecationWarning)
+        # pinocchio's requests warm-start GJK from the last query's direction; with that guess
+        # coal 3.0.3 answered "free" for a box inside a convex mesh (no contact requested):
+        # every query starts from coal's default guess instead
+        request.enable_cached_gjk_guess = False
+        request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    # coal's default GJK tolerance (1e-6) let a 0.17 mm penetration of a convex link and a box
+    # read as free when no contact is requested; 1e-9 finds every collision FCL finds near the
+    # boundary at the same speed (bench_backends.py)
+    request.gjk_tolerance = GJK_TOLERANCE
 
 
 class PinocchioScene:
@@ -34,10 +51,13 @@ class PinocchioScene:
     def __init__(self, urdf: Path, active: tuple[str, ...], fixed: dict[str, float],
                  objects: list[tuple[str, np.ndarray, coal.CollisionGeometry]],
                  obstacles: list[tuple[str, np.ndarray, coal.CollisionGeometry]],
-                 first: np.ndarray, other: np.ndarray) -> None:
+                 first: np.ndarray, other: np.ndarray,
+                 solids: list[SolidShape] | None = None) -> None:
         """``objects``: (link, pose in the link frame [4, 4], geometry) per robot collision
         object, [M]; ``obstacles``: (name, world pose [4, 4], geometry); the pairs: robot object
-        ``first[p]`` against object ``other[p]`` (>= 0) or obstacle ``~other[p]`` (< 0)."""
+        ``first[p]`` against object ``other[p]`` (>= 0) or obstacle ``~other[p]`` (< 0);
+        ``solids``: per object (robot objects, then obstacles) what robot/containment.py needs
+        to read closed non-convex meshes as solids (None: every mesh is convex or a surface)."""
         try:
             full = pin.buildModelFromUrdf(str(urdf))
         except Exception as exc:  # pinocchio raises ValueError / RuntimeError for bad files
@@ -92,22 +112,21 @@ class PinocchioScene:
         second = np.where(self.other >= 0, self.other, n_obj + ~self.other)
         for a, b in zip(self.first.tolist(), second.tolist(), strict=True):
             self.geometry.addCollisionPair(pin.CollisionPair(a, b))
+        self.containment = Containment(solids or [], self.first, second) if solids else None
+        """The pairs whose overlap coal misses when one shape lies inside a closed non-convex
+        mesh (robot/containment.py); None or empty where no pair holds such a mesh."""
+        if self.containment is not None and not self.containment:
+            self.containment = None
+        self._contained: np.ndarray | None = None  # contained pairs at the last ``place``
+        self._placement_buffer: np.ndarray | None = None
+        self._moving_objects = [] if self.containment is None else [
+            k for k in self.containment.objects.tolist() if k < n_obj]
         self.geometry_data = pin.GeometryData(self.geometry)
-        with warnings.catch_warnings():  # enable_cached_gjk_guess is deprecated, still read
-            warnings.simplefilter("ignore", DeprecationWarning)
-            for request in [*self.geometry_data.collisionRequests,
-                            *self.geometry_data.distanceRequests]:
-                # pinocchio's requests warm-start GJK from the last query's direction; with
-                # that guess coal 3.0.3 answered "free" for a box inside a convex mesh (no
-                # contact requested): every query starts from coal's default guess instead
-                request.enable_cached_gjk_guess = False
-                request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
-                # coal's default GJK tolerance (1e-6) let a 0.17 mm penetration of a convex
-                # link and a box read as free when no contact is requested; 1e-9 finds every
-                # collision FCL finds near the boundary at the same speed (bench_backends.py)
-                request.gjk_tolerance = GJK_TOLERANCE
-            for request in self.geometry_data.collisionRequests:
-                request.distance_upper_bound = np.inf
+        for request in [*self.geometry_data.collisionRequests,
+                        *self.geometry_data.distanceRequests]:
+            configure_request(request)
+        for request in self.geometry_data.collisionRequests:
+            request.distance_upper_bound = np.inf
         self.n_objects = n_obj
         self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geometry, self.geometry_data)
@@ -129,9 +148,22 @@ class PinocchioScene:
         return out
 
     def collides(self, q: np.ndarray) -> bool:
-        """Whether any pair is in collision at q [dof] (stops at the first)."""
-        return bool(pin.computeCollisions(self.model, self.data, self._broad_phase,
-                                          self.pin_configuration(q), True))
+        """Whether any pair is in collision at q [dof] (stops at the first), a shape inside a
+        closed non-convex mesh included."""
+        hit = bool(pin.computeCollisions(self.model, self.data, self._broad_phase,
+                                         self.pin_configuration(q), True))
+        if hit or self.containment is None:
+            return hit
+        return len(self.containment.contained(self._placements())) > 0
+
+    def _placements(self) -> np.ndarray:
+        """World poses [n_objects, 4, 4] of the objects the containment test reads, where the
+        last query placed them (the others are left as they were)."""
+        if self._placement_buffer is None:  # the obstacles' poses are fixed: read once
+            self._placement_buffer = np.stack([m.homogeneous for m in self.geometry_data.oMg])
+        for k in self._moving_objects:
+            self._placement_buffer[k] = self.geometry_data.oMg[k].homogeneous
+        return self._placement_buffer
 
     def in_collision(self, q: np.ndarray) -> np.ndarray:
         """``collides`` for each row of q [N, dof] -> bool [N]."""
@@ -143,19 +175,31 @@ class PinocchioScene:
         pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
                               self.pin_configuration(q), False)
         results = self.geometry_data.collisionResults
-        return np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
+        hits = np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
                         dtype=np.int64)
+        if self.containment is None:
+            return hits
+        free = np.setdiff1d(self.containment.pair, hits)
+        return np.union1d(hits, self.containment.contained(self._placements(), free))
 
     def place(self, q: np.ndarray) -> None:
         """Place every object at configuration q [dof] (pinocchio, in C++) for ``distance``."""
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data,
                                      self.pin_configuration(q))
+        self._contained = None
 
     def distance(self, pair: int) -> coal.DistanceResult:
         """coal's distance result of pair ``pair`` where ``place`` put the objects last
-        (``min_distance`` <= 0 in contact or overlap; nearest points in the world frame). The
-        result is pinocchio's own, overwritten by the next query of the same pair."""
-        return pin.computeDistance(self.geometry, self.geometry_data, pair)
+        (``min_distance`` <= 0 in contact or overlap, 0 when one shape lies inside a closed
+        non-convex mesh of the other; nearest points in the world frame, coal's). The result is
+        pinocchio's own, overwritten by the next query of the same pair."""
+        result = pin.computeDistance(self.geometry, self.geometry_data, pair)
+        if self.containment is not None and result.min_distance > 0:
+            if self._contained is None:
+                self._contained = self.containment.contained(self._placements())
+            if pair in self._contained:
+                result.min_distance = 0.0
+        return result
 
     def pair_distances(self, q: np.ndarray, config: np.ndarray, pair: np.ndarray) -> np.ndarray:
         """coal's distance (m; <= 0 in contact or overlap) of pair ``pair[i]`` at configuration

@@ -18,6 +18,7 @@ cosmetic and not part of the free space (``domain_hash`` ignores it).
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -149,15 +150,17 @@ def _obstacle_list(items: Any, base_dir: Path, where: str, prefix: str) -> list[
             for i, t in enumerate(items)]
 
 
-def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None
+def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None, where: str = "mesh"
                   ) -> coal.CollisionGeometry:
     """A coal geometry: primitives directly (a cylinder along z, centred); a mesh (trimesh,
     already scaled) that is its own convex hull (closed, the hull at most ``CONVEX_DEPTH``
     beyond it on average: the Panda's collision meshes) as a coal ``Convex`` of its
     vertices, the solid hull, whose GJK distance is about 10x cheaper than the triangle
     hierarchy's and which reads a shape inside it as overlapping (the hull contains the mesh:
-    distances to it are never larger, collisions never fewer); any other mesh as an OBBRSS
-    bounding-volume hierarchy of its triangles (a surface)."""
+    distances to it are never larger, collisions never fewer); any other closed mesh as an
+    OBBRSS bounding-volume hierarchy of its triangles (a surface, made solid by
+    robot/containment.py); a mesh that is not closed (it has no inside) as its convex hull, a
+    solid that contains it, with a warning naming it (``where``)."""
     if shape == "box":
         return coal.Box(*params)
     if shape == "sphere":
@@ -165,7 +168,13 @@ def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None
     if shape == "cylinder":
         return coal.Cylinder(params[0], params[1])
     verts = np.asarray(mesh.vertices, dtype=np.float64)
-    if is_own_hull(mesh):  # a new Convex that owns its points (not a BVH's, which would die)
+    closed = bool(mesh.is_watertight)
+    if not closed:
+        warnings.warn(f"{where}: the mesh is not closed ({len(mesh.faces)} triangles, "
+                      "not watertight), so it has no inside: it is checked as its convex hull, "
+                      "a solid containing it (close the mesh to check its own shape)",
+                      OpenMeshWarning, stacklevel=2)
+    if not closed or is_own_hull(mesh):  # a new Convex that owns its points (not a BVH's)
         points = coal.StdVec_Vec3s()
         points.extend(list(verts))
         hull = coal.Convex.convexHull(points, True, "Qt")
@@ -178,6 +187,16 @@ def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None
     model.addTriangles(faces)
     model.endModel()
     return model
+
+
+class OpenMeshWarning(UserWarning):
+    """A collision mesh is not closed and is checked as its convex hull."""
+
+
+def is_hollow(mesh: Any) -> bool:
+    """Whether coal tests this mesh by its surface (closed, not its own convex hull): the
+    shapes robot/containment.py makes solid."""
+    return bool(mesh.is_watertight) and not is_own_hull(mesh)
 
 
 CONVEX_DEPTH = 1e-5
@@ -209,8 +228,16 @@ def load_mesh(path: str | Path, scale: tuple[float, ...], where: str) -> Any:
     return mesh
 
 
-def scene_geometries(obstacles: tuple[Obstacle, ...]) -> list[coal.CollisionGeometry]:
-    """One coal geometry per obstacle, in its own frame (``Obstacle.pose`` places it)."""
-    return [coal_geometry(ob.shape, ob.params,
-                          load_mesh(ob.mesh_file, ob.params, f"obstacle {ob.name!r}")
-                          if ob.shape == "mesh" else None) for ob in obstacles]
+def obstacle_meshes(obstacles: tuple[Obstacle, ...]) -> list[Any]:
+    """The trimesh of each mesh obstacle (scaled, its own frame), None for primitives."""
+    return [load_mesh(ob.mesh_file, ob.params, f"obstacle {ob.name!r}")
+            if ob.shape == "mesh" else None for ob in obstacles]
+
+
+def scene_geometries(obstacles: tuple[Obstacle, ...], meshes: list[Any] | None = None
+                     ) -> list[coal.CollisionGeometry]:
+    """One coal geometry per obstacle, in its own frame (``Obstacle.pose`` places it);
+    ``meshes``: ``obstacle_meshes(obstacles)`` where already loaded."""
+    meshes = obstacle_meshes(obstacles) if meshes is None else meshes
+    return [coal_geometry(ob.shape, ob.params, m, f"{ob.mesh_file} (obstacle {ob.name!r})")
+            for ob, m in zip(obstacles, meshes, strict=True)]

@@ -2,7 +2,12 @@ import json
 
 import numpy as np
 import pytest
-from collision_reference import brute_force_distance, brute_force_pairs, naive_in_collision
+from collision_reference import (
+    brute_force_distance,
+    brute_force_pairs,
+    naive_in_collision,
+    referee,
+)
 from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
 
 
@@ -14,8 +19,16 @@ def test_batched_matches_brute_force_per_pair(name):
     q = rng.uniform(lim[0], lim[1], size=(60, lim.shape[1]))
     batched = col.in_collision(q)
     brute = np.array([bool(brute_force_pairs(col, x)) for x in q])
-    np.testing.assert_array_equal(batched, brute)
-    np.testing.assert_array_equal(naive_in_collision(col, q[:20]), batched[:20])
+    # python-fcl tests meshes by their surfaces: it may only miss a shape wholly inside a closed
+    # mesh, and each such case must be one (trimesh's containment test, the referee)
+    first, other = col.checked_pairs()
+    for n in np.flatnonzero(batched != brute).tolist():
+        assert batched[n] and not brute[n], q[n]
+        pairs = col.pinocchio.colliding_pairs(q[n]).tolist()
+        assert any(referee(col, q[n], int(first[p]), int(other[p]), samples=0)["contained"]
+                   for p in pairs), (q[n], pairs)
+    assert (batched != brute).mean() < 0.1
+    np.testing.assert_array_equal(naive_in_collision(col, q[:20]), brute[:20])
     assert 0 < batched.mean() < 1  # the sample saw both cases
 
 
