@@ -10,7 +10,7 @@ Per robot (planar2, ur5, panda, and panda_mbm on three MotionBenchMaker scenes, 
   and both engines' distances of that pair;
 - **distances**: every checked pair at ``--distance-configs`` of them, coal (``pair_distances``)
   against FCL, where both are > 0: the largest differences against the proof's margins
-  (0.1 mm; 1 mm for pairs with a cylinder);
+  (``segment_proof.DISTANCE_MARGIN``, ``CYLINDER_MARGIN``);
 - **segments**: ``--segments`` random short segments (a free start, a random direction, length
   uniform in (0, ``--segment-length``] rad, clipped to the limits): proven free by the segment
   proof on the new backend, and free at points ``resolution / 2`` apart by FCL. A proven
@@ -48,13 +48,16 @@ from tqdm import tqdm
 
 from cspace_geodesic.cli.app import main as cli_main
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.robot.segment_proof import prove_segments_free
+from cspace_geodesic.robot.segment_proof import (
+    CYLINDER_MARGIN,
+    DISTANCE_MARGIN,
+    prove_segments_free,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 MBM = ROOT.parent / "shared" / "mbm" / "panda"
 OUT = ROOT / "experiments" / "results" / "bench_backends.json"
 ROBOTS = ("planar2", "ur5", "panda", "bookshelf_small-0001", "box-0003", "cage-0004")
-MARGIN, CYLINDER_MARGIN = 1e-4, 1e-3  # the proof's (robot/segment_proof.py)
 
 
 def robot_toml(name: str, work: Path) -> Path:
@@ -120,7 +123,7 @@ def agreement(domain: CSpaceDomain, n_configs: int, n_dist: int, n_seg: int, len
         cyl_of.append(cyl[both])
         where += [(n, p, new_d[p], ref_d[p]) for p in both.tolist()]
     diff, on_cyl = np.concatenate(diffs), np.concatenate(cyl_of)
-    allowed = np.where(on_cyl, CYLINDER_MARGIN, MARGIN)
+    allowed = np.where(on_cyl, CYLINDER_MARGIN, DISTANCE_MARGIN)
     beyond = np.flatnonzero(np.abs(diff) > allowed)
     worst = []
     for i in beyond[np.argsort(-np.abs(diff[beyond]))][:10].tolist():
@@ -256,7 +259,8 @@ def markdown(r: dict) -> str:
         f"{r['machine']['cores']} cores)",
         "## Agreement", agree,
         "Distances: every checked pair at the first configurations, where both engines are > 0; "
-        "the margins are the proof's (0.1 mm, 1 mm with a cylinder). Segments: proven by the "
+        f"the margins are the proof's ({1e6 * DISTANCE_MARGIN:g} µm, {1e6 * CYLINDER_MARGIN:g} "
+        "µm with a cylinder: experiments/distance_margins.py). Segments: proven by the "
         "proof on coal, checked by FCL at points half the resolution apart.",
         "Disagreements (the first 10 per robot; all in the JSON):",
         "\n".join(details) or "none",

@@ -13,8 +13,9 @@ get coal's exact distance; a segment still unproven is cut into parts and tried 
 points were as far from the obstacle as its nearer end, so a segment near an obstacle takes a
 few rounds rather than one per halving. Unlike checking points ``resolution`` apart, this
 cannot miss a contact between two checks: what it accepts is free, up to coal's distance
-accuracy, which the margins cover (0.1 mm; 1 mm for pairs with a cylinder; coal against dense
-surface samples: experiments/bench_backends.py). The motion bound uses the configured joint
+accuracy, which the margins cover (``DISTANCE_MARGIN``, ``CYLINDER_MARGIN``: ten times the worst
+overstatement experiments/distance_margins.py measures on every pair of shape kinds against an
+independent bracket of the true distance, at least 1 µm). The motion bound uses the configured joint
 ranges (robot/motion_bound.py); that the segment stays within them is not this proof's business
 (the box of limits is convex: the check of the endpoints covers it).
 """
@@ -29,6 +30,15 @@ from cspace_geodesic.core.chunking import ragged_ranges
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.collision import RobotCollision
 
+DISTANCE_MARGIN = 1e-6
+"""The margin (m) of pairs without a cylinder, from experiments/results/distance_margins.md:
+coal overstates a distance by at most 0.07 µm there (200 placed pairs per shape class against a
+rigorous bracket of the true distance), × 10, and the rule's floor of 1 µm decides (it was
+0.1 mm before the measurement). tests/robot/test_distance_margins.py pins it to that file."""
+CYLINDER_MARGIN = 1e-6
+"""The margin (m) of pairs with a cylinder, from the same file and rule: coal's GJK on the
+curved surface overstates by at most 0.014 µm (python-fcl, before issue 25, overstated
+cylinder–box distances by 79 µm and more, hence the 1 mm this replaced)."""
 MAX_SPLIT = 8
 """The most parts an unproven piece is cut into in one round (2: halving)."""
 
@@ -48,7 +58,8 @@ class Proof:
 
 
 def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
-                        margin: float = 1e-4, cylinder_margin: float = 1e-3,
+                        margin: float = DISTANCE_MARGIN,
+                        cylinder_margin: float = CYLINDER_MARGIN,
                         min_length: float = 1e-6, max_halvings: int = 4096,
                         exact: bool = True) -> Proof:
     """Which segments a[s] → b[s] (both [S, dof]) are proven collision-free (see the module).

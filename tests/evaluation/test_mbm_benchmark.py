@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
@@ -20,11 +19,8 @@ pytestmark = needs_shared_mbm
 
 
 def _benchmark():
-    sys.path.insert(0, str(REPO / "experiments"))
-    try:
-        import mbm_benchmark
-    finally:
-        sys.path.pop(0)
+    import mbm_benchmark  # experiments/ is on the tests' path (pyproject.toml)
+
     return mbm_benchmark
 
 

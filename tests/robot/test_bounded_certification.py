@@ -157,9 +157,10 @@ position = [3.1, 0.0, 0.0]
 def test_cylinder_pairs_get_the_wider_margin() -> None:
     """A planar2 configuration whose closest pair is link 2 against a post (a cylinder) at
     0.5 mm, every other pair over 1 cm away (found by bisecting from a free configuration
-    toward a contact): the proof refuses a segment there with the default margins (1 mm for
-    cylinder pairs) and proves it with the cylinder margin at the plain 0.1 mm, so the wider
-    margin is applied, to that pair only. Fails if ``pair_margin`` ignores the cylinders."""
+    toward a contact): the proof refuses a segment there with a cylinder margin of 1 mm (the
+    one before issue 27's measurement) and proves it with the cylinder margin at 0.1 mm, so
+    the cylinder margin is applied, to that pair only; the measured defaults (1 µm) prove it.
+    Fails if ``pair_margin`` ignores the cylinders."""
     collision = robot_domain("planar2").robot.collision
     cylinder = collision.pair_has_cylinder()
     assert cylinder.any()  # its posts
@@ -171,9 +172,10 @@ def test_cylinder_pairs_get_the_wider_margin() -> None:
     assert cylinder[closest] and 4e-4 < d[closest] < 6e-4
     assert np.delete(d, closest).min() > 0.01
     b = q + 1e-9
-    assert not prove_segments_free(collision, q, b).free[0]
-    assert prove_segments_free(collision, q, b, cylinder_margin=1e-4).free[0]
+    assert not prove_segments_free(collision, q, b, margin=1e-4, cylinder_margin=1e-3).free[0]
+    assert prove_segments_free(collision, q, b, margin=1e-4, cylinder_margin=1e-4).free[0]
     assert not prove_segments_free(collision, q, b, margin=6e-4, cylinder_margin=0.0).free[0]
+    assert prove_segments_free(collision, q, b).free[0]
 
 
 def test_a_link_origin_is_refused(tmp_path) -> None:
