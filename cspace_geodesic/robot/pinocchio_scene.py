@@ -156,6 +156,19 @@ class PinocchioScene:
             return hit
         return len(self.containment.contained(self._placements())) > 0
 
+    def ends_inside(self, q: np.ndarray) -> np.ndarray:
+        """bool [N]: at configuration q[n] ([N, dof]) a shape lies wholly inside a closed
+        non-convex mesh of a checked pair (robot/containment.py; all False without such
+        meshes). Places the objects."""
+        q = np.asarray(q, dtype=np.float64)
+        out = np.zeros(len(q), dtype=bool)
+        if self.containment is None:
+            return out
+        for n, row in enumerate(q):
+            self.place(row)
+            out[n] = len(self.containment.contained(self._placements())) > 0
+        return out
+
     def _placements(self) -> np.ndarray:
         """World poses [n_objects, 4, 4] of the objects the containment test reads, where the
         last query placed them (the others are left as they were)."""

@@ -17,7 +17,11 @@ accuracy, which the margins cover (``DISTANCE_MARGIN``, ``CYLINDER_MARGIN``: ten
 overstatement experiments/distance_margins.py measures on every pair of shape kinds against an
 independent bracket of the true distance, at least 1 µm). The motion bound uses the configured joint
 ranges (robot/motion_bound.py); that the segment stays within them is not this proof's business
-(the box of limits is convex: the check of the endpoints covers it).
+(the box of limits is convex: the check of the endpoints covers it). A segment with an end at
+which a shape lies wholly inside a closed non-convex mesh (robot/containment.py) is not proven
+(the covering spheres cover such a mesh's surface, not its inside, so their bounds do not see
+it); between free ends no motion enters a closed surface without crossing it, which the test
+above rules out.
 """
 
 from __future__ import annotations
@@ -90,6 +94,10 @@ def prove_segments_free(collision: RobotCollision, a: np.ndarray, b: np.ndarray,
     q = np.concatenate([a, b[~shared]])
     poses = collision.object_poses(q)
     bound = collision.pair_lower_bounds(poses)
+    inside = collision.pinocchio.ends_inside(q)  # [len(q)] a shape inside a closed mesh
+    if inside.any():  # the spheres cover such a mesh's surface, not its inside
+        free &= ~(inside[:n_seg] | inside[end_row])
+        bound[inside] = 0.0
     done = np.zeros_like(bound, dtype=bool)  # exact distance known
     refined = np.zeros_like(bound, dtype=bool)
     seg = np.repeat(np.arange(n_seg), n_pair)
