@@ -99,16 +99,19 @@ class Containment:
     def __bool__(self) -> bool:
         return len(self.pair) > 0
 
-    def contained(self, placements: np.ndarray, pairs: np.ndarray | None = None) -> np.ndarray:
+    def contained(self, placements: np.ndarray, pairs: np.ndarray | None = None,
+                  triples: np.ndarray | None = None) -> np.ndarray:
         """The pairs (indices, sorted, unique) among ``pairs`` (default: all) in which one
         shape lies inside the other's closed non-convex mesh, for object placements
-        [n_objects, 4, 4] at which coal finds those pairs free. (Where coal finds a pair in
-        contact the answer for it is meaningless and not asked for.)"""
-        gap = placements[self.inner, :3, 3] - placements[self.outer, :3, 3]
-        near = np.einsum("ti,ti->t", gap, gap) <= self._reach ** 2
+        [n_objects, 4, 4] at which coal finds those pairs free; ``triples``: only these
+        candidate triples can hold (e.g. those whose shape overlaps the mesh's convex hull).
+        (Where coal finds a pair in contact the answer for it is meaningless and not asked
+        for.)"""
+        t = np.arange(len(self.pair)) if triples is None else np.asarray(triples, dtype=np.int64)
         if pairs is not None:
-            near &= np.isin(self.pair, pairs)
-        t = np.flatnonzero(near)
+            t = t[np.isin(self.pair[t], pairs)]
+        gap = placements[self.inner[t], :3, 3] - placements[self.outer[t], :3, 3]
+        t = t[np.einsum("ti,ti->t", gap, gap) <= self._reach[t] ** 2]
         if not len(t):
             return np.zeros(0, dtype=np.int64)
         outer, inner = placements[self.outer[t]], placements[self.inner[t]]

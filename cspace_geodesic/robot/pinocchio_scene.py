@@ -117,6 +117,10 @@ class PinocchioScene:
         mesh (robot/containment.py); None or empty where no pair holds such a mesh."""
         if self.containment is not None and not self.containment:
             self.containment = None
+        self._hull_screen = None if self.containment is None else self._hull_model(solids)
+        """A second geometry model: each candidate triple's shape against its mesh's convex
+        hull (a coal solid containing the mesh), tested in C++ first, so that the containment
+        test runs only for the triples that overlap the hull."""
         self._contained: np.ndarray | None = None  # contained pairs at the last ``place``
         self._placement_buffer: np.ndarray | None = None
         self._moving_objects = [] if self.containment is None else [
@@ -154,7 +158,46 @@ class PinocchioScene:
                                          self.pin_configuration(q), True))
         if hit or self.containment is None:
             return hit
-        return len(self.containment.contained(self._placements())) > 0
+        return len(self._screened_contained()) > 0
+
+    def _hull_model(self, solids: list[SolidShape]) -> tuple:
+        hulls = pin.GeometryModel()
+        objects = self.geometry.geometryObjects
+        copies: dict[int, int] = {}
+        for i in self.containment.inner.tolist():  # the shapes, a mesh as its hull
+            if i not in copies:
+                g = objects[i]
+                mesh = solids[i].hollow_mesh
+                copies[i] = hulls.addGeometryObject(pin.GeometryObject(
+                    f"inner{i}", g.parentJoint, g.parentFrame, g.placement,
+                    g.geometry if mesh is None else _hull(mesh)))
+        meshes: dict[int, int] = {}
+        for o in self.containment.outer.tolist():
+            if o not in meshes:
+                g = objects[o]
+                meshes[o] = hulls.addGeometryObject(pin.GeometryObject(
+                    f"hull{o}", g.parentJoint, g.parentFrame, g.placement,
+                    _hull(solids[o].hollow_mesh)))
+        for i, o in zip(self.containment.inner.tolist(), self.containment.outer.tolist(),
+                        strict=True):
+            hulls.addCollisionPair(pin.CollisionPair(copies[i], meshes[o]))
+        data = pin.GeometryData(hulls)
+        for request in data.collisionRequests:
+            configure_request(request)
+        return hulls, data, pin.BroadPhaseManager_NaiveCollisionManager(self.model, hulls, data)
+
+    def _screened_contained(self) -> np.ndarray:
+        """``containment.contained`` where the last FK left the joints, behind the hull screen:
+        the contained pairs, [K]."""
+        hulls, data, manager = self._hull_screen
+        pin.updateGeometryPlacements(self.model, self.data, hulls, data)
+        manager.update(False)
+        pin.computeCollisions(manager, False)  # AABBs first, then the hull pairs that overlap
+        results = data.collisionResults
+        overlap = [t for t in range(len(results)) if results[t].isCollision()]
+        if not overlap:
+            return np.zeros(0, dtype=np.int64)
+        return self.containment.contained(self._placements(), triples=np.asarray(overlap))
 
     def ends_inside(self, q: np.ndarray) -> np.ndarray:
         """bool [N]: at configuration q[n] ([N, dof]) a shape lies wholly inside a closed
@@ -166,7 +209,7 @@ class PinocchioScene:
             return out
         for n, row in enumerate(q):
             self.place(row)
-            out[n] = len(self.containment.contained(self._placements())) > 0
+            out[n] = len(self._screened_contained()) > 0
         return out
 
     def _placements(self) -> np.ndarray:
@@ -192,8 +235,7 @@ class PinocchioScene:
                         dtype=np.int64)
         if self.containment is None:
             return hits
-        free = np.setdiff1d(self.containment.pair, hits)
-        return np.union1d(hits, self.containment.contained(self._placements(), free))
+        return np.union1d(hits, self._screened_contained())
 
     def place(self, q: np.ndarray) -> None:
         """Place every object at configuration q [dof] (pinocchio, in C++) for ``distance``."""
@@ -209,7 +251,7 @@ class PinocchioScene:
         result = pin.computeDistance(self.geometry, self.geometry_data, pair)
         if self.containment is not None and result.min_distance > 0:
             if self._contained is None:
-                self._contained = self.containment.contained(self._placements())
+                self._contained = self._screened_contained()
             if pair in self._contained:
                 result.min_distance = 0.0
         return result
@@ -242,3 +284,12 @@ class PinocchioScene:
             for j, placement in enumerate(data.oMi):
                 joints[n, j] = placement.homogeneous
         return np.matmul(joints[:, self._object_joint], self._object_placement)
+
+
+def _hull(mesh) -> coal.Convex:
+    """A trimesh's convex hull as a coal solid (its bounding box computed for broad phases)."""
+    points = coal.StdVec_Vec3s()
+    points.extend(list(np.asarray(mesh.vertices, dtype=np.float64)))
+    hull = coal.Convex.convexHull(points, True, "Qt")
+    hull.computeLocalAABB()
+    return hull
