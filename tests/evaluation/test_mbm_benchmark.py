@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -74,8 +73,8 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
         assert counts[method]["certified"] == sum(_benchmark()._ok(q, method)
                                                   for q in ok["queries"])
     assert counts["rrtconnect"]["found"] == sum(q["rrtconnect"]["exact"] for q in ok["queries"])
-    if mplib_python() is None and not os.environ.get("CI"):
-        pytest.skip("mplib's environment (.venv-mplib, made by `make install`) is absent")
+    if mplib_python() is None:  # as tests/evaluation/test_mplib_baseline.py
+        pytest.skip("mplib's environment (.venv-mplib, made by `make install`) is not here")
     # --mplib adds mplib's records to the stored row on its own starts; nothing is trained again
     _benchmark().main([*argv, "--mplib"])
     row = json.loads((out / "problems" / "box-0001.json").read_text())
