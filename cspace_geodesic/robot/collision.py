@@ -39,6 +39,7 @@ from cspace_geodesic.robot.motion_bound import object_motion_radii
 from cspace_geodesic.robot.obstacle import Obstacle
 from cspace_geodesic.robot.pinocchio_scene import GJK_TOLERANCE, PinocchioScene
 from cspace_geodesic.robot.scene import (
+    checked_mesh,
     coal_geometry,
     is_hollow,
     load_mesh,
@@ -119,10 +120,12 @@ class RobotCollision:
                                       mesh is not None and is_hollow(mesh)))
             self._owner.append(self.links.index(s.link))
             origins.append(s.origin)
-            spheres.append(bounding_sphere(s.shape, s.params, mesh))
-            cover = cached_shape_spheres(s.shape, s.params, mesh, DEFAULT_SPHERES,
+            # the spheres bound what coal tests: a convex hull where coal holds one
+            checked = None if mesh is None else checked_mesh(mesh)
+            spheres.append(bounding_sphere(s.shape, s.params, checked))
+            cover = cached_shape_spheres(s.shape, s.params, checked, DEFAULT_SPHERES,
                                          default_cache_dir())
-            if not check_containment(s.shape, s.params, cover, mesh):
+            if not check_containment(s.shape, s.params, cover, checked):
                 raise InputError(f"{model.path}: link {s.link!r}: its covering spheres do not "
                                  f"contain its {s.shape} (a bug in robot/link_spheres.py)")
             self.object_spheres.append(cover)

@@ -28,12 +28,13 @@ VOLUME_SLACK = 1e-9
 class SolidShape:
     """What the containment test needs of one collision object (its own frame)."""
 
-    points: np.ndarray
-    """Points of the solid, [K, 3]: its extreme points along its axes (a box's corners, a
-    sphere's poles, a cylinder's rim points, a mesh's extreme vertices); the first one is the
-    one tested for being inside."""
+    pieces: tuple[tuple[np.ndarray, float], ...]
+    """Per connected piece of the solid (one for a primitive; a mesh's separate bodies each):
+    its points [K, 3] — extreme points along the axes (a box's corners, a sphere's poles, a
+    cylinder's rim points, a mesh piece's extreme vertices), the first one the one tested for
+    being inside — and its volume (m³). Any piece wholly inside a mesh is an overlap."""
     volume: float
-    """The solid's volume (m³)."""
+    """The whole solid's volume (m³)."""
     hollow_mesh: Any = None
     """The trimesh of a closed mesh that coal tests as a surface (not convex), else None."""
 
@@ -45,19 +46,30 @@ def solid_shape(shape: str, params: tuple[float, ...], mesh: Any = None,
     if shape == "box":
         half = np.asarray(params, dtype=np.float64) / 2
         signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
-        return SolidShape(signs * half, float(np.prod(params)))
+        return _one(signs * half, float(np.prod(params)))
     if shape == "sphere":
         r = params[0]
-        return SolidShape(np.concatenate([np.eye(3), -np.eye(3)]) * r, 4 / 3 * math.pi * r ** 3)
+        return _one(np.concatenate([np.eye(3), -np.eye(3)]) * r, 4 / 3 * math.pi * r ** 3)
     if shape == "cylinder":
         r, h = params
         rim = np.array([[r, 0], [-r, 0], [0, r], [0, -r]], dtype=np.float64)
         points = np.concatenate([np.c_[rim, np.full(4, z)] for z in (-h / 2, h / 2)])
-        return SolidShape(points, math.pi * r * r * h)
+        return _one(points, math.pi * r * r * h)
+    bodies = mesh.split(only_watertight=False) if len(mesh.faces) else []
+    pieces = tuple(_mesh_piece(b) for b in bodies) or (_mesh_piece(mesh),)
+    return SolidShape(pieces, sum(v for _, v in pieces), mesh if hollow else None)
+
+
+def _one(points: np.ndarray, volume: float) -> SolidShape:
+    return SolidShape(((points, volume),), volume)
+
+
+def _mesh_piece(mesh: Any) -> tuple[np.ndarray, float]:
+    """A mesh body's extreme vertices and volume (its hull's where it is not closed)."""
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     extreme = np.unique(np.concatenate([vertices.argmin(axis=0), vertices.argmax(axis=0)]))
     volume = abs(float(mesh.volume)) if mesh.is_watertight else float(mesh.convex_hull.volume)
-    return SolidShape(vertices[extreme], volume, mesh if hollow else None)
+    return vertices[extreme], volume
 
 
 class Containment:
@@ -68,30 +80,33 @@ class Containment:
     def __init__(self, shapes: list[SolidShape], first: np.ndarray, second: np.ndarray) -> None:
         """``shapes``: one per object; pair ``p`` is object ``first[p]`` against object
         ``second[p]`` (both object indices)."""
-        inner, outer, pair = [], [], []
+        inner, outer, pair, points = [], [], [], []
         for p, (a, b) in enumerate(zip(np.asarray(first).tolist(), np.asarray(second).tolist(),
                                        strict=True)):
             for i, o in ((a, b), (b, a)):
-                if (shapes[o].hollow_mesh is not None
-                        and shapes[i].volume <= shapes[o].volume + VOLUME_SLACK):
-                    inner.append(i)
-                    outer.append(o)
-                    pair.append(p)
+                if shapes[o].hollow_mesh is None:
+                    continue
+                for piece, volume in shapes[i].pieces:
+                    if volume <= shapes[o].volume + VOLUME_SLACK:
+                        inner.append(i)
+                        outer.append(o)
+                        pair.append(p)
+                        points.append(piece)
         self.inner = np.asarray(inner, dtype=np.int64)
         self.outer = np.asarray(outer, dtype=np.int64)
         self.pair = np.asarray(pair, dtype=np.int64)
-        """Candidate (inner object, outer mesh, pair) triples, [T]."""
+        """Candidate (inner object, outer mesh, pair) triples, [T]: one per piece of the inner
+        object that could fit."""
         self.objects = np.unique(np.concatenate([self.inner, self.outer]))
         """The objects whose placements the test reads."""
-        k = max((len(s.points) for s in shapes), default=1)
-        self._points = np.stack([_pad(shapes[i].points, k) for i in inner]) if inner else \
+        k = max((len(x) for x in points), default=1)
+        self._points = np.stack([_pad(x, k) for x in points]) if points else \
             np.zeros((0, k, 3))  # [T, K, 3] in the inner object's frame
         self._lo = np.array([shapes[o].hollow_mesh.bounds[0] for o in outer]).reshape(-1, 3)
         self._hi = np.array([shapes[o].hollow_mesh.bounds[1] for o in outer]).reshape(-1, 3)
         self._meshes = [shapes[o].hollow_mesh for o in outer]
         reach = [np.linalg.norm(shapes[o].hollow_mesh.vertices, axis=1).max()
-                 + np.linalg.norm(shapes[i].points, axis=1).max()
-                 for i, o in zip(inner, outer, strict=True)]
+                 + np.linalg.norm(x, axis=1).max() for o, x in zip(outer, points, strict=True)]
         self._reach = np.asarray(reach, dtype=np.float64)
         """[T]: the inner object's origin is at most this far from the mesh's origin when it
         lies inside the mesh (the mesh's radius about its origin + the inner points')."""

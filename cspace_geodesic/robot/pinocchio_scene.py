@@ -76,6 +76,7 @@ class PinocchioScene:
             lock.append(jid)
         self.model = pin.buildReducedModel(full, lock, reference) if lock else full
         self.data = self.model.createData()
+        self._pose_data = self.model.createData()  # object_poses' own, leaves ``data`` alone
         self._cos_sin: list[tuple[int, int]] = []  # (active index, idx_q) of continuous joints
         rows = np.zeros(len(active), dtype=np.int64)
         for k, name in enumerate(active):
@@ -156,6 +157,7 @@ class PinocchioScene:
         closed non-convex mesh included."""
         hit = bool(pin.computeCollisions(self.model, self.data, self._broad_phase,
                                          self.pin_configuration(q), True))
+        self._contained = None  # the objects moved
         if hit or self.containment is None:
             return hit
         return len(self._screened_contained()) > 0
@@ -178,9 +180,17 @@ class PinocchioScene:
                 meshes[o] = hulls.addGeometryObject(pin.GeometryObject(
                     f"hull{o}", g.parentJoint, g.parentFrame, g.placement,
                     _hull(solids[o].hollow_mesh)))
+        screen: dict[tuple[int, int], int] = {}  # (shape, mesh) -> its pair in ``hulls``
         for i, o in zip(self.containment.inner.tolist(), self.containment.outer.tolist(),
                         strict=True):
-            hulls.addCollisionPair(pin.CollisionPair(copies[i], meshes[o]))
+            if (i, o) not in screen:
+                screen[(i, o)] = len(screen)
+                hulls.addCollisionPair(pin.CollisionPair(copies[i], meshes[o]))
+        if len(hulls.collisionPairs) != len(screen):
+            raise AssertionError("pinocchio merged hull-screen pairs")  # indices would shift
+        self._screen_of = np.array([screen[(i, o)] for i, o in zip(
+            self.containment.inner.tolist(), self.containment.outer.tolist(), strict=True)],
+            dtype=np.int64)  # [T]: each triple's pair in ``hulls``
         data = pin.GeometryData(hulls)
         for request in data.collisionRequests:
             configure_request(request)
@@ -194,10 +204,11 @@ class PinocchioScene:
         manager.update(False)
         pin.computeCollisions(manager, False)  # AABBs first, then the hull pairs that overlap
         results = data.collisionResults
-        overlap = [t for t in range(len(results)) if results[t].isCollision()]
-        if not overlap:
+        overlap = np.array([results[k].isCollision() for k in range(len(results))], dtype=bool)
+        if not overlap.any():
             return np.zeros(0, dtype=np.int64)
-        return self.containment.contained(self._placements(), triples=np.asarray(overlap))
+        triples = np.flatnonzero(overlap[self._screen_of])
+        return self.containment.contained(self._placements(), triples=triples)
 
     def ends_inside(self, q: np.ndarray) -> np.ndarray:
         """bool [N]: at configuration q[n] ([N, dof]) a shape lies wholly inside a closed
@@ -230,6 +241,7 @@ class PinocchioScene:
         """Indices of every pair in collision at q [dof], int [K]."""
         pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
                               self.pin_configuration(q), False)
+        self._contained = None  # the objects moved
         results = self.geometry_data.collisionResults
         hits = np.array([p for p in range(self.n_pairs) if results[p].isCollision()],
                         dtype=np.int64)
@@ -278,7 +290,7 @@ class PinocchioScene:
         placement on its joint, for all configurations at once."""
         q = np.asarray(q, dtype=np.float64)
         joints = np.empty((len(q), self.model.njoints, 4, 4))
-        model, data = self.model, self.data
+        model, data = self.model, self._pose_data  # not self.data: placements stay valid
         for n, row in enumerate(q):
             pin.forwardKinematics(model, data, self.pin_configuration(row))
             for j, placement in enumerate(data.oMi):

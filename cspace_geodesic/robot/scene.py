@@ -193,6 +193,14 @@ class OpenMeshWarning(UserWarning):
     """A collision mesh is not closed and is checked as its convex hull."""
 
 
+def checked_mesh(mesh: Any) -> Any:
+    """The surface coal's geometry of ``mesh`` has (``coal_geometry``): its convex hull where
+    coal holds a ``Convex`` (an open mesh, or one that is its own hull, whose hull can stand out
+    of its triangles by a fraction of a millimetre), else the mesh: what bounding and covering
+    spheres must contain."""
+    return mesh.convex_hull if not mesh.is_watertight or is_own_hull(mesh) else mesh
+
+
 def is_hollow(mesh: Any) -> bool:
     """Whether coal tests this mesh by its surface (closed, not its own convex hull): the
     shapes robot/containment.py makes solid."""

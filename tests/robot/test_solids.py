@@ -139,3 +139,46 @@ def test_an_open_mesh_is_its_convex_hull_with_a_warning(tmp_path):
     with (pytest.warns(OpenMeshWarning, match="open_box.stl.*not closed.*convex hull"),
           pytest.raises(InputError, match=r"collides with links.*\('base_link', 'cup'\)")):
         _robot("planar2", [cup], "open")  # the base is inside the hull: a collision
+
+
+def test_a_mesh_of_two_bodies_with_one_inside_a_link_collides(tmp_path):
+    """Containment is decided per connected body: a closed mesh of two separate boxes, one
+    inside the UR5's upper arm and one a metre away, collides (the whole mesh's bounding box
+    and volume would have ruled it out)."""
+    ur5 = _robot("ur5", [], "ur5")
+    point = _inside_upper_arm(ur5, ur5.goal)
+    near = trimesh.creation.box(extents=[0.01, 0.01, 0.01])
+    near.apply_translation(point)
+    far = trimesh.creation.box(extents=[0.01, 0.01, 0.01])
+    far.apply_translation(point + [1.0, 1.0, 1.0])
+    trimesh.util.concatenate([near, far]).export(tmp_path / "two.stl")
+    two = {"name": "two", "type": "mesh", "file": str(tmp_path / "two.stl"),
+           "position": [0.0, 0.0, 0.0]}
+    with pytest.raises(InputError, match="link 'upper_arm_link' collides with obstacle 'two'"):
+        _robot("ur5", [two], "two-bodies")
+
+
+def test_the_distance_after_other_queries_sees_the_containment():
+    """``distance`` answers for where the objects are now, whatever moved them last
+    (``collides`` at another configuration, ``object_poses`` in between)."""
+    ur5 = _robot("ur5", [], "ur5")
+    goal = ur5.goal
+    sphere = {"name": "inner", "type": "sphere", "radius": 0.005,
+              "position": _inside_upper_arm(ur5, goal).tolist()}
+    col = _robot_with_obstacle_at(sphere).collision
+    scene = col.pinocchio
+    first, other = col.checked_pairs()
+    pair = next(p for p in range(len(first)) if other[p] < 0
+                and col.obstacles[~other[p]].name == "inner"
+                and col.links[col._owner[first[p]]] == "upper_arm_link")
+    far = np.zeros(len(goal))  # the arm stretched out, the upper arm away from the sphere
+    scene.place(far)
+    assert scene.distance(pair).min_distance > 0
+    assert scene.collides(goal)
+    scene.place(goal)
+    scene.object_poses(far[None])
+    assert scene.distance(pair).min_distance == 0.0
+    scene.place(far)
+    scene.distance(pair)
+    scene.collides(goal)  # moves the objects; the next distance is at the goal
+    assert scene.distance(pair).min_distance == 0.0
