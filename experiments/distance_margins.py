@@ -168,16 +168,7 @@ def inside(shape: Shape, t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def support(shape: Shape, t: np.ndarray, n: np.ndarray) -> float:
     """max over the solid of n·x (shape at pose t, n [3] a unit vector), exact."""
-    local = t[:3, :3].T @ n
-    top = float(n @ t[:3, 3])
-    if shape.kind == "box":
-        return top + float(np.abs(local) @ (np.asarray(shape.params) / 2))
-    if shape.kind == "sphere":
-        return top + shape.params[0]
-    if shape.kind == "cylinder":
-        r, h = shape.params
-        return top + r * math.hypot(local[0], local[1]) + h / 2 * abs(local[2])
-    return top + float((shape.vertices @ local).max())
+    return float(supports(shape, t, n[None])[0])
 
 
 def convex_bracket(a: Shape, ta: np.ndarray, b: Shape, tb: np.ndarray) -> tuple[float, float]:

@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.containment import Containment, SolidShape
+from cspace_geodesic.robot.scene import convex_hull_geometry
 
 GJK_TOLERANCE = 1e-9
 """GJK's convergence tolerance in every collision and distance request."""
@@ -113,11 +114,10 @@ class PinocchioScene:
         second = np.where(self.other >= 0, self.other, n_obj + ~self.other)
         for a, b in zip(self.first.tolist(), second.tolist(), strict=True):
             self.geometry.addCollisionPair(pin.CollisionPair(a, b))
-        self.containment = Containment(solids or [], self.first, second) if solids else None
+        containment = Containment(solids, self.first, second) if solids else None
+        self.containment = containment if containment else None
         """The pairs whose overlap coal misses when one shape lies inside a closed non-convex
-        mesh (robot/containment.py); None or empty where no pair holds such a mesh."""
-        if self.containment is not None and not self.containment:
-            self.containment = None
+        mesh (robot/containment.py); None where no pair holds such a mesh."""
         self._hull_screen = None if self.containment is None else self._hull_model(solids)
         """A second geometry model: each candidate triple's shape against its mesh's convex
         hull (a coal solid containing the mesh), tested in C++ first, so that the containment
@@ -172,14 +172,14 @@ class PinocchioScene:
                 mesh = solids[i].hollow_mesh
                 copies[i] = hulls.addGeometryObject(pin.GeometryObject(
                     f"inner{i}", g.parentJoint, g.parentFrame, g.placement,
-                    g.geometry if mesh is None else _hull(mesh)))
+                    g.geometry if mesh is None else convex_hull_geometry(mesh.vertices)))
         meshes: dict[int, int] = {}
         for o in self.containment.outer.tolist():
             if o not in meshes:
                 g = objects[o]
                 meshes[o] = hulls.addGeometryObject(pin.GeometryObject(
                     f"hull{o}", g.parentJoint, g.parentFrame, g.placement,
-                    _hull(solids[o].hollow_mesh)))
+                    convex_hull_geometry(solids[o].hollow_mesh.vertices)))
         screen: dict[tuple[int, int], int] = {}  # (shape, mesh) -> its pair in ``hulls``
         for i, o in zip(self.containment.inner.tolist(), self.containment.outer.tolist(),
                         strict=True):
@@ -297,11 +297,3 @@ class PinocchioScene:
                 joints[n, j] = placement.homogeneous
         return np.matmul(joints[:, self._object_joint], self._object_placement)
 
-
-def _hull(mesh) -> coal.Convex:
-    """A trimesh's convex hull as a coal solid (its bounding box computed for broad phases)."""
-    points = coal.StdVec_Vec3s()
-    points.extend(list(np.asarray(mesh.vertices, dtype=np.float64)))
-    hull = coal.Convex.convexHull(points, True, "Qt")
-    hull.computeLocalAABB()
-    return hull

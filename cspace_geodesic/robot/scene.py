@@ -174,12 +174,8 @@ def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None, where
                       "not watertight), so it has no inside: it is checked as its convex hull, "
                       "a solid containing it (close the mesh to check its own shape)",
                       OpenMeshWarning, stacklevel=2)
-    if not closed or is_own_hull(mesh):  # a new Convex that owns its points (not a BVH's)
-        points = coal.StdVec_Vec3s()
-        points.extend(list(verts))
-        hull = coal.Convex.convexHull(points, True, "Qt")
-        hull.computeLocalAABB()  # not done by convexHull; broad phases test this box
-        return hull
+    if not closed or is_own_hull(mesh):
+        return convex_hull_geometry(verts)
     model = coal.BVHModelOBBRSS()
     faces = np.asarray(mesh.faces, dtype=np.int64)
     model.beginModel(len(faces), len(verts))
@@ -187,6 +183,17 @@ def coal_geometry(shape: str, params: tuple[float, ...], mesh: Any = None, where
     model.addTriangles(faces)
     model.endModel()
     return model
+
+
+def convex_hull_geometry(vertices: np.ndarray) -> coal.Convex:
+    """The convex hull of points [K, 3] as a coal solid: a new ``Convex`` that owns its points
+    (not a BVH's, which would die), its bounding box computed (``convexHull`` does not; broad
+    phases test that box)."""
+    points = coal.StdVec_Vec3s()
+    points.extend(list(np.asarray(vertices, dtype=np.float64)))
+    hull = coal.Convex.convexHull(points, True, "Qt")
+    hull.computeLocalAABB()
+    return hull
 
 
 class OpenMeshWarning(UserWarning):
