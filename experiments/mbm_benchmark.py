@@ -527,9 +527,17 @@ NOT_KEYED = {"problems", "scenarios", "limit", "workers", "ray", "screenshots", 
 external planner on the row's own starts: ``--mplib`` adds its records to a stored row)."""
 
 
+def _checkout_relative(path: Path) -> str:
+    """``path`` relative to the checkout when inside it, so that a row's key does not depend on
+    where the repository lies (a worktree, a clean clone); otherwise as given."""
+    resolved = path.resolve()
+    return str(resolved.relative_to(ROOT)) if resolved.is_relative_to(ROOT) else str(path)
+
+
 def problem_key(args: argparse.Namespace, problem: dict) -> str:
     """A hash of what decides a problem's row: its files' bytes and the run's settings."""
-    settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+    settings = {k: (_checkout_relative(v) if isinstance(v, Path) else v)
+                for k, v in vars(args).items()
                 if k not in NOT_KEYED and not (k in KEYED_WHEN_SET and v is None)}
     if args.goal_graph is None:
         # train's default since the goal graph became one: rows made before it are stale

@@ -103,3 +103,22 @@ def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
     monkeypatch.setattr(mb, "GoalGraphConfig",
                         lambda **kw: replace(original(**kw), nodes=original().nodes + 1))
     assert mb.problem_key(mb.parse_args(["--queries", "10"]), problem) != default
+
+
+def test_a_row_key_does_not_depend_on_where_the_checkout_lies(monkeypatch, tmp_path):
+    """The same robot file, named by an absolute path in another checkout, gives the same key
+    (a worktree or a clean clone reuses the committed rows); another robot file does not."""
+    import shutil
+
+    mb = _benchmark()
+    problem = mb.find_problems(SHARED.parent, ["box"], 1)[0]
+    here = mb.problem_key(mb.parse_args(["--queries", "10"]), problem)
+    other = tmp_path / "checkout"
+    (other / "robots").mkdir(parents=True)
+    shutil.copy(mb.ROOT / "robots" / "panda_mbm.toml", other / "robots" / "panda_mbm.toml")
+    monkeypatch.setattr(mb, "ROOT", other)
+    moved = mb.parse_args(["--queries", "10", "--robot", str(other / "robots" / "panda_mbm.toml")])
+    assert mb.problem_key(moved, problem) == here
+    elsewhere = mb.parse_args(["--queries", "10", "--robot", str(tmp_path / "panda_mbm.toml")])
+    shutil.copy(mb.ROOT / "robots" / "panda_mbm.toml", tmp_path / "panda_mbm.toml")
+    assert mb.problem_key(elsewhere, problem) != here
