@@ -63,6 +63,7 @@ from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
     RobotDataConfig,
+    default_convergence,
     train_robot,
     with_default_levers,
 )
@@ -261,9 +262,8 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
         return {**row, "status": "infeasible", "message": message}
     domain = CSpaceDomain.from_toml(toml)
     config = data_config(args, domain)
-    train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed)
-    if args.convergence is not None:
-        train = train.replace(convergence=args.convergence)
+    train = ROBOT_TRAIN_CONFIG.replace(
+        seed=args.seed, convergence=args.convergence or default_convergence(config))
     if args.iterations is not None:
         train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
     try:
@@ -527,6 +527,11 @@ NOT_KEYED = {"problems", "scenarios", "limit", "workers", "ray", "screenshots", 
 external planner on the row's own starts: ``--mplib`` adds its records to a stored row)."""
 
 
+DEFAULT_CONVERGENCE_TAG = "default:fit-with-goal-graph"
+"""What the key says of ``train``'s stopping rule when --convergence is not given
+(``default_convergence``: the fit rule where the goal graph is trained on, else the paper's)."""
+
+
 def _checkout_relative(path: Path) -> str:
     """``path`` relative to the checkout when inside it, so that a row's key does not depend on
     where the repository lies (a worktree, a clean clone); otherwise as given."""
@@ -542,6 +547,9 @@ def problem_key(args: argparse.Namespace, problem: dict) -> str:
     if args.goal_graph is None:
         # train's default since the goal graph became one: rows made before it are stale
         settings["goal_graph"] = f"default:{GoalGraphConfig().nodes}"
+    if args.convergence is None:
+        # train's default since the fit rule became the goal graph's: rows made before are stale
+        settings["convergence"] = DEFAULT_CONVERGENCE_TAG
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": args.robot.read_text()}, sort_keys=True)

@@ -32,6 +32,7 @@ from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
     RobotDataConfig,
+    default_convergence,
     train_robot,
     with_default_levers,
 )
@@ -92,7 +93,8 @@ def main(argv: list[str] | None = None) -> None:
         config = with_default_levers(domain, config)
     train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, min_iterations=args.iterations,
                                        max_iterations=args.iterations,
-                                       weight_soner=args.weight_soner)
+                                       weight_soner=args.weight_soner,
+                                       convergence=default_convergence(config))
     t0 = time.perf_counter()
     print(f"[{name}] sample banks, OMPL data ({args.paths} paths), train "
           f"({args.iterations} iterations) ...", flush=True)

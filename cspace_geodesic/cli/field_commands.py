@@ -78,9 +78,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--config", type=Path, default=None, help="TOML file with a [train] table")
     tr.add_argument("--max-iterations", type=int, default=None, help="cap on iterations")
     tr.add_argument("--convergence", choices=("fit", "paper"), default=None,
-                    help="stopping rule: 'fit' (default: every loss term settled and the data "
-                         "fit; an unfit plateau raises the data weight and trains on) or "
-                         "'paper' (the paper's: the total loss settled)")
+                    help="stopping rule: 'fit' (every loss term settled and the data fit; an "
+                         "unfit plateau raises the data weight and trains on; the default on "
+                         "polygons and on robots trained with the goal graph) or 'paper' (the "
+                         "paper's: the total loss settled; the default on robots without it)")
     tr.add_argument("--device", default=None, help="torch device (default cpu)")
     tr.add_argument("--method", choices=sorted(METHODS), default=None,
                     help="boundary encoding: the Soner condition (default) or the NTField speed "

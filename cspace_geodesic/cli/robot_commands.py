@@ -135,6 +135,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.planning.refine import RefineConfig
     from cspace_geodesic.training.robot import (
         RobotDataConfig,
+        default_convergence,
         train_robot,
         with_default_levers,
     )
@@ -183,6 +184,8 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     if train.all_pairs:  # the goal's levers are for a goal-conditioned field (flags still refused)
         config = replace(config, region=None, goal_graph=None)
     config = with_lever_flags(config, args)
+    if args.convergence is None and args.config is None:
+        train = train.replace(convergence=default_convergence(config))
     out = args.out or Path("runs") / domain.name
     checkpoints = args.checkpoint_dir or out / "checkpoint"
     rounds = REFINE_ROUNDS if args.refine_rounds is None else args.refine_rounds

@@ -44,9 +44,10 @@ from cspace_geodesic.training.trainer import TrainResult, train_field
 
 ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper")
 """Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
-Soner weight of 100. The stopping rule stays the paper's on the arms: the fit rule (the 2D
-default, docs/convergence.md) was measured on polygons only, and OMPL's labels are upper
-bounds a field cannot fit like exact ones; ``train`` reports the data fit either way.
+Soner weight of 100 and the paper's stopping rule; ``train`` switches to the fit rule where
+the goal graph's labels are trained on (``default_convergence``: measured there; without the
+graph OMPL's labels are upper bounds a field cannot fit like exact ones, and the fit rule lost);
+``train`` reports the data fit either way.
 The Soner weight, measured on planar2 (experiments/soner_weight_planar2.py: 2000 iterations,
 10 paths, 100 queries): raw planning success for Soner weight 1 / 10 / 30 / 100: 81% / 82% /
 79% / 100% (mean distance error 0.9% / 1.3% / 1.4% / 2.6%): thin C-space obstacles get few
@@ -208,6 +209,18 @@ def with_default_levers(domain: CSpaceDomain, config: RobotDataConfig) -> RobotD
     graph = None if region is None else GoalGraphConfig(seed=config.data.seed)
     return replace(config, region=region, shell=shell_paths_config(40, config.data.seed),
                    goal_graph=graph)
+
+
+def default_convergence(config: RobotDataConfig) -> str:
+    """The stopping rule ``train ROBOT.toml`` uses for a run of ``config`` without --convergence
+    or --config: the fit rule where the goal graph's labels are trained on, else the paper's.
+
+    Measured (docs/mbm.md, docs/raw-success.md): with the graph's labels the fit rule (it never
+    calls these fields fit, so it trains to ``max_iterations`` with best-fit restores and
+    data-weight escapes) took the 21 MotionBenchMaker problems' random starts from 31 to 50 %
+    raw and the panda's two seeds from 77 / 50 to 72 / 84 %; without them it halved the panda
+    and took planar2 from 100 to 42 %."""
+    return "fit" if config.goal_graph is not None else "paper"
 
 
 def training_domain(domain: CSpaceDomain, config: RobotDataConfig, goal: np.ndarray,

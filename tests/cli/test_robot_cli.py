@@ -225,7 +225,9 @@ def test_train_lever_flags_reach_the_run(tmp_path):
     assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "0.3,0.8",
                  "--shell-paths", "2", "--margin", "0.02", "--goal-graph", "200",
                  "--out", str(out)]) == 0
-    config = json.loads((out / "train.json").read_text())["robot_config"]
+    summary = json.loads((out / "train.json").read_text())
+    config = summary["robot_config"]
+    assert summary["train_result"]["rule"] == "fit"  # the goal graph's labels: the fit rule
     assert config["region"]["radii"] == [0.3, 0.8]
     assert config["goal_graph"]["nodes"] == 200 and config["goal_graph"]["radius"] == 2.0
     assert config["shell"]["paths"] == 2 and config["shell"]["shell"] == [0.3, 1.5]
@@ -236,9 +238,14 @@ def test_train_lever_flags_reach_the_run(tmp_path):
     assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-region", "none",
                  "--shell-paths", "0", "--margin", "0", "--goal-graph", "0",
                  "--out", str(off)]) == 0
-    config = json.loads((off / "train.json").read_text())["robot_config"]
+    summary = json.loads((off / "train.json").read_text())
+    config = summary["robot_config"]
     assert config["region"] is None and config["shell"] is None and config["margin"] is None
-    assert config["goal_graph"] is None
+    assert config["goal_graph"] is None and summary["train_result"]["rule"] == "paper"
+    told = tmp_path / "told"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-graph", "200",
+                 "--convergence", "paper", "--out", str(told)]) == 0
+    assert json.loads((told / "train.json").read_text())["train_result"]["rule"] == "paper"
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -99,6 +99,12 @@ def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
                                      problem)
     assert default == mb.problem_key(mb.parse_args(["--queries", "10", "--workers", "2"]),
                                      problem)
+    # the default stopping rule is named too: rows made under the paper's default are stale
+    assert default != mb.problem_key(mb.parse_args(["--queries", "10", "--convergence",
+                                                    "paper"]), problem)
+    monkeypatch.setattr(mb, "DEFAULT_CONVERGENCE_TAG", "default:paper")
+    assert mb.problem_key(mb.parse_args(["--queries", "10"]), problem) != default
+    monkeypatch.undo()
     original = mb.GoalGraphConfig
     monkeypatch.setattr(mb, "GoalGraphConfig",
                         lambda **kw: replace(original(**kw), nodes=original().nodes + 1))
