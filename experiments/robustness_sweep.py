@@ -35,12 +35,85 @@ DOMAINS: dict[str, tuple[str, tuple[float, float]]] = {
 }
 """Name -> (domain argument, goal). The polygons are written by
 experiments/domains/make_domains.py."""
+VARIANTS: dict[str, dict] = {
+    "to-max": {"min_iterations": 10_000},
+    "curriculum": {"curriculum_iterations": 2000, "curriculum_metric": "graph"},
+    "residual-sampling": {"adaptive_fraction": 0.5},
+}
+"""``--variant NAME``: the fit rule with these TrainConfig overrides, against the default fit
+run of the same seeds (levers for the fields that fit their data and err between it):
+'to-max' never stops before max_iterations (restores and escapes on), 'curriculum' grows the
+physics region from the goal along the free-space graph over 2000 iterations,
+'residual-sampling' draws half the interior batch where the Eikonal residual is high."""
 GOOD = 0.15
 """A run 'finds the field' when its max error is at most this (issue 28's target)."""
 
 
-def record_path(domain: str, size: int, seed: int) -> Path:
-    return OUT / "records" / f"{domain}-n{size}-s{seed}.json"
+def record_path(domain: str, size: int, seed: int, variant: str | None = None) -> Path:
+    folder = "records" if variant is None else f"records-{variant}"
+    return OUT / folder / f"{domain}-n{size}-s{seed}.json"
+
+
+def run_variant(job: tuple[str, int, int, str]) -> dict:
+    """Train one (domain, size, seed) with the fit rule and ``VARIANTS[variant]``."""
+    import torch
+
+    from cspace_geodesic.domains.loading import load_domain
+    from cspace_geodesic.field.config import TrainConfig
+    from cspace_geodesic.field.metrics import evaluation_set
+    from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+    from cspace_geodesic.training.polygon import train_polygon
+
+    torch.set_num_threads(1)
+    name, size, seed, variant = job
+    spec, goal_xy = DOMAINS[name]
+    domain = load_domain(HERE.parent / spec if spec.endswith(".geojson") else spec)
+    goal = np.array(goal_xy)
+    evalset = evaluation_set(domain, ExactPolygonReference(domain, goal))
+    rec = {"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
+           "variant": variant, "overrides": VARIANTS[variant]}
+    t0 = time.perf_counter()
+    try:
+        run = train_polygon(domain, goal, size, 0.0,
+                            TrainConfig(seed=seed).replace(**VARIANTS[variant]),
+                            progress=False, evalset=evalset)
+    except RuntimeError as exc:
+        rec["error"] = str(exc)
+    else:
+        rec["fit"] = {"metrics": run.metrics.to_json(), "iterations": run.result.iterations,
+                      "seconds": time.perf_counter() - t0, "converged": run.result.converged,
+                      "escapes": list(run.result.escapes),
+                      "restores": list(run.result.restores), "data_fit": run.fit.to_json()}
+    path = record_path(name, size, seed, variant)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rec, indent=1))
+    return rec
+
+
+def variant_table(variant: str, jobs: list[tuple[str, int, int]]) -> str:
+    """Markdown: per (domain, size), the default fit run against the variant on the seeds both
+    have: seeds found, median / worst max error, median seconds."""
+    lines = [f"| domain | data | seeds | found, fit | found, {variant} | max error fit (median "
+             f"/ worst) | max error {variant} | s fit | s {variant} |", "|" + "---|" * 9]
+    for name, size in dict.fromkeys((d, n) for d, n, _ in jobs):
+        pairs = []
+        for seed in sorted({s for d, n, s in jobs if (d, n) == (name, size)}):
+            base, var = record_path(name, size, seed), record_path(name, size, seed, variant)
+            if base.exists() and var.exists():
+                b, v = json.loads(base.read_text()), json.loads(var.read_text())
+                if "error" not in b and "error" not in v:
+                    pairs.append((b["fit"], v["fit"]))
+        if not pairs:
+            continue
+        cols = []
+        for k in (0, 1):
+            e = np.array([p[k]["metrics"]["e_distance"] for p in pairs])
+            cols.append((int((e <= GOOD).sum()), float(np.median(e)), float(e.max()),
+                         float(np.median([p[k]["seconds"] for p in pairs]))))
+        (fb, mb, wb, sb), (fv, mv, wv, sv) = cols
+        lines.append(f"| {name} | {size} | {len(pairs)} | {fb} | {fv} | {mb:.3f} / {wb:.2f} | "
+                     f"{mv:.3f} / {wv:.2f} | {sb:.0f} | {sv:.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 def run_one(job: tuple[str, int, int]) -> dict:
@@ -181,9 +254,14 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--summary-only", action="store_true",
                    help="tabulate the records already there, train nothing")
+    p.add_argument("--variant", choices=list(VARIANTS), default=None,
+                   help="train only the fit rule with these overrides, against the default "
+                        "fit records of the same seeds (results in variant-NAME.md)")
     args = p.parse_args()
     capture()
     jobs = [(d, n, s) for n in args.data for d in args.domains for s in args.seeds]
+    if args.variant is not None:
+        return sweep_variant(args, jobs)
     todo = [j for j in jobs if not record_path(*j).exists()]
     if todo and not args.summary_only:
         from tqdm.auto import tqdm
@@ -208,6 +286,30 @@ def main() -> None:
         f"Re-run: `.venv/bin/python experiments/robustness_sweep.py` (records kept in records/; "
         f"delete them to retrain). 'found': seeds with max error <= {GOOD}.\n\n" + table)
     figure(records, OUT / "robustness.png")
+    print(table)
+
+
+def sweep_variant(args: argparse.Namespace, jobs: list[tuple[str, int, int]]) -> None:
+    """Train the variant where its record is missing; write its table against the fit rule."""
+    todo = [(*j, args.variant) for j in jobs if not record_path(*j, args.variant).exists()]
+    if todo and not args.summary_only:
+        from tqdm.auto import tqdm
+
+        with ProcessPoolExecutor(args.workers) as pool:
+            for rec in tqdm(pool.map(run_variant, todo), total=len(todo), desc=args.variant):
+                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']} {args.variant}: " + (
+                    f"failed: {rec['error']}" if "error" in rec else
+                    f"max error {rec['fit']['metrics']['e_distance']:.3f}"), flush=True)
+    done = [j for j in jobs if record_path(*j, args.variant).exists()]
+    table = variant_table(args.variant, done)
+    (OUT / f"variant-{args.variant}.md").write_text(
+        f"# The fit rule against the fit rule with `{args.variant}` "
+        f"({VARIANTS[args.variant]})\n\nRe-run: `OMP_NUM_THREADS=1 .venv/bin/python "
+        f"experiments/robustness_sweep.py --variant {args.variant} --domains "
+        f"{' '.join(dict.fromkeys(d for d, _, _ in done))} --data "
+        f"{' '.join(str(n) for n in dict.fromkeys(n for _, n, _ in done))} --seeds "
+        f"{' '.join(str(s) for s in sorted({s for _, _, s in done}))}` (records in "
+        f"records-{args.variant}/). 'found': max error <= {GOOD}.\n\n" + table)
     print(table)
 
 
