@@ -12,11 +12,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+from mbm_benchmark import _rate
 
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_rows(folder: Path) -> dict[str, dict]:
@@ -29,8 +28,10 @@ def load_rows(folder: Path) -> dict[str, dict]:
     return {name: row for name, row in rows.items() if row.get("status") == "ok"}
 
 
-def _random_ok(row: dict, method: str) -> list[bool]:
-    return [bool(q[method] and q[method]["ok"]) for q in row["queries"][1:]]
+def _pct(queries: list[dict], method: str) -> str:
+    """``method``'s success share over ``queries`` in %, '–' where it did not run."""
+    rate = _rate(queries, method)
+    return "–" if rate is None else f"{100 * rate:.0f}"
 
 
 def _minutes(row: dict) -> float:
@@ -47,31 +48,34 @@ def compare(before: dict[str, dict], after: dict[str, dict]) -> tuple[dict, str]
              "iterations | data + train (min) |", "|" + "---|" * 6]
     for name in names:
         b, a = before[name], after[name]
-        rb, ra = _random_ok(b, "raw"), _random_ok(a, "raw")
         lines.append(
-            f"| {name} | {100 * np.mean(rb):.0f} → {100 * np.mean(ra):.0f} % | "
+            f"| {name} | {_pct(b['queries'][1:], 'raw')} → {_pct(a['queries'][1:], 'raw')} % | "
             f"{'yes' if b['queries'][0]['raw']['ok'] else 'no'} → "
             f"{'yes' if a['queries'][0]['raw']['ok'] else 'no'} | "
-            f"{100 * np.mean(_random_ok(b, 'hybrid')):.0f} → "
-            f"{100 * np.mean(_random_ok(a, 'hybrid')):.0f} % | "
+            f"{_pct(b['queries'][1:], 'hybrid')} → {_pct(a['queries'][1:], 'hybrid')} % | "
             f"{b['iterations']} → {a['iterations']} | {_minutes(b):.1f} → {_minutes(a):.1f} |")
     summary = {"problems": len(names)}
     for side, rows in (("before", before), ("after", after)):
         rs = [rows[n] for n in names]
+        random = [q for r in rs for q in r["queries"][1:]]
         summary[side] = {
-            "random_raw": float(np.mean([ok for r in rs for ok in _random_ok(r, "raw")])),
+            "random_raw": _rate(random, "raw"),
             "request_raw": int(sum(r["queries"][0]["raw"]["ok"] for r in rs)),
-            "random_hybrid": float(np.mean([ok for r in rs for ok in _random_ok(r, "hybrid")])),
+            "random_hybrid": _rate(random, "hybrid"),
             "median_minutes": float(np.median([_minutes(r) for r in rs])),
             "max_minutes": float(max(_minutes(r) for r in rs))}
     b, a = summary["before"], summary["after"]
     lines.append(f"| **all {len(names)}** | **{100 * b['random_raw']:.1f} → "
                  f"{100 * a['random_raw']:.1f} %** | {b['request_raw']}/{len(names)} → "
-                 f"{a['request_raw']}/{len(names)} | {100 * b['random_hybrid']:.1f} → "
-                 f"{100 * a['random_hybrid']:.1f} % | – | median {b['median_minutes']:.1f} → "
+                 f"{a['request_raw']}/{len(names)} | {_share(b['random_hybrid'])} → "
+                 f"{_share(a['random_hybrid'])} % | – | median {b['median_minutes']:.1f} → "
                  f"{a['median_minutes']:.1f}, max {b['max_minutes']:.1f} → "
                  f"{a['max_minutes']:.1f} |")
     return summary, "\n".join(lines) + "\n"
+
+
+def _share(rate: float | None) -> str:
+    return "–" if rate is None else f"{100 * rate:.1f}"
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -56,38 +56,47 @@ def record_path(domain: str, size: int, seed: int, variant: str | None = None) -
 
 def run_variant(job: tuple[str, int, int, str]) -> dict:
     """Train one (domain, size, seed) with the fit rule and ``VARIANTS[variant]``."""
-    import torch
-
-    from cspace_geodesic.domains.loading import load_domain
     from cspace_geodesic.field.config import TrainConfig
-    from cspace_geodesic.field.metrics import evaluation_set
-    from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
     from cspace_geodesic.training.polygon import train_polygon
 
-    torch.set_num_threads(1)
     name, size, seed, variant = job
-    spec, goal_xy = DOMAINS[name]
-    domain = load_domain(HERE.parent / spec if spec.endswith(".geojson") else spec)
-    goal = np.array(goal_xy)
-    evalset = evaluation_set(domain, ExactPolygonReference(domain, goal))
-    rec = {"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
-           "variant": variant, "overrides": VARIANTS[variant]}
+    domain, goal, evalset = _problem(name)
+    rec = {**_head(name, size, seed), "variant": variant, "overrides": VARIANTS[variant]}
     t0 = time.perf_counter()
     try:
         run = train_polygon(domain, goal, size, 0.0,
                             TrainConfig(seed=seed).replace(**VARIANTS[variant]),
                             progress=False, evalset=evalset)
     except RuntimeError as exc:
-        rec["error"] = str(exc)
-    else:
-        rec["fit"] = {"metrics": run.metrics.to_json(), "iterations": run.result.iterations,
-                      "seconds": time.perf_counter() - t0, "converged": run.result.converged,
-                      "escapes": list(run.result.escapes),
-                      "restores": list(run.result.restores), "data_fit": run.fit.to_json()}
-    path = record_path(name, size, seed, variant)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(rec, indent=1))
-    return rec
+        return _save({**rec, "error": str(exc)})
+    return _save({**rec, "fit": _fit_record(run, time.perf_counter() - t0)})
+
+
+def _problem(name: str) -> tuple:
+    """(domain, goal [2], exact evaluation set) of a sweep domain; torch on one thread."""
+    import torch
+
+    from cspace_geodesic.domains.loading import load_domain
+    from cspace_geodesic.field.metrics import evaluation_set
+    from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+
+    torch.set_num_threads(1)
+    spec, goal_xy = DOMAINS[name]
+    domain = load_domain(HERE.parent / spec if spec.endswith(".geojson") else spec)
+    goal = np.array(goal_xy)
+    return domain, goal, evaluation_set(domain, ExactPolygonReference(domain, goal))
+
+
+def _head(name: str, size: int, seed: int) -> dict:
+    return {"domain": name, "data": size, "seed": seed, "goal": list(DOMAINS[name][1])}
+
+
+def _fit_record(run, seconds: float) -> dict:
+    """What a record keeps of a fit-rule run (training/polygon.py's result)."""
+    return {"metrics": run.metrics.to_json(), "iterations": run.result.iterations,
+            "seconds": seconds, "converged": run.result.converged,
+            "escapes": list(run.result.escapes), "restores": list(run.result.restores),
+            "data_fit": run.fit.to_json()}
 
 
 def variant_table(variant: str, jobs: list[tuple[str, int, int]]) -> str:
@@ -118,21 +127,13 @@ def variant_table(variant: str, jobs: list[tuple[str, int, int]]) -> str:
 
 def run_one(job: tuple[str, int, int]) -> dict:
     """Train one (domain, size, seed) with the fit rule (and, when needed, the paper's)."""
-    import torch
-
-    from cspace_geodesic.domains.loading import load_domain
     from cspace_geodesic.field.config import TrainConfig
     from cspace_geodesic.field.field import Field
-    from cspace_geodesic.field.metrics import evaluate, evaluation_set
-    from cspace_geodesic.reference.exact_polygon import ExactPolygonReference
+    from cspace_geodesic.field.metrics import evaluate
     from cspace_geodesic.training.polygon import train_polygon
 
-    torch.set_num_threads(1)
     name, size, seed = job
-    spec, goal_xy = DOMAINS[name]
-    domain, goal = load_domain(HERE.parent / spec if spec.endswith(".geojson") else spec), \
-        np.array(goal_xy)
-    evalset = evaluation_set(domain, ExactPolygonReference(domain, goal))
+    domain, goal, evalset = _problem(name)
     config = TrainConfig(seed=seed)
     seen: dict = {}
 
@@ -149,8 +150,7 @@ def run_one(job: tuple[str, int, int]) -> dict:
         fit = train_polygon(domain, goal, size, 0.0, config, progress=False, evalset=evalset,
                             on_paper_stop=at_paper_stop)
     except RuntimeError as exc:  # diverged past max_rollbacks: a result too, not a crash
-        return _save({"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
-                      "error": str(exc)})
+        return _save({**_head(name, size, seed), "error": str(exc)})
     fit_seconds = time.perf_counter() - t0
     changed = [e for e in (*fit.result.escapes, *fit.result.restores)
                if fit.result.paper_stop is None or e <= fit.result.paper_stop]
@@ -164,17 +164,12 @@ def run_one(job: tuple[str, int, int]) -> dict:
                             progress=False, evalset=evalset)
         paper = {"metrics": run.metrics.to_json(), "iterations": run.result.iterations,
                  "seconds": time.perf_counter() - t0, "from": "a run of its own"}
-    rec = {"domain": name, "data": size, "seed": seed, "goal": list(goal_xy),
-           "fit": {"metrics": fit.metrics.to_json(), "iterations": fit.result.iterations,
-                   "seconds": fit_seconds, "converged": fit.result.converged,
-                   "escapes": list(fit.result.escapes), "restores": list(fit.result.restores),
-                   "data_fit": fit.fit.to_json()},
-           "paper": paper}
-    return _save(rec)
+    return _save({**_head(name, size, seed), "fit": _fit_record(fit, fit_seconds),
+                  "paper": paper})
 
 
 def _save(rec: dict) -> dict:
-    path = record_path(rec["domain"], rec["data"], rec["seed"])
+    path = record_path(rec["domain"], rec["data"], rec["seed"], rec.get("variant"))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(rec, indent=1))
     return rec

@@ -218,7 +218,7 @@ def default_convergence(config: RobotDataConfig) -> str:
     Measured (docs/mbm.md, docs/raw-success.md): with the graph's labels the fit rule (it never
     calls these fields fit, so it trains to ``max_iterations`` with best-fit restores and
     data-weight escapes) took the 21 MotionBenchMaker problems' random starts from 31 to 50 %
-    raw and the panda's two seeds from 77 / 50 to 72 / 84 %; without them it halved the panda
+    raw and the panda's two seeds from 77 / 50 to 77 / 82 %; without them it halved the panda
     and took planar2 from 100 to 42 %."""
     return "fit" if config.goal_graph is not None else "paper"
 
