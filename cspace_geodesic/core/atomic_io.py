@@ -5,7 +5,10 @@ name (``mkstemp``: unique per process and call) in the target's folder, flush it
 rename it onto the target, so a reader sees the old file or the new one, never a mix, and two
 processes writing the same target never interleave. ``file_lock`` is an exclusive advisory lock
 (``fcntl.flock``) for read-check-write sequences such as "build this cache entry unless
-another process already has", which ``load_or_build`` is.
+another process already has", which ``load_or_build`` is. It is not ``filelock.FileLock``
+(installed with torch) because that leaves its lock file behind on Unix (filelock 4.7), one
+stray ``.lock`` beside every cache entry and checkpoint; removing the file safely after
+release needs the inode check below, which filelock does not expose.
 """
 
 from __future__ import annotations
