@@ -8,9 +8,10 @@ result is the same run's field where that rule first held (``on_paper_stop``), a
 fit rule changed nothing before (no restore, no escape): else a second run with
 ``convergence = "paper"`` gives it. Records go to experiments/results/robustness/records/ (one
 JSON each; a record already there is kept, so an interrupted sweep goes on where it stopped),
-the summary to experiments/results/robustness/summary.{json,md} and the figure to
-robustness.png. Errors are against the exact geodesic (reference/exact_polygon.py) on the
-fixed 4 000-point evaluation set. Seeds draw the data points and the weights; goals are fixed.
+the summary of every record there (whatever ``--domains`` / ``--seeds`` trained) to
+experiments/results/robustness/summary.{json,md} and the figure to robustness.png. Errors
+are against the exact geodesic (reference/exact_polygon.py) on the fixed 4 000-point
+evaluation set. Seeds draw the data points and the weights; goals are fixed.
 """
 
 from __future__ import annotations
@@ -39,12 +40,15 @@ VARIANTS: dict[str, dict] = {
     "to-max": {"min_iterations": 10_000},
     "curriculum": {"curriculum_iterations": 2000, "curriculum_metric": "graph"},
     "residual-sampling": {"adaptive_fraction": 0.5},
+    "fourier": {"fourier_features": 32, "fourier_scale": 2.0},
 }
 """``--variant NAME``: the fit rule with these TrainConfig overrides, against the default fit
 run of the same seeds (levers for the fields that fit their data and err between it):
 'to-max' never stops before max_iterations (restores and escapes on), 'curriculum' grows the
 physics region from the goal along the free-space graph over 2000 iterations,
-'residual-sampling' draws half the interior batch where the Eikonal residual is high."""
+'residual-sampling' draws half the interior batch where the Eikonal residual is high,
+'fourier' feeds the network 32 random Fourier features of each point (σ = 2 cycles per
+normalised unit) so it can follow distances that change fast across thin walls."""
 GOOD = 0.15
 """A run 'finds the field' when its max error is at most this (issue 28's target)."""
 
@@ -267,7 +271,9 @@ def main() -> None:
                     f"failed: {rec['error']}" if "error" in rec else
                     f"max error paper {rec['paper']['metrics']['e_distance']:.3f}, fit "
                     f"{rec['fit']['metrics']['e_distance']:.3f}"), flush=True)
-    records = [json.loads(record_path(*j).read_text()) for j in jobs if record_path(*j).exists()]
+    # the summary tabulates every record there, so runs split by --domains / --seeds in two
+    # processes each leave the whole table (the last to finish writes it)
+    records = [json.loads(f.read_text()) for f in sorted((OUT / "records").glob("*.json"))]
     failed = [r for r in records if "error" in r]
     records = [r for r in records if "error" not in r]
     summary, table = summarise(records)

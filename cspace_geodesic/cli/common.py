@@ -90,7 +90,9 @@ def train_config_from_args(args: argparse.Namespace,
                                    ("method", getattr(args, "method", None)),
                                    ("convergence", getattr(args, "convergence", None)),
                                    ("checkpoint_every", getattr(args, "checkpoint_every", None)),
-                                   ("all_pairs", getattr(args, "all_pairs", None) or None))
+                                   ("all_pairs", getattr(args, "all_pairs", None) or None),
+                                   ("fourier_features", getattr(args, "fourier_features", None)),
+                                   ("fourier_scale", getattr(args, "fourier_scale", None)))
                  if v is not None}
     if "max_iterations" in overrides:
         overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])

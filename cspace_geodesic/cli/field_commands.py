@@ -86,6 +86,13 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--method", choices=sorted(METHODS), default=None,
                     help="boundary encoding: the Soner condition (default) or the NTField speed "
                          "model baseline (TrainConfig.speed_* set its S*)")
+    tr.add_argument("--fourier-features", type=int, default=None, metavar="M",
+                    help="M random Fourier features of each input point (for distances that "
+                         "change fast across thin walls: mazes, spirals; default 0, the "
+                         "paper's network)")
+    tr.add_argument("--fourier-scale", type=float, default=None, metavar="SIGMA",
+                    help="spread of their frequencies, cycles per unit of the normalised "
+                         "coordinates (default 2)")
     tr.add_argument("--all-pairs", action="store_true",
                     help="robot: learn d(x, y) for every pair of free configurations (paths "
                          "between random pairs); plan then takes any free --goal")

@@ -191,14 +191,16 @@ def symmetric_f_and_gradient(model: GeodesicModel, x: torch.Tensor, y: torch.Ten
                              ) -> tuple[torch.Tensor, torch.Tensor]:
     """τ = ½(f([x̂, ŷ]) + f([ŷ, x̂])) [N] and ∇ₓτ [N, dim] (x̂ = bound-normalised x), one
     batch of 2N rows for both passes."""
-    dim, n = model.dim, len(x)
-    xn = (x - model.center) / model.half_extent
-    yn = (y - model.center) / model.half_extent
+    n = len(x)
+    xn, yn = model.encode(x), model.encode(y)
+    width_in = xn.shape[1]
     z = torch.cat([torch.cat([xn, yn], 1), torch.cat([yn, xn], 1)], 0)
     value, grad_z = mlp_value_and_gradient(model.f, z)
     f_xy, f_yx = value.chunk(2)
-    grad = 0.5 * (grad_z[:n, :dim] + grad_z[n:, dim:]) / model.half_extent
-    return 0.5 * (f_xy + f_yx), grad
+    grad = 0.5 * (grad_z[:n, :width_in] + grad_z[n:, width_in:])
+    if model.encoding is not None:  # chain rule through the fixed encoding
+        grad = model.encoding.vjp((x - model.center) / model.half_extent, grad)
+    return 0.5 * (f_xy + f_yx), grad / model.half_extent
 
 
 _GOAL_FOLDS: weakref.WeakKeyDictionary[GeodesicModel, tuple[tuple, tuple[torch.Tensor, ...]]] = (
@@ -250,6 +252,13 @@ def frozen_goal_distance_and_gradient(model: GeodesicModel, goal: torch.Tensor,
     from_tau = method_of(model).from_tau
     if from_tau is None:
         raise InputError(f"field method {method_of(model).name!r} has no closed form")
+    if model.encoding is not None:  # the fold is linear in x̂: the closed form unfolded
+        def unfolded(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            y = goal.to(dtype).expand_as(x)
+            with torch.no_grad():
+                return from_tau(x, y, *symmetric_f_and_gradient(model, x, y))
+
+        return unfolded
     first, bias, back, *rest = _goal_fold(model, goal, dtype)
     params, y = tuple(rest), goal.to(dtype)
 

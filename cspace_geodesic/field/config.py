@@ -91,6 +91,13 @@ class TrainConfig:
     """Hidden units per ResMLP layer."""
     layers: int = 5
     """Hidden ResMLP layers."""
+    fourier_features: int = 0
+    """Random Fourier features of each input point (field/model.py ``FourierEncoding``), for
+    domains whose distance changes fast across thin walls; 0: the paper's network on the
+    bound-normalised coordinates."""
+    fourier_scale: float = 2.0
+    """Spread σ of the Fourier features' frequencies, in cycles per unit of the normalised
+    coordinates (the domain spans 2)."""
     divergence_factor: float = 100.0
     """A loss above this factor times the recent mean counts as divergence."""
     max_rollbacks: int = 10
@@ -121,6 +128,12 @@ class TrainConfig:
         for name in ("tolerance", "learning_rate", "divergence_factor", "bellman_step"):
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
+        if self.fourier_features < 0:
+            raise InputError(f"config field 'fourier_features' must be >= 0, got "
+                             f"{self.fourier_features}")
+        if not self.fourier_scale > 0:
+            raise InputError(f"config field 'fourier_scale' must be > 0, got "
+                             f"{self.fourier_scale}")
         if self.checkpoint_every < 0:
             raise InputError(f"config field 'checkpoint_every' must be >= 0, got "
                              f"{self.checkpoint_every}")

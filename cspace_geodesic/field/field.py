@@ -198,7 +198,9 @@ class Field:
                 OverflowError, RecursionError) as exc:
             raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
                              f"{exc})") from None
-        model = field_method(config.method).model_class(domain.bounds, width, layers)
+        model = field_method(config.method).model_class(domain.bounds, width, layers,
+                                                         config.fourier_features,
+                                                         config.fourier_scale)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
             model.load_state_dict(state)

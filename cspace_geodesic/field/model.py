@@ -34,29 +34,67 @@ class ResMLP(nn.Module):
         return F.softplus(self.head(h)).squeeze(-1)
 
 
+class FourierEncoding(nn.Module):
+    """e(x̂) = [x̂, sin(2π x̂ B), cos(2π x̂ B)] of a bound-normalised point x̂ [N, dim]: the point
+    and ``features`` random Fourier features, B [dim, features] ~ N(0, scale²) drawn once (from
+    torch's generator: ``seeded_model`` seeds it) and kept as a buffer, so a checkpoint carries
+    it. Lets the ResMLP represent distances that change fast across thin walls (its spectral
+    bias smooths them otherwise); ``scale`` is in cycles per unit of x̂ (the domain spans 2)."""
+
+    def __init__(self, dim: int, features: int, scale: float) -> None:
+        super().__init__()
+        self.features = features
+        self.register_buffer("frequencies", 2 * np.pi * scale * torch.randn(dim, features))
+        self.out_dim = dim + 2 * features
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        """z [N, dim] -> e(z) [N, dim + 2·features]."""
+        p = z @ self.frequencies.to(z.dtype)
+        return torch.cat([z, torch.sin(p), torch.cos(p)], 1)
+
+    def vjp(self, z: torch.Tensor, grad_e: torch.Tensor) -> torch.Tensor:
+        """(∂e/∂z)ᵀ grad_e [N, dim] for z [N, dim] and grad_e [N, dim + 2·features]."""
+        w = self.frequencies.to(z.dtype)
+        p, dim, m = z @ w, z.shape[1], self.features
+        mixed = grad_e[:, dim:dim + m] * torch.cos(p) - grad_e[:, dim + m:] * torch.sin(p)
+        return grad_e[:, :dim] + mixed @ w.t()
+
+
 class GeodesicModel(nn.Module):
     """Learned geodesic distance between points of a domain with the given bounds.
 
     Inputs are mapped to [-1, 1] by the bounds inside the model (so a checkpoint is
-    self-contained); the Euclidean factor ‖x − y‖ stays in domain units.
+    self-contained), then, with ``features`` > 0, through a ``FourierEncoding``; the Euclidean
+    factor ‖x − y‖ stays in domain units.
     """
 
-    def __init__(self, bounds: np.ndarray, width: int = 128, layers: int = 5) -> None:
+    def __init__(self, bounds: np.ndarray, width: int = 128, layers: int = 5,
+                 features: int = 0, scale: float = 2.0) -> None:
         super().__init__()
         bounds = np.asarray(bounds, dtype=np.float64)
         if bounds.ndim != 2 or bounds.shape[0] != 2 or np.any(bounds[1] <= bounds[0]):
             raise ValueError(f"bounds must be [2, dim] with upper > lower, got {bounds.tolist()}")
+        if features < 0 or not scale > 0:
+            raise ValueError(f"Fourier features must be >= 0 with scale > 0, got {features}, "
+                             f"{scale}")
         self.dim = bounds.shape[1]
         self.width, self.layers = width, layers
         self.register_buffer("center", torch.tensor(bounds.mean(axis=0), dtype=torch.float32))
         self.register_buffer("half_extent",
                              torch.tensor((bounds[1] - bounds[0]) / 2, dtype=torch.float32))
-        self.f = ResMLP(2 * self.dim, width, layers)
+        self.encoding = FourierEncoding(self.dim, features, scale) if features else None
+        width_in = self.dim if self.encoding is None else self.encoding.out_dim
+        self.f = ResMLP(2 * width_in, width, layers)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """The network's input for points x [N, dim]: x̂ = (x − centre) / half extent, through
+        the Fourier encoding when there is one -> [N, dim or dim + 2·features]."""
+        xn = (x - self.center) / self.half_extent
+        return xn if self.encoding is None else self.encoding(xn)
 
     def symmetric_f(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        """½(f([x̂, ŷ]) + f([ŷ, x̂])) on bound-normalised inputs; x, y: [N, dim] -> [N]."""
-        xn = (x - self.center) / self.half_extent
-        yn = (y - self.center) / self.half_extent
+        """½(f([e(x), e(y)]) + f([e(y), e(x)])) on the encoded inputs; x, y: [N, dim] -> [N]."""
+        xn, yn = self.encode(x), self.encode(y)
         both = self.f(torch.cat([torch.cat([xn, yn], 1), torch.cat([yn, xn], 1)], 0))
         f_xy, f_yx = both.chunk(2)
         return 0.5 * (f_xy + f_yx)

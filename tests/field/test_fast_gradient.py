@@ -19,10 +19,11 @@ from cspace_geodesic.field.speed_model import SpeedModel
 GOAL = np.array([-0.5, 0.5])
 
 
-def make(cls=GeodesicModel, dim=2, dtype=torch.float64, width=128, layers=5, seed=0):
+def make(cls=GeodesicModel, dim=2, dtype=torch.float64, width=128, layers=5, seed=0,
+         features=0):
     torch.manual_seed(seed)
     bounds = np.stack([-2.0 * np.ones(dim), 3.0 * np.ones(dim) + np.arange(dim)])
-    return cls(bounds, width, layers).to(dtype)
+    return cls(bounds, width, layers, features, 1.5).to(dtype)
 
 
 def batches(dim, dtype, seed=1, n=256, n_data=200):
@@ -48,8 +49,10 @@ def step(model, step_name, parts, normals, d_gt, g_gt, goal):
 
 @pytest.mark.parametrize("dim", [2, 7])
 @pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-10), (torch.float32, 1e-5)])
-def test_losses_and_weight_gradients_equal_the_double_backward(dim, dtype, tol):
-    model = make(dim=dim, dtype=dtype)
+@pytest.mark.parametrize("features", [0, 16])
+def test_losses_and_weight_gradients_equal_the_double_backward(dim, dtype, tol, features):
+    """With and without the Fourier encoding (features > 0: the chain rule through it)."""
+    model = make(dim=dim, dtype=dtype, features=features)
     parts, normals, d_gt, g_gt = batches(dim, dtype)
     goal = torch.full((dim,), 0.1, dtype=dtype)
     base_terms, base_grads = step(model, "autograd", parts, normals, d_gt, g_gt, goal)
@@ -163,10 +166,13 @@ def test_inference_weights_follow_in_place_changes():
 
 @pytest.mark.parametrize("cls", [GeodesicModel, AdditiveModel, SpeedModel])
 @pytest.mark.parametrize("dim, width, layers, n", [(2, 128, 5, 1), (7, 128, 5, 3), (3, 16, 1, 7)])
-def test_goal_fold_gives_the_distance_and_gradient_of_the_full_pass(cls, dim, width, layers, n):
+@pytest.mark.parametrize("features", [0, 8])
+def test_goal_fold_gives_the_distance_and_gradient_of_the_full_pass(cls, dim, width, layers, n,
+                                                                    features):
     """The goal and the bound normalisation folded into the first layer and the input
-    gradient (both symmetric passes as interleaved rows) give the same d and ∇d."""
-    model = make(cls, dim, width=width, layers=layers)
+    gradient (both symmetric passes as interleaved rows) give the same d and ∇d; with a
+    Fourier encoding (not linear: not folded) the frozen-goal path gives them too."""
+    model = make(cls, dim, width=width, layers=layers, features=features)
     g = torch.Generator().manual_seed(4)
     x = torch.rand(n, dim, generator=g, dtype=torch.float64) * 4 - 1.5
     goal = torch.rand(dim, generator=g, dtype=torch.float64)
