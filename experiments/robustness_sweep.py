@@ -41,6 +41,7 @@ VARIANTS: dict[str, dict] = {
     "curriculum": {"curriculum_iterations": 2000, "curriculum_metric": "graph"},
     "residual-sampling": {"adaptive_fraction": 0.5},
     "fourier": {"fourier_features": 32, "fourier_scale": 2.0},
+    "fourier-to-max": {"fourier_features": 32, "fourier_scale": 2.0, "min_iterations": 10_000},
 }
 """``--variant NAME``: the fit rule with these TrainConfig overrides, against the default fit
 run of the same seeds (levers for the fields that fit their data and err between it):
@@ -48,7 +49,8 @@ run of the same seeds (levers for the fields that fit their data and err between
 physics region from the goal along the free-space graph over 2000 iterations,
 'residual-sampling' draws half the interior batch where the Eikonal residual is high,
 'fourier' feeds the network 32 random Fourier features of each point (σ = 2 cycles per
-normalised unit) so it can follow distances that change fast across thin walls."""
+normalised unit) so it can follow distances that change fast across thin walls,
+'fourier-to-max' both."""
 GOOD = 0.15
 """A run 'finds the field' when its max error is at most this (issue 28's target)."""
 
