@@ -101,6 +101,9 @@ def trial_config(trial: Trial) -> dict[str, Any]:
     if train["weight_bellman"] == 0:     # likewise the Bellman term's, when it is off
         for name in BELLMAN_FIELDS:      # (issue 26)
             del train[name]
+    if train["fourier_features"] == 0:   # and the Fourier encoding's, when it is off
+        for name in FOURIER_FIELDS:
+            del train[name]
     return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(), "train": train}
 
 
@@ -109,6 +112,8 @@ FIT_RULE_FIELDS = ("convergence", "fit_tolerance", "escape_factor")
 BELLMAN_FIELDS = ("weight_bellman", "bellman_step", "bellman_reach", "bellman_directions",
                   "batch_bellman", "bellman_pool", "bellman_refresh")
 """TrainConfig fields that only the Bellman term (training/bellman.py) reads."""
+FOURIER_FIELDS = ("fourier_features", "fourier_scale")
+"""TrainConfig fields that only the Fourier-feature input (field/model.py) reads."""
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:
