@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -265,14 +266,9 @@ def main() -> None:
         return sweep_variant(args, jobs)
     todo = [j for j in jobs if not record_path(*j).exists()]
     if todo and not args.summary_only:
-        from tqdm.auto import tqdm
-
-        with ProcessPoolExecutor(args.workers) as pool:
-            for rec in tqdm(pool.map(run_one, todo), total=len(todo), desc="sweep"):
-                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']}: " + (
-                    f"failed: {rec['error']}" if "error" in rec else
-                    f"max error paper {rec['paper']['metrics']['e_distance']:.3f}, fit "
-                    f"{rec['fit']['metrics']['e_distance']:.3f}"), flush=True)
+        _train(run_one, todo, args.workers, "sweep",
+               lambda rec: f"max error paper {rec['paper']['metrics']['e_distance']:.3f}, fit "
+                           f"{rec['fit']['metrics']['e_distance']:.3f}")
     # the summary tabulates every record there, so runs split by --domains / --seeds in two
     # processes each leave the whole table (the last to finish writes it)
     records = [json.loads(f.read_text()) for f in sorted((OUT / "records").glob("*.json"))]
@@ -292,17 +288,25 @@ def main() -> None:
     print(table)
 
 
+def _train(function: Callable[[tuple], dict], todo: list[tuple], workers: int, desc: str,
+           outcome: Callable[[dict], str]) -> None:
+    """``function`` over the jobs ``todo`` in ``workers`` processes, with a progress bar and a
+    line per record: its job, and ``outcome(record)`` or why it failed."""
+    from tqdm.auto import tqdm
+
+    with ProcessPoolExecutor(workers) as pool:
+        for rec in tqdm(pool.map(function, todo), total=len(todo), desc=desc):
+            variant = f" {rec['variant']}" if "variant" in rec else ""
+            print(f"{rec['domain']} n={rec['data']} seed {rec['seed']}{variant}: "
+                  + (f"failed: {rec['error']}" if "error" in rec else outcome(rec)), flush=True)
+
+
 def sweep_variant(args: argparse.Namespace, jobs: list[tuple[str, int, int]]) -> None:
     """Train the variant where its record is missing; write its table against the fit rule."""
     todo = [(*j, args.variant) for j in jobs if not record_path(*j, args.variant).exists()]
     if todo and not args.summary_only:
-        from tqdm.auto import tqdm
-
-        with ProcessPoolExecutor(args.workers) as pool:
-            for rec in tqdm(pool.map(run_variant, todo), total=len(todo), desc=args.variant):
-                print(f"{rec['domain']} n={rec['data']} seed {rec['seed']} {args.variant}: " + (
-                    f"failed: {rec['error']}" if "error" in rec else
-                    f"max error {rec['fit']['metrics']['e_distance']:.3f}"), flush=True)
+        _train(run_variant, todo, args.workers, args.variant,
+               lambda rec: f"max error {rec['fit']['metrics']['e_distance']:.3f}")
     done = [j for j in jobs if record_path(*j, args.variant).exists()]
     table = variant_table(args.variant, done)
     (OUT / f"variant-{args.variant}.md").write_text(

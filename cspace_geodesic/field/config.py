@@ -7,9 +7,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.toml_fields import dataclass_from_mapping, read_toml
-from cspace_geodesic.field.methods import METHODS
+from cspace_geodesic.field.methods import METHODS, field_method
+from cspace_geodesic.field.model import GeodesicModel
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,17 @@ class TrainConfig:
     """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
     carrying its own goal (False: goal-conditioned, y = the goal)."""
 
+    def new_model(self, bounds: np.ndarray, width: int | None = None,
+                  layers: int | None = None) -> GeodesicModel:
+        """A fresh model of this configuration's method and network (its Fourier features;
+        its width and layers unless given, as a checkpoint's metadata gives them); bounds
+        [2, dim]. Weights and frequencies come from torch's generator as it stands
+        (training/trainer.py ``seeded_model`` seeds it)."""
+        return field_method(self.method).model_class(
+            bounds, self.width if width is None else width,
+            self.layers if layers is None else layers, self.fourier_features,
+            self.fourier_scale)
+
     def __post_init__(self) -> None:
         positive = ("min_iterations", "max_iterations", "window", "batch_interior",
                     "batch_boundary", "batch_data", "width", "layers", "bellman_directions",
@@ -125,27 +139,17 @@ class TrainConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise InputError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
-        for name in ("tolerance", "learning_rate", "divergence_factor", "bellman_step"):
+        for name in ("tolerance", "learning_rate", "divergence_factor", "bellman_step",
+                     "fourier_scale"):
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
-        if self.fourier_features < 0:
-            raise InputError(f"config field 'fourier_features' must be >= 0, got "
-                             f"{self.fourier_features}")
-        if not self.fourier_scale > 0:
-            raise InputError(f"config field 'fourier_scale' must be > 0, got "
-                             f"{self.fourier_scale}")
-        if self.checkpoint_every < 0:
-            raise InputError(f"config field 'checkpoint_every' must be >= 0, got "
-                             f"{self.checkpoint_every}")
-        if self.curriculum_iterations < 0:
-            raise InputError(f"config field 'curriculum_iterations' must be >= 0, got "
-                             f"{self.curriculum_iterations}")
+        for name in ("checkpoint_every", "curriculum_iterations", "fit_tolerance",
+                     "fourier_features"):
+            if not getattr(self, name) >= 0:  # NaN fails too
+                raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
         if self.convergence not in ("fit", "paper"):
             raise InputError(f"config field 'convergence' must be 'fit' or 'paper', got "
                              f"{self.convergence!r}")
-        if not self.fit_tolerance >= 0:
-            raise InputError(f"config field 'fit_tolerance' must be >= 0, got "
-                             f"{self.fit_tolerance}")
         if not self.escape_factor > 1:
             raise InputError(f"config field 'escape_factor' must be > 1, got "
                              f"{self.escape_factor}")

@@ -22,7 +22,7 @@ from cspace_geodesic.field.closed_form import (
     frozen_goal_distance_and_gradient,
 )
 from cspace_geodesic.field.config import TrainConfig
-from cspace_geodesic.field.methods import field_method, method_of
+from cspace_geodesic.field.methods import method_of
 from cspace_geodesic.field.model import GeodesicModel
 
 WEIGHTS_FILE = "model.pt"
@@ -198,9 +198,7 @@ class Field:
                 OverflowError, RecursionError) as exc:
             raise InputError(f"{meta_path}: corrupted metadata ({type(exc).__name__}: "
                              f"{exc})") from None
-        model = field_method(config.method).model_class(domain.bounds, width, layers,
-                                                         config.fourier_features,
-                                                         config.fourier_scale)
+        model = config.new_model(domain.bounds, width, layers)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
             model.load_state_dict(state)

@@ -102,8 +102,7 @@ def seeded_model(bounds: np.ndarray, config: TrainConfig) -> GeodesicModel:
     bounds: [2, dim]."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
-        model = field_method(config.method).model_class(
-            bounds, config.width, config.layers, config.fourier_features, config.fourier_scale)
+        model = config.new_model(bounds)
     return model.to(config.device)
 
 
