@@ -5,7 +5,8 @@ A result is **current** when its provenance (core/provenance.py) names a commit,
 depends on has changed since that commit (the modules its script imports, followed through
 the package, the robot and domain files they read; a change that only touches docstrings or
 comments does not count), none of those files was dirty when it ran, and (ablation trials) its
-recorded configuration hash is the one today's code gives the trial. It is **stale** otherwise,
+recorded configuration hash is the one today's code gives the trial, and (summaries that list
+the rows they sum as ``"sources"``) every such row is current. It is **stale** otherwise,
 with the reason. A result without provenance is reported as such, with the commit that last
 wrote it (``git log``) and whether its code changed since; ``--mark`` records that commit in
 such JSON files (``"provenance": {"git_commit": ..., "recorded_after_the_fact": true}``).
@@ -368,8 +369,9 @@ def check(path: str, tracked: set[str], readme_text: dict[str, str]) -> Report:
     return report
 
 
-def judge(path: str, tracked: set[str]) -> Report:
-    """The status of one result (without the README quotes)."""
+def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> Report:
+    """The status of one result (without the README quotes); ``seen``: the aggregates that
+    led here (a source cycle is not followed)."""
     rel = path[len(RESULTS) + 1:]
     quoted: list[str] = []
     prov, source = provenance_of(path, tracked)
@@ -408,10 +410,34 @@ def judge(path: str, tracked: set[str]) -> Report:
     record = read_json(source) or {}
     if rel.startswith("trials/") and "trial" in record and trial_config_differs(record, prov):
         reasons.append("its configuration differs from today's for this trial")
+    reasons += stale_sources(record, tracked, seen | {path})
     after = " (provenance recorded after the fact)" if prov.get("recorded_after_the_fact") else ""
     if reasons:
         return Report(path, "stale", commit, "; ".join(reasons) + after, quoted, [])
     return Report(path, "current", commit, f"produced by {script}{after}", quoted, [])
+
+
+def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str]) -> list[str]:
+    """Why a result that aggregates others (``"sources"``: their paths from the checkout's
+    root, e.g. a summary over per-problem rows) is not current: each source missing or not
+    current. Its own provenance says only when it was *summed*, not when its rows were made."""
+    sources = record.get("sources")
+    if not isinstance(sources, list):
+        return []
+    bad = []
+    for src in sources:
+        if not isinstance(src, str) or src in seen:
+            continue
+        if not (ROOT / src).is_file():
+            bad.append(f"{src} (missing)")
+            continue
+        r = judge(src, tracked, seen | {src})
+        if r.status != "current":
+            bad.append(f"{src} ({r.status})")
+    if not bad:
+        return []
+    return [f"aggregates {len(bad)} result(s) not current: {', '.join(bad[:3])}"
+            + (f" (+{len(bad) - 3})" if len(bad) > 3 else "")]
 
 
 def blocks(text: str) -> list[str]:

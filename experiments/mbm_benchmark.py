@@ -556,6 +556,15 @@ def problem_key(args: argparse.Namespace, problem: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _from_root(path: Path) -> str:
+    """``path`` relative to the checkout where it lies in it (committed results), else as
+    given."""
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
@@ -593,13 +602,17 @@ def main(argv: list[str] | None = None) -> None:
             shots.add(problem["scenario"])
             screenshot(ROOT / row["field"], ROOT / "docs" / "images"
                        / f"mbm_{problem['scenario']}.png")
-    rows = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
+    files = sorted(folder.glob("*.json"))
+    rows = [json.loads(f.read_text()) for f in files]
     summary = summarise(rows)
     commands = list(dict.fromkeys([r["command"] for r in rows]
                                   + [r["mplib_command"] for r in rows if "mplib_command" in r]))
     write_atomic(args.out / "summary.md",
                  lambda tmp: tmp.write_text(markdown(summary, commands, args.queries)))
-    write_json(args.out / "summary.json", stamped({"scenarios": summary}, {"problems": len(rows)}))
+    # the rows it sums, so experiments/check_results.py judges the summary by them too
+    sources = [_from_root(f) for f in files]
+    write_json(args.out / "summary.json", stamped({"scenarios": summary, "sources": sources},
+                                                  {"problems": len(rows)}))
     figure(args.out / "success.png", summary)
     print(markdown(summary, commands, args.queries))
 

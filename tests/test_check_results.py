@@ -158,3 +158,27 @@ def test_headline_mode_fails_on_a_stale_or_missing_headline_result(checkout, cap
     check_results.reset(checkout)
     assert check_results.main(["--headline"]) == 1
     assert "gone.json is not a committed result" in capsys.readouterr().out
+
+
+def test_a_summary_is_stale_when_a_row_it_sums_is(checkout) -> None:
+    """A result listing ``sources`` (a summary over rows) is current only while each row is:
+    its own provenance says only when it was summed. Shown to fail by dropping the
+    ``stale_sources`` call from ``judge`` (the summary then reads current)."""
+    results = checkout / "experiments" / "results"
+    summary = json.loads((results / "r.json").read_text())
+    summary["sources"] = ["experiments/results/r.json", "experiments/results/row.json"]
+    row = json.loads((results / "r.json").read_text())
+    (results / "row.json").write_text(json.dumps(row))
+    (results / "summary.json").write_text(json.dumps(summary))
+    git(checkout, "add", ".")
+    commit_all(checkout, "summary")
+    assert status(checkout, "summary.json").status == "current"
+    dirty = {**row["provenance"], "git_dirty_files": ["cspace_geodesic/m.py"]}
+    stale = {**row, "provenance": dirty}
+    (results / "row.json").write_text(json.dumps(stale))
+    commit_all(checkout, "a row made on uncommitted code")
+    report = status(checkout, "summary.json")
+    assert report.status == "stale" and "experiments/results/row.json (stale)" in report.reason
+    (results / "row.json").unlink()
+    commit_all(checkout, "a row removed")
+    assert "row.json (missing)" in status(checkout, "summary.json").reason
