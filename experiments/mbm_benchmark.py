@@ -95,6 +95,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--ray", default=None, help="Ray cluster address for the OMPL queries")
     p.add_argument("--screenshots", action="store_true",
                    help="meshcat replay of each scenario's first request to docs/images/")
+    p.add_argument("--summary-only", action="store_true",
+                   help="run nothing: write the summary over the problem rows in OUT")
     p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm")
     p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -522,7 +524,7 @@ KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergen
 """Options added after rows were recorded: in the key only when given, so that the rows made
 without them stay valid."""
 NOT_KEYED = {"problems", "scenarios", "limit", "workers", "ray", "screenshots", "out", "work",
-             "cache_dir", "mplib"}
+             "cache_dir", "mplib", "summary_only"}
 """What does not decide a row: the selection, parallelism, where files go, and mplib (an
 external planner on the row's own starts: ``--mplib`` adds its records to a stored row)."""
 
@@ -574,7 +576,7 @@ def main(argv: list[str] | None = None) -> None:
     folder = args.out / "problems"
     folder.mkdir(parents=True, exist_ok=True)
     shots = set()
-    for problem in problems:
+    for problem in [] if args.summary_only else problems:
         file = folder / f"{problem['name']}.json"
         key = problem_key(args, problem)
         stored = json.loads(file.read_text()) if file.is_file() else {}

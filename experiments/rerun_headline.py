@@ -1,0 +1,166 @@
+"""Re-run the README's headline tables (robots against OMPL, raw success, MotionBenchMaker) at
+the checked-out code, on two cores, resuming where an earlier call stopped.
+
+Run: .venv/bin/python experiments/rerun_headline.py [--workers 2] [--only NAME ...] [--list]
+
+Each job is one command the README writes next to its table (the MotionBenchMaker sweep split
+by scenario); the jobs run longest first on ``--workers`` processes, each with
+``OMP_NUM_THREADS=1``, logs in runs/headline/NAME.log. A job is skipped while every result it
+writes is current (experiments/check_results.py's rule); otherwise its results that are not
+current are removed first (the scripts keep a row whose configuration is unchanged, whatever
+code made it) and the command runs. The data caches (banks, OMPL paths) are a fresh folder per
+commit, runs/headline/cache-COMMIT, so no data made by earlier code is reused. At the end the
+MotionBenchMaker summary is written over every problem row and ``check_results.py
+--headline`` says what is still not current. The tree must be clean (a result made on
+uncommitted code is stale by the rule). About 3 h of both cores in all (the minutes per job
+below are those of the last re-run; the MotionBenchMaker problems need ../shared/mbm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import check_results
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = ".venv/bin/python"
+RESULTS = "experiments/results"
+MBM_SCENARIOS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage",
+                 "table_pick", "table_under_pick")
+MBM = ["experiments/mbm_benchmark.py", "--queries", "10", "--workers", "1", "--screenshots"]
+RAW = ["experiments/raw_success.py", "--path-planner", "roadmap", "--shell-planner", "roadmap",
+       "--levers", "region+shell+graph", "--no-hybrid", "--convergence", "fit",
+       "--iterations", "10000"]
+
+
+@dataclass(frozen=True)
+class Job:
+    name: str
+    minutes: float
+    """Expected minutes on one core (the order: longest first)."""
+    command: list[str]
+    """After ``.venv/bin/python``."""
+    results: tuple[str, ...]
+    """Globs (from the checkout's root) of the results it writes."""
+
+
+def _compare(robot: str, minutes: float, *options: str) -> Job:
+    return Job(f"compare-{robot}", minutes,
+               ["experiments/robot_pipeline.py", f"robots/{robot}.toml", "--no-levers",
+                *options, "--workers", "1"],
+               (f"{RESULTS}/{robot}/compare.json", f"{RESULTS}/{robot}/compare.md"))
+
+
+def _raw(robot: str, seed: int, minutes: float) -> Job:
+    out = f"{RESULTS}/raw_success/{robot}/goal-graph-fit-10000"
+    row = "region+shell+graph" + ("" if seed == 0 else f"@seed{seed}")
+    return Job(f"raw-{robot}-seed{seed}", minutes,
+               [RAW[0], f"robots/{robot}.toml", *RAW[1:], "--train-seed", str(seed),
+                "--out", out], (f"{out}/{row}.json",))
+
+
+JOBS: tuple[Job, ...] = (
+    *(Job(f"mbm-{s}", 35.0, [*MBM, "--scenarios", s],
+          (f"{RESULTS}/mbm/problems/{s}-*.json",)) for s in MBM_SCENARIOS),
+    _compare("ur5", 23.0, "--path-planner", "RRTstar", "--paths", "20", "--path-budget", "5",
+             "--max-failures", "40", "--iterations", "4000", "--queries", "100"),
+    _compare("panda", 17.0, "--paths", "10", "--path-planner", "RRTConnect", "--path-budget",
+             "20", "--max-failures", "20", "--iterations", "4000", "--queries", "100"),
+    _compare("planar2", 12.0, "--path-planner", "RRTstar", "--iterations", "2000",
+             "--weight-soner", "100"),
+    _raw("panda", 0, 19.0),
+    _raw("panda", 1, 19.0),
+    _raw("ur5", 0, 15.0),
+    Job("raw-planar2-seed0", 5.0, ["experiments/raw_success.py", "robots/planar2.toml",
+                                   "--levers", "shell"],
+        (f"{RESULTS}/raw_success/planar2/shell.json",)),
+)
+"""The README's headline commands (its headline marks name the results)."""
+MBM_SUMMARY = (f"{RESULTS}/mbm/summary.md", f"{RESULTS}/mbm/summary.json")
+"""Written at the end, over every scenario's rows (a job writes the summary of what exists)."""
+
+
+def _files(job: Job) -> list[str]:
+    return sorted(str(p.relative_to(ROOT)) for g in job.results for p in ROOT.glob(g))
+
+
+def not_current(job: Job) -> list[str] | None:
+    """The job's results that are not current (None: it has none yet, so it must run)."""
+    files = _files(job)
+    if not files:
+        return None
+    check_results.reset(ROOT)
+    return [f for f in files if check_results.judge(f, set()).status != "current"]
+
+
+def run(job: Job, cache: Path, logs: Path) -> str:
+    """One job: skipped when current, else its stale results removed and its command run."""
+    stale = not_current(job)
+    if stale == []:
+        return f"{job.name}: current, skipped"
+    for f in stale or []:
+        (ROOT / f).unlink()
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "CSPACE_GEODESIC_CACHE": str(cache)}
+    start = time.monotonic()
+    with open(logs / f"{job.name}.log", "w") as log:
+        rc = subprocess.run([PY, *job.command], cwd=ROOT, env=env, stdout=log,
+                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL).returncode
+    minutes = (time.monotonic() - start) / 60
+    return (f"{job.name}: {'done' if rc == 0 else f'FAILED (exit {rc})'} in {minutes:.0f} min"
+            f" (log {logs / job.name}.log)")
+
+
+def dirty_code() -> list[str]:
+    out = subprocess.run(["git", "status", "--porcelain", "--", "cspace_geodesic",
+                          "experiments/*.py", "robots"], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    return [line[3:] for line in out.splitlines()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--workers", type=int, default=2, help="jobs at once (one core each)")
+    p.add_argument("--only", nargs="+", default=None, choices=[j.name for j in JOBS],
+                   help="only these jobs")
+    p.add_argument("--list", action="store_true", help="list the jobs and their state")
+    args = p.parse_args(argv)
+    if args.workers < 1:
+        p.error(f"--workers {args.workers}: expected at least 1")
+    jobs = sorted((j for j in JOBS if args.only is None or j.name in args.only),
+                  key=lambda j: -j.minutes)
+    if args.list:
+        for j in jobs:
+            stale = not_current(j)
+            state = ("no results yet" if stale is None else "current" if not stale
+                     else f"{len(stale)} not current")
+            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {state}:  {PY} {' '.join(j.command)}")
+        return 0
+    dirty = dirty_code()
+    if dirty:
+        p.error(f"uncommitted changes to {', '.join(dirty[:4])}: commit them first (a result "
+                "made on uncommitted code is stale)")
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True, check=True).stdout.strip()
+    logs = ROOT / "runs" / "headline"
+    cache = logs / f"cache-{commit}"
+    cache.mkdir(parents=True, exist_ok=True)
+    print(f"{len(jobs)} jobs on {args.workers} workers at {commit}; logs in {logs}", flush=True)
+    with ThreadPoolExecutor(args.workers) as pool:
+        for done in as_completed([pool.submit(run, j, cache, logs) for j in jobs]):
+            print(done.result(), flush=True)
+    if any(j.name.startswith("mbm-") for j in jobs):  # the summary over every scenario's rows
+        subprocess.run([PY, *MBM[:3], "--summary-only"], cwd=ROOT, check=False,
+                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    return subprocess.run([PY, "experiments/check_results.py", "--headline"], cwd=ROOT,
+                          check=False).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())
