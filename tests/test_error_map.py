@@ -28,4 +28,4 @@ def test_worst_points_come_first_with_their_nearest_data_point() -> None:
     w = error_map.worst(points, true, err, np.zeros(2), data, k=2)
     assert [x["point"] for x in w] == [[1.0, 0.0], [0.0, 2.0]]
     assert np.isclose(w[0]["field"], 1.6) and np.isclose(w[0]["nearest_data"], 0.5)
-    assert np.isclose(w[1]["euclidean"], 2.0) and np.isclose(w[1]["nearest_data"], 2.0)
+    assert np.isclose(w[1]["euclidean"], 2.0) and np.isclose(w[1]["nearest_data"], np.sqrt(3.25))
