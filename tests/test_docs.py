@@ -140,7 +140,8 @@ def help_texts(keys: set[tuple]) -> dict[tuple, tuple[int, str]]:
         if key[0] == "cli":
             jobs.append((json.dumps(key), None, key[1]))
         elif key[0] == "script":
-            if "parse_args(" not in Path(key[1]).read_text():
+            text = Path(key[1]).read_text()
+            if "parse_args(" not in text and "parse_known_args(" not in text:
                 out[key] = (1, "takes no options (no argparse): running it would run it")
             else:
                 jobs.append((json.dumps(key), key[1], None))
