@@ -558,15 +558,6 @@ def problem_key(args: argparse.Namespace, problem: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _from_root(path: Path) -> str:
-    """``path`` relative to the checkout where it lies in it (committed results), else as
-    given."""
-    try:
-        return str(path.resolve().relative_to(ROOT))
-    except ValueError:
-        return str(path)
-
-
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     capture()
@@ -612,7 +603,7 @@ def main(argv: list[str] | None = None) -> None:
     write_atomic(args.out / "summary.md",
                  lambda tmp: tmp.write_text(markdown(summary, commands, args.queries)))
     # the rows it sums, so experiments/check_results.py judges the summary by them too
-    sources = [_from_root(f) for f in files]
+    sources = [_checkout_relative(f) for f in files]
     write_json(args.out / "summary.json", stamped({"scenarios": summary, "sources": sources},
                                                   {"problems": len(rows)}))
     figure(args.out / "success.png", summary)
