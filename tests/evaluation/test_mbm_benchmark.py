@@ -53,7 +53,8 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     table = (out / "summary.md").read_text()
     assert "| box | 2 (1) |" in table and "box-0002 (infeasible)" in table
     assert (out / "success.png").stat().st_size > 0
-    # the summary's rates are the rows' outcomes, counted here independently
+    # the summary's rates are the rows' outcomes, counted here independently (shown to fail,
+    # 2026-12-23, with mbm_benchmark._rate patched to count one success more: 0.33 != 0 / 2)
     box = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())["scenarios"]
            }["box"]
     random = ok["queries"][1:]

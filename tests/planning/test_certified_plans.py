@@ -36,19 +36,39 @@ def run():
     return planar2_run()
 
 
+def first_refused_one_by_one(domain: CSpaceDomain, path: np.ndarray) -> int | None:
+    """The first segment of ``path`` [K, dof] whose ends are not both free or which the
+    Domain's proof refuses, asked segment by segment of the Domain itself: what the
+    certification must answer on a robot (its proof suffices), without certification.py's
+    batching, chained ends or early exits."""
+    for i in range(len(path) - 1):
+        a, b = path[i:i + 1], path[i + 1:i + 2]
+        if not (domain.contains(a)[0] and domain.contains(b)[0]
+                and domain.prove_segments(a, b)[0]):
+            return i
+    return None
+
+
 def test_plans_are_cut_at_the_first_segment_the_certification_refuses(run):
-    """The planner cuts each descent where ``first_invalid_segment`` says, and, checked
-    independently of that function by a plain resolution check 16x finer than the
-    certification's (no proof): every kept segment is free, and a descent the fine check
-    finds a collision in is cut at or before that segment (the proof may refuse earlier, never
-    later). Fails if the cut is made after the first refused segment or not made at all."""
+    """The planner cuts each descent at the first segment the Domain refuses, found segment
+    by segment without certification.py (``first_refused_one_by_one``), and, checked by a
+    plain resolution check 16x finer than the certification's (no proof): every kept segment
+    is free, and a descent the fine check finds a collision in is cut at or before that
+    segment (the proof may refuse earlier, never later). Fails if the cut is made after the
+    first refused segment, before it, or not made at all. Shown to fail (2026-12-23) with
+    certification's ``_after_first`` broken to refuse, in a path with a refused end, the
+    segment before the first refused one too (``arange(n) >= first - 1``): cut at 9 where
+    11 was expected, while the earlier form of this test, whose expected cut came from
+    ``first_invalid_segment`` itself, passed under the same break."""
     field, domain = run.field, run.field.domain
     config = DescentConfig(step=0.4, min_step=0.2)  # long steps: some land in the obstacles
+    assert config.certify_proof and domain.proof_suffices  # what the oracle assumes
     starts = domain.sample_interior(24, np.random.default_rng(5))
     uncut, _ = descend_batch(field, starts, field.goal, config)
-    expected = [first_invalid_segment(domain, p, config.certify_subdivision,
-                                      config.certify_proof) for p in uncut]
+    expected = [first_refused_one_by_one(domain, p) for p in uncut]
     assert any(e is None for e in expected) and any(e is not None for e in expected)
+    assert expected == [first_invalid_segment(domain, p, config.certify_subdivision,
+                                              config.certify_proof) for p in uncut]
     fine = CSpaceDomain(domain.robot, resolution=domain.resolution / config.certify_subdivision
                         / 16)
     hits = [np.flatnonzero(~fine.segment_valid(p[:-1], p[1:])) for p in uncut]

@@ -39,8 +39,13 @@ def test_plans_succeed_and_every_segment_is_certified():
     measured 12, 4 and 7 of 12 for bank seeds 0, 1, 2 on the coal backend (4 and 12 for seeds
     3 and 4; on python-fcl, whose box–box distances came out up to 8 cm too large and let the
     proof accept segments near the box, 4, 12 and 12): at least 20 of the 36 must. Every
-    segment of every path, failed ones included (descent stops before a segment it cannot
-    certify), passes the planner's own certification and a check 4x finer than it."""
+    segment of every path, failed ones included (the planner cuts a descent before the first
+    segment it cannot certify), passes the planner's own certification and a check 4x finer
+    than it. Shown to fail (2026-12-23, pytest plugins patching the package): with every
+    field's evaluator replaced by the Euclidean distance to the goal, 12 of 36 reach it; with
+    that and the planner's cut removed as well, a "successful" path crosses an obstacle at its
+    segment 3. (With the cut removed alone it passes: these descents do not enter the
+    obstacles; test_certified_plans.py makes them.)"""
     results, wins = [], []
     for bank_seed in (0, 1, 2):
         field = planar2_default_run(bank_seed=bank_seed).field
@@ -59,7 +64,9 @@ def test_plans_succeed_and_every_segment_is_certified():
     for r, s in results:
         np.testing.assert_allclose(r.path[0], s)
         assert r.success == (r.failure is None)
-        assert r.success or isinstance(r.failure, Failure)
+        # a raw plan fails by its descent or its certification, never by a repair
+        assert r.failure in (None, Failure.LOCAL_MINIMUM, Failure.COLLISION,
+                             Failure.STEP_LIMIT), r.failure
         if not r.success:  # a failure ends away from the goal (else it would be a success)
             assert np.linalg.norm(r.path[-1] - field.goal) > planner.config.goal_tolerance
         assert first_invalid_segment(domain, r.path, sub, prove=True) is None, r.failure

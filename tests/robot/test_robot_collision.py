@@ -13,6 +13,11 @@ from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
 
 @pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_batched_matches_brute_force_per_pair(name):
+    """The coal backend (placed by pinocchio) against python-fcl placed by pytorch-kinematics
+    (experiments/collision_reference.py), pair by pair: they differ only where a shape lies
+    inside a closed mesh, which python-fcl misses. Shown to fail (2026-12-23) with the backend
+    placing the robot 0.01 rad off in every joint (``PinocchioScene.collides`` patched):
+    planar2 and the panda fail, the UR5's 60 samples do not catch that offset."""
     col = robot_domain(name).robot.collision
     rng = np.random.default_rng(2)
     lim = robot_domain(name).bounds
