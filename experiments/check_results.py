@@ -556,7 +556,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="write the last commit into JSON results without provenance")
     p.add_argument("--headline", action="store_true",
                    help="exit 1 when a result a README's headline table quotes (marked "
-                        "<!-- headline: PATHS -->) is not current")
+                        "<!-- headline: PATHS -->) is not current; alone, only those results "
+                        "are listed (with another option: every result, as that option says)")
     p.add_argument("--portable", action="store_true",
                    help="rewrite absolute paths in the results relative to the checkout")
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
@@ -568,11 +569,17 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, OSError) as exc:
         print(f"check_results: no git checkout here ({exc}); nothing to check")
         return 0
-    files = sorted(t for t in tracked if not args.only
-                   or fnmatch.fnmatch(t[len(RESULTS) + 1:], args.only))
+    readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
+    if args.headline and not (args.strict or args.mark or args.portable or args.json
+                              or args.only):
+        # the headline results alone (each summary's rows are judged through it): seconds,
+        # where the full report judges every result
+        files = sorted({f for t in readme_text.values() for f in headline_results(t)} & tracked)
+    else:
+        files = sorted(t for t in tracked if not args.only
+                       or fnmatch.fnmatch(t[len(RESULTS) + 1:], args.only))
     if args.portable:
         print(f"made {make_portable(files)} result files portable (no absolute paths)")
-    readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
     reports = [check(f, tracked, readme_text) for f in files]
     if args.mark:
         print(f"marked {mark(reports)} JSON results with the commit that last wrote them")

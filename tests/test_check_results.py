@@ -146,6 +146,11 @@ def test_headline_mode_fails_on_a_stale_or_missing_headline_result(checkout, cap
     commit_all(checkout, "readme")
     check_results.reset(checkout)
     assert check_results.main(["--headline"]) == 0
+    listed = capsys.readouterr().out
+    assert "r.json" in listed and "old.json" not in listed  # alone: the headline results only
+    check_results.reset(checkout)
+    assert check_results.main(["--headline", "--strict", "--quoted"]) == 0
+    assert "old.json" in capsys.readouterr().out  # with another option: every result
     (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 2\n')
     commit_all(checkout, "code")
     check_results.reset(checkout)
