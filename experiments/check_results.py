@@ -6,7 +6,8 @@ depends on has changed since that commit (the modules its script imports, follow
 the package, the robot and domain files they read; a change that only touches docstrings or
 comments does not count), none of those files was dirty when it ran, and (ablation trials) its
 recorded configuration hash is the one today's code gives the trial, and (summaries that list
-the rows they sum as ``"sources"``) every such row is current. It is **stale** otherwise,
+the rows they sum as ``"sources"``) every such row is current and, where the rows fill a folder
+of their own, the summary sums every row in it. It is **stale** otherwise,
 with the reason. A result without provenance is reported as such, with the commit that last
 wrote it (``git log``) and whether its code changed since; ``--mark`` records that commit in
 such JSON files (``"provenance": {"git_commit": ..., "recorded_after_the_fact": true}``).
@@ -410,17 +411,19 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     record = read_json(source) or {}
     if rel.startswith("trials/") and "trial" in record and trial_config_differs(record, prov):
         reasons.append("its configuration differs from today's for this trial")
-    reasons += stale_sources(record, tracked, seen | {path})
+    reasons += stale_sources(record, tracked, seen | {path}, str(Path(source).parent))
     after = " (provenance recorded after the fact)" if prov.get("recorded_after_the_fact") else ""
     if reasons:
         return Report(path, "stale", commit, "; ".join(reasons) + after, quoted, [])
     return Report(path, "current", commit, f"produced by {script}{after}", quoted, [])
 
 
-def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str]) -> list[str]:
+def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str],
+                  home: str = RESULTS) -> list[str]:
     """Why a result that aggregates others (``"sources"``: their paths from the checkout's
     root, e.g. a summary over per-problem rows) is not current: each source missing or not
-    current. Its own provenance says only when it was *summed*, not when its rows were made."""
+    current, or rows beside them left out (``rows_left_out``; ``home``: the summary's folder).
+    Its own provenance says only when it was *summed*, not when its rows were made."""
     sources = record.get("sources")
     if not isinstance(sources, list):
         return []
@@ -434,10 +437,34 @@ def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str
         r = judge(src, tracked, seen | {src})
         if r.status != "current":
             bad.append(f"{src} ({r.status})")
-    if not bad:
+    reasons = [] if not bad else [
+        f"aggregates {len(bad)} result(s) not current: {', '.join(bad[:3])}"
+        + (f" (+{len(bad) - 3})" if len(bad) > 3 else "")]
+    left_out = rows_left_out(record, home)
+    if left_out:
+        reasons.append(f"leaves out {len(left_out)} row(s) beside its sources: "
+                       + ", ".join(left_out[:3]) + (f" (+{len(left_out) - 3})"
+                                                   if len(left_out) > 3 else ""))
+    return reasons
+
+
+def rows_left_out(record: dict[str, Any], home: str) -> list[str]:
+    """The rows a summary leaves out: where its ``"sources"`` all lie in one folder of rows
+    (not the summary's own folder, e.g. mbm/problems/), the .json files there that it does not
+    list (rows made after it was summed, e.g. a scenario re-run while the summary was written
+    over the others)."""
+    sources = record.get("sources")
+    if not isinstance(sources, list) or not sources or not all(
+            isinstance(s, str) for s in sources):
         return []
-    return [f"aggregates {len(bad)} result(s) not current: {', '.join(bad[:3])}"
-            + (f" (+{len(bad) - 3})" if len(bad) > 3 else "")]
+    folders = {str(Path(s).parent) for s in sources}
+    if len(folders) != 1:
+        return []
+    folder = folders.pop()
+    if Path(folder) == Path(home):
+        return []
+    return sorted(f"{folder}/{f.name}" for f in (ROOT / folder).glob("*.json")
+                  if f"{folder}/{f.name}" not in sources)
 
 
 def blocks(text: str) -> list[str]:

@@ -6,11 +6,12 @@ Run: .venv/bin/python experiments/rerun_headline.py [--workers 2] [--only NAME .
 Each job is one command the README writes next to its table (the MotionBenchMaker sweep split
 by scenario); the jobs run longest first on ``--workers`` processes, each with
 ``OMP_NUM_THREADS=1``, logs in runs/headline/NAME.log. A job is skipped while every result it
-writes is current (experiments/check_results.py's rule); otherwise its results that are not
-current are removed first (the scripts keep a row whose configuration is unchanged, whatever
-code made it) and the command runs. The data caches (banks, OMPL paths) are a fresh folder per
-commit, runs/headline/cache-COMMIT, so no data made by earlier code is reused. At the end the
-MotionBenchMaker summary is written over every problem row and ``check_results.py
+writes is there (MotionBenchMaker: a row per problem of its scenario, so a run cut off part
+way resumes) and current (experiments/check_results.py's rule); otherwise its results that are
+not current are removed first (the scripts keep a row whose configuration is unchanged,
+whatever code made it) and the command runs. The data caches (banks, OMPL paths) are a fresh
+folder per commit, runs/headline/cache-COMMIT, so no data made by earlier code is reused. At
+the end the MotionBenchMaker summary is written over every problem row and ``check_results.py
 --headline`` says what is still not current. The tree must be clean (a result made on
 uncommitted code is stale by the rule). About 3 h of both cores in all (the minutes per job
 below are those of the last re-run; the MotionBenchMaker problems need ../shared/mbm).
@@ -19,10 +20,12 @@ below are those of the last re-run; the MotionBenchMaker problems need ../shared
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +52,19 @@ class Job:
     """After ``.venv/bin/python``."""
     results: tuple[str, ...]
     """Globs (from the checkout's root) of the results it writes."""
+    expected: Callable[[], list[str]] | None = None
+    """The files it must leave (MotionBenchMaker: one row per problem), when known."""
+
+
+def _mbm_rows(scenario: str) -> list[str]:
+    """The rows the MotionBenchMaker job of ``scenario`` writes: one per problem in
+    ../shared/mbm (none known where that folder is absent)."""
+    from mbm_benchmark import SHARED_PROBLEMS, find_problems
+
+    if not SHARED_PROBLEMS.is_dir():
+        return []
+    return [f"{RESULTS}/mbm/problems/{p['name']}.json"
+            for p in find_problems(SHARED_PROBLEMS, [scenario], None)]
 
 
 def _compare(robot: str, minutes: float, *options: str) -> Job:
@@ -68,7 +84,8 @@ def _raw(robot: str, seed: int, minutes: float) -> Job:
 
 JOBS: tuple[Job, ...] = (
     *(Job(f"mbm-{s}", 35.0, [*MBM, "--scenarios", s],
-          (f"{RESULTS}/mbm/problems/{s}-*.json",)) for s in MBM_SCENARIOS),
+          (f"{RESULTS}/mbm/problems/{s}-*.json",), functools.partial(_mbm_rows, s))
+      for s in MBM_SCENARIOS),
     _compare("ur5", 23.0, "--path-planner", "RRTstar", "--paths", "20", "--path-budget", "5",
              "--max-failures", "40", "--iterations", "4000", "--queries", "100"),
     _compare("panda", 17.0, "--paths", "10", "--path-planner", "RRTConnect", "--path-budget",
@@ -91,6 +108,12 @@ def _files(job: Job) -> list[str]:
     return sorted(str(p.relative_to(ROOT)) for g in job.results for p in ROOT.glob(g))
 
 
+def missing(job: Job) -> list[str]:
+    """The files the job must leave that are not there (a run cut off part way)."""
+    present = set(_files(job))
+    return [f for f in (job.expected() if job.expected else []) if f not in present]
+
+
 def not_current(job: Job) -> list[str] | None:
     """The job's results that are not current (None: it has none yet, so it must run)."""
     files = _files(job)
@@ -100,11 +123,20 @@ def not_current(job: Job) -> list[str] | None:
     return [f for f in files if check_results.judge(f, set()).status != "current"]
 
 
+def state(job: Job) -> str:
+    """``current`` when every result it writes is there and current, else why not."""
+    stale, gone = not_current(job), missing(job)
+    if stale is None:
+        return "no results yet"
+    return ", ".join([f"{len(stale)} not current"] * bool(stale)
+                     + [f"{len(gone)} missing"] * bool(gone)) or "current"
+
+
 def run(job: Job, cache: Path, logs: Path) -> str:
     """One job: skipped when current, else its stale results removed and its command run."""
-    stale = not_current(job)
-    if stale == []:
+    if state(job) == "current":
         return f"{job.name}: current, skipped"
+    stale = not_current(job)
     for f in stale or []:
         (ROOT / f).unlink()
     env = {**os.environ, "OMP_NUM_THREADS": "1", "CSPACE_GEODESIC_CACHE": str(cache)}
@@ -137,10 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                   key=lambda j: -j.minutes)
     if args.list:
         for j in jobs:
-            stale = not_current(j)
-            state = ("no results yet" if stale is None else "current" if not stale
-                     else f"{len(stale)} not current")
-            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {state}:  {PY} {' '.join(j.command)}")
+            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {state(j)}:  {PY} {' '.join(j.command)}")
         return 0
     dirty = dirty_code()
     if dirty:

@@ -187,3 +187,28 @@ def test_a_summary_is_stale_when_a_row_it_sums_is(checkout) -> None:
     (results / "row.json").unlink()
     commit_all(checkout, "a row removed")
     assert "row.json (missing)" in status(checkout, "summary.json").reason
+
+
+def test_a_summary_over_a_folder_of_rows_is_stale_while_it_leaves_one_out(checkout) -> None:
+    """Rows filling a folder of their own (mbm/problems/) must all be summed: a row written
+    after the summary (a scenario re-run, or a run cut off before its summary) makes it stale.
+    Shown to fail by dropping the ``rows_left_out`` call from ``stale_sources`` (the summary of
+    one row then reads current beside two)."""
+    results = checkout / "experiments" / "results"
+    row = json.loads((results / "r.json").read_text())
+    (results / "rows").mkdir()
+    for name in ("a", "b"):
+        (results / "rows" / f"{name}.json").write_text(json.dumps(row))
+    summary = {**row, "sources": ["experiments/results/rows/a.json",
+                                  "experiments/results/rows/b.json"]}
+    (results / "summary.json").write_text(json.dumps(summary))
+    git(checkout, "add", ".")
+    commit_all(checkout, "summary over two rows")
+    assert status(checkout, "summary.json").status == "current"
+    (results / "rows" / "c.json").write_text(json.dumps(row))
+    git(checkout, "add", ".")
+    commit_all(checkout, "a row the summary does not sum")
+    report = status(checkout, "summary.json")
+    assert report.status == "stale"
+    assert "leaves out 1 row(s) beside its sources: experiments/results/rows/c.json" in (
+        report.reason)

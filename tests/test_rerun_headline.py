@@ -11,6 +11,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import check_results  # noqa: E402
 import rerun_headline  # noqa: E402
+from shared_problems import SHARED_MBM, needs_shared_mbm  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,3 +35,26 @@ def test_each_job_runs_a_command_the_readme_or_docs_write() -> None:
         if job.name.startswith("compare-"):
             words = " ".join(shlex.quote(w) for w in job.command)
             assert words in readme, f"{job.name}: {words!r} is not the README's command"
+
+
+def test_a_job_missing_a_result_it_must_leave_is_not_current() -> None:
+    """A run cut off part way (a scenario with one problem's row not written) must run again.
+    Shown to fail by dropping the ``missing`` term from ``state`` (the job then reads
+    current and is skipped, as table_under_pick was on 2026-12-23)."""
+    kept = "experiments/results/planar2/compare.json"
+    gone = "experiments/results/planar2/gone.json"
+    job = rerun_headline.Job("x", 1.0, ["experiments/robot_pipeline.py"], (kept,),
+                             lambda: [kept, gone])
+    assert rerun_headline.missing(job) == [gone]
+    assert "1 missing" in rerun_headline.state(job)
+
+
+@needs_shared_mbm
+def test_each_mbm_job_expects_a_row_per_shared_problem() -> None:
+    jobs = [j for j in rerun_headline.JOBS if j.name.startswith("mbm-")]
+    for job in jobs:
+        scenario = job.name.removeprefix("mbm-")
+        scenes = sorted((SHARED_MBM / f"{scenario}_panda").glob("scene*.yaml"))
+        rows = job.expected()
+        assert len(rows) == len(scenes) > 0, job.name
+        assert all(fnmatch.fnmatch(r, job.results[0]) for r in rows), job.name
