@@ -29,9 +29,13 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) experiments/robot_pipeline.py robots/planar2.toml --quick
 
-# Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores.
+# Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores. Then the
+# README's headline tables: fails while a result one quotes is not current for the code
+# (experiments/check_results.py --headline, a few seconds; re-run them with
+# experiments/rerun_headline.py).
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 --durations=25
+	$(PY) experiments/check_results.py --headline
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
