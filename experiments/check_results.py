@@ -390,8 +390,7 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     if prov is None or not prov.get("git_commit"):
         commit = last_commit(path)
         changed = changed_dependencies(commit, deps) if commit else []
-        why = (f"code changed since: {', '.join(changed[:4])}"
-               + (f" (+{len(changed) - 4})" if len(changed) > 4 else "") if changed
+        why = (f"code changed since: {first_few(changed, 4)}" if changed
                else "its code is unchanged since")
         return Report(path, "no provenance", commit, f"last written by {script} here; {why}",
                       quoted, [])
@@ -403,8 +402,7 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     reasons = []
     changed = changed_dependencies(commit, deps)
     if changed:
-        reasons.append(f"code changed since: {', '.join(changed[:4])}"
-                       + (f" (+{len(changed) - 4})" if len(changed) > 4 else ""))
+        reasons.append(f"code changed since: {first_few(changed, 4)}")
     dirty = sorted(set(prov.get("git_dirty_files") or []) & set(deps))
     if dirty:
         reasons.append(f"ran with uncommitted changes to {', '.join(dirty[:4])}")
@@ -419,7 +417,7 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
 
 
 def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str],
-                  home: str = RESULTS) -> list[str]:
+                  home: str) -> list[str]:
     """Why a result that aggregates others (``"sources"``: their paths from the checkout's
     root, e.g. a summary over per-problem rows) is not current: each source missing or not
     current, or rows beside them left out (``rows_left_out``; ``home``: the summary's folder).
@@ -437,25 +435,25 @@ def stale_sources(record: dict[str, Any], tracked: set[str], seen: frozenset[str
         r = judge(src, tracked, seen | {src})
         if r.status != "current":
             bad.append(f"{src} ({r.status})")
-    reasons = [] if not bad else [
-        f"aggregates {len(bad)} result(s) not current: {', '.join(bad[:3])}"
-        + (f" (+{len(bad) - 3})" if len(bad) > 3 else "")]
-    left_out = rows_left_out(record, home)
+    reasons = [f"aggregates {len(bad)} result(s) not current: {first_few(bad, 3)}"] * bool(bad)
+    left_out = rows_left_out(sources, home)
     if left_out:
         reasons.append(f"leaves out {len(left_out)} row(s) beside its sources: "
-                       + ", ".join(left_out[:3]) + (f" (+{len(left_out) - 3})"
-                                                   if len(left_out) > 3 else ""))
+                       f"{first_few(left_out, 3)}")
     return reasons
 
 
-def rows_left_out(record: dict[str, Any], home: str) -> list[str]:
-    """The rows a summary leaves out: where its ``"sources"`` all lie in one folder of rows
-    (not the summary's own folder, e.g. mbm/problems/), the .json files there that it does not
-    list (rows made after it was summed, e.g. a scenario re-run while the summary was written
-    over the others)."""
-    sources = record.get("sources")
-    if not isinstance(sources, list) or not sources or not all(
-            isinstance(s, str) for s in sources):
+def first_few(items: list[str], n: int) -> str:
+    """The first ``n`` items, comma-separated, and how many more: ``a, b (+3)``."""
+    return ", ".join(items[:n]) + (f" (+{len(items) - n})" if len(items) > n else "")
+
+
+def rows_left_out(sources: list[Any], home: str) -> list[str]:
+    """The rows a summary leaves out: where its ``sources`` all lie in one folder of rows (not
+    ``home``, the summary's own folder; e.g. mbm/problems/), the .json files there that it does
+    not list (rows made after it was summed, e.g. a scenario re-run while the summary was
+    written over the others)."""
+    if not sources or not all(isinstance(s, str) for s in sources):
         return []
     folders = {str(Path(s).parent) for s in sources}
     if len(folders) != 1:

@@ -123,9 +123,9 @@ def not_current(job: Job) -> list[str] | None:
     return [f for f in files if check_results.judge(f, set()).status != "current"]
 
 
-def state(job: Job) -> str:
-    """``current`` when every result it writes is there and current, else why not."""
-    stale, gone = not_current(job), missing(job)
+def state(job: Job, stale: list[str] | None, gone: list[str]) -> str:
+    """``current`` when every result it writes is there and current, else why not
+    (``stale``, ``gone``: its ``not_current`` and ``missing``)."""
     if stale is None:
         return "no results yet"
     return ", ".join([f"{len(stale)} not current"] * bool(stale)
@@ -134,9 +134,9 @@ def state(job: Job) -> str:
 
 def run(job: Job, cache: Path, logs: Path) -> str:
     """One job: skipped when current, else its stale results removed and its command run."""
-    if state(job) == "current":
-        return f"{job.name}: current, skipped"
     stale = not_current(job)
+    if state(job, stale, missing(job)) == "current":
+        return f"{job.name}: current, skipped"
     for f in stale or []:
         (ROOT / f).unlink()
     env = {**os.environ, "OMP_NUM_THREADS": "1", "CSPACE_GEODESIC_CACHE": str(cache)}
@@ -169,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
                   key=lambda j: -j.minutes)
     if args.list:
         for j in jobs:
-            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {state(j)}:  {PY} {' '.join(j.command)}")
+            now = state(j, not_current(j), missing(j))
+            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {now}:  {PY} {' '.join(j.command)}")
         return 0
     dirty = dirty_code()
     if dirty:

@@ -46,7 +46,8 @@ def test_a_job_missing_a_result_it_must_leave_is_not_current() -> None:
     job = rerun_headline.Job("x", 1.0, ["experiments/robot_pipeline.py"], (kept,),
                              lambda: [kept, gone])
     assert rerun_headline.missing(job) == [gone]
-    assert "1 missing" in rerun_headline.state(job)
+    assert "1 missing" in rerun_headline.state(job, rerun_headline.not_current(job),
+                                                rerun_headline.missing(job))
 
 
 @needs_shared_mbm
