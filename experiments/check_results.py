@@ -75,9 +75,11 @@ DATA_FILES = {
     "cspace_geodesic/robot/description.py": ["robots"],
 }
 """A module in a result's dependencies -> the data folders it reads."""
-RECORDS_ONLY = frozenset({"cspace_geodesic/core/provenance.py"})
-"""Modules that only record what produced a result: a change to them cannot change its
-numbers, so it does not make a result stale."""
+RECORDS_ONLY = frozenset({"cspace_geodesic/core/provenance.py",
+                          "cspace_geodesic/core/portable_paths.py"})
+"""Modules that only record what produced a result (its provenance; how the machine paths in
+its text are written): a change to them cannot change its numbers, so it does not make a result
+stale."""
 
 
 def git(*args: str) -> str:

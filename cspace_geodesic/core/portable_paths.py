@@ -2,9 +2,10 @@
 
 Every JSON written into the checkout's experiments/results passes through ``portable``
 (``atomic_io.write_json`` applies it; a user's run folders elsewhere keep their paths): a path
-inside the checkout becomes relative to it (``robots/panda.toml``), one beside it relative too
-(``../shared/mbm/...``: the shared folder sits next to every checkout), and any other absolute
-path (a temporary cache, a home folder) keeps only its file name behind ``<external>/``. Paths
+inside the checkout becomes relative to it (``robots/panda.toml``), one in the declared sibling
+``SIBLING`` relative too (``../shared/mbm/...``: that folder sits next to every checkout by
+convention), and any other absolute path (a temporary cache, a home folder, another folder
+beside the checkout such as ``../.cache``) keeps only its file name behind ``<external>/``. Paths
 inside longer strings (messages, commands) are rewritten the same way. Scripts run from the
 checkout's root, so a relative path read back from a result resolves as it did.
 """
@@ -25,6 +26,9 @@ not the unit in '300 /s')."""
 
 EXTERNAL = "<external>"
 
+SIBLING = "shared"
+"""The one folder beside the checkout that results may name (``../shared``)."""
+
 TEXT_SUFFIXES = (".json", ".md", ".csv", ".txt")
 """Result files read as text, whose paths are checked and rewritten."""
 
@@ -38,10 +42,10 @@ def is_result_path(path: str | Path, results: Path | None = None) -> bool:
 
 
 def portable_path(path: str, repo: Path = REPO) -> str:
-    """``path`` (absolute) relative to ``repo`` when it lies in ``repo`` or beside it, else
-    ``<external>/NAME``."""
+    """``path`` (absolute) relative to ``repo`` when it lies in ``repo`` or in the sibling
+    ``../shared``, else ``<external>/NAME``."""
     p = Path(os.path.normpath(path))
-    if p.is_relative_to(repo.parent):
+    if p.is_relative_to(repo) or p.is_relative_to(repo.parent / SIBLING):
         return os.path.relpath(p, repo)
     return f"{EXTERNAL}/{p.name}" if p.name else EXTERNAL
 

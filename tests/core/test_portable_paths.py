@@ -26,6 +26,24 @@ def test_paths_in_and_beside_the_checkout_become_relative_others_keep_their_name
         "a": ["<external>/r.json", 3, None], "k": 1.5}
 
 
+def test_only_the_shared_sibling_is_written_relative_wherever_the_checkout_lives(tmp_path):
+    """A checkout under a temporary parent (as a clean clone is): its own files and ``../shared``
+    become relative, anything else beside it (a cache, another clone) or elsewhere in /tmp
+    becomes ``<external>/NAME``. Shown to fail with the rule before issue 39 (everything under
+    the checkout's parent relative): ``../.cache/p.npz`` and ``../c/d.npz`` came back."""
+    repo = tmp_path / "checkout"
+    assert portable_text(str(repo / "robots" / "ur5.toml"), repo) == "robots/ur5.toml"
+    shared = str(tmp_path / "shared" / "mbm" / "a.yaml")
+    assert portable_text(shared, repo) == "../shared/mbm/a.yaml"
+    assert portable_text(str(tmp_path / ".cache" / "p.npz"), repo) == "<external>/p.npz"
+    assert portable_text(str(tmp_path / "c" / "d.npz"), repo) == "<external>/d.npz"
+    assert portable_text(str(tmp_path / "shared-not" / "e.json"), repo) == "<external>/e.json"
+    assert portable_text(str(tmp_path / "checkout2" / "f.json"), repo) == "<external>/f.json"
+    root = Path("/tmp/checkout")  # a checkout straight under /tmp: /tmp/c is not beside-ok
+    assert portable_text("/tmp/c/d.npz", root) == "<external>/d.npz"
+    assert portable_text("/tmp/shared/mbm/x.yaml", root) == "../shared/mbm/x.yaml"
+
+
 def test_results_written_into_the_results_folder_hold_no_absolute_path(tmp_path,
                                                                       monkeypatch):
     """write_json makes a stamped result portable inside experiments/results only; a user's
