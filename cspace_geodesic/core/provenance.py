@@ -14,6 +14,8 @@ import dataclasses
 import functools
 import hashlib
 import json
+import os
+import platform
 import shlex
 import subprocess
 import sys
@@ -101,11 +103,53 @@ def rerun_command(script: str | Path, argv: list[str] | None = None) -> str:
     return f"OMP_NUM_THREADS=1 .venv/bin/python {name} " + " ".join(shlex.quote(a) for a in args)
 
 
+@functools.lru_cache(maxsize=1)
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``; else ``platform.processor()``)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_flags_hash() -> str | None:
+    """12 hex digits of the SHA-256 of the CPU's sorted feature flags (Linux), or None: two
+    CPUs with the same model name and flags run the same kernels the same way."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith(("flags", "features")):
+                flags = " ".join(sorted(line.split(":", 1)[1].split()))
+                return hashlib.sha256(flags.encode()).hexdigest()[:12]
+    except OSError:
+        pass
+    return None
+
+
+def machine() -> dict[str, Any]:
+    """Where a result was made, as far as it moves the numbers: {"cpu_model", "cpu_flags" (a
+    hash of the feature flags), "machine" (the architecture), "cpus", and, once torch is
+    imported, "torch_cpu_capability" (the kernels torch chose: DEFAULT, AVX2, AVX512, ...;
+    ``ATEN_CPU_CAPABILITY`` holds it to another) and "torch_threads"}. torch is not imported
+    here (provenance stays cheap)."""
+    info: dict[str, Any] = {"cpu_model": cpu_model(), "cpu_flags": cpu_flags_hash(),
+                            "machine": platform.machine(), "cpus": os.cpu_count()}
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        info["torch_cpu_capability"] = torch.backends.cpu.get_cpu_capability()
+        info["torch_threads"] = torch.get_num_threads()
+    return info
+
+
 def provenance(config: Any = None, command: list[str] | None = None) -> dict[str, Any]:
-    """The provenance block of a result: package version, git commit / dirty state, command
-    (default: this process's ``sys.argv``), the configuration and its hash."""
+    """The provenance block of a result: package version, git commit / dirty state, the machine
+    (``machine``: CPU model, torch's CPU capability), command (default: this process's
+    ``sys.argv``), the configuration and its hash."""
     cfg = canonical(config)
-    return {"package_version": package_version(), **git_state(),
+    return {"package_version": package_version(), **git_state(), "machine": machine(),
             "command": command if command is not None else command_line(),
             "config_hash": config_hash(cfg), "config": cfg}
 
