@@ -14,7 +14,8 @@ folder per commit, runs/headline/cache-COMMIT, so no data made by earlier code i
 the end the MotionBenchMaker summary is written over every problem row and ``check_results.py
 --headline`` says what is still not current. The tree must be clean (a result made on
 uncommitted code is stale by the rule). About 3 h of both cores in all (the minutes per job
-below are those of the last re-run; the MotionBenchMaker problems need ../shared/mbm).
+below are those of the last re-run; the MotionBenchMaker problems are the shipped
+benchmarks/mbm/panda).
 """
 
 from __future__ import annotations
@@ -37,7 +38,10 @@ PY = ".venv/bin/python"
 RESULTS = "experiments/results"
 MBM_SCENARIOS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage",
                  "table_pick", "table_under_pick")
-MBM = ["experiments/mbm_benchmark.py", "--queries", "10", "--workers", "1", "--screenshots"]
+MBM_PROBLEMS = "benchmarks/mbm/panda"
+"""The MotionBenchMaker problems shipped with the repository (benchmarks/mbm/README.md)."""
+MBM = ["experiments/mbm_benchmark.py", "--problems", MBM_PROBLEMS, "--queries", "10",
+       "--workers", "1", "--screenshots"]
 RAW = ["experiments/raw_success.py", "--path-planner", "roadmap", "--shell-planner", "roadmap",
        "--levers", "region+shell+graph", "--no-hybrid", "--convergence", "fit",
        "--iterations", "10000"]
@@ -57,14 +61,12 @@ class Job:
 
 
 def _mbm_rows(scenario: str) -> list[str]:
-    """The rows the MotionBenchMaker job of ``scenario`` writes: one per problem in
-    ../shared/mbm (none known where that folder is absent)."""
-    from mbm_benchmark import SHARED_PROBLEMS, find_problems
+    """The rows the MotionBenchMaker job of ``scenario`` writes: one per problem shipped in
+    benchmarks/mbm/panda."""
+    from mbm_benchmark import find_problems
 
-    if not SHARED_PROBLEMS.is_dir():
-        return []
     return [f"{RESULTS}/mbm/problems/{p['name']}.json"
-            for p in find_problems(SHARED_PROBLEMS, [scenario], None)]
+            for p in find_problems(ROOT / MBM_PROBLEMS, [scenario], None)]
 
 
 def _compare(robot: str, minutes: float, *options: str) -> Job:

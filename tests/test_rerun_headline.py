@@ -11,7 +11,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import check_results  # noqa: E402
 import rerun_headline  # noqa: E402
-from shared_problems import SHARED_MBM, needs_shared_mbm  # noqa: E402
+from mbm_problems import MBM_PROBLEMS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,12 +50,11 @@ def test_a_job_missing_a_result_it_must_leave_is_not_current() -> None:
                                                 rerun_headline.missing(job))
 
 
-@needs_shared_mbm
-def test_each_mbm_job_expects_a_row_per_shared_problem() -> None:
+def test_each_mbm_job_expects_a_row_per_shipped_problem() -> None:
     jobs = [j for j in rerun_headline.JOBS if j.name.startswith("mbm-")]
     for job in jobs:
         scenario = job.name.removeprefix("mbm-")
-        scenes = sorted((SHARED_MBM / f"{scenario}_panda").glob("scene*.yaml"))
+        scenes = sorted((MBM_PROBLEMS / f"{scenario}_panda").glob("scene*.yaml"))
         rows = job.expected()
         assert len(rows) == len(scenes) > 0, job.name
         assert all(fnmatch.fnmatch(r, job.results[0]) for r in rows), job.name

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from shared_problems import SHARED_MBM, needs_shared_mbm
+from mbm_problems import MBM_PROBLEMS
 
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -18,9 +18,8 @@ from cspace_geodesic.robot.description import load_robot_description
 
 REPO = Path(__file__).resolve().parents[2]
 PANDA_MBM = REPO / "robots" / "panda_mbm.toml"
-PROBLEM = SHARED_MBM / "box_panda"
+PROBLEM = MBM_PROBLEMS / "box_panda"
 SCENE, REQUEST = PROBLEM / "scene0001.yaml", PROBLEM / "request0001.yaml"
-pytestmark = needs_shared_mbm
 
 
 @pytest.fixture(autouse=True)

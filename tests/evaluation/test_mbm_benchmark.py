@@ -7,14 +7,13 @@ import shutil
 from pathlib import Path
 
 import pytest
-from shared_problems import SHARED_MBM, needs_shared_mbm
+from mbm_problems import MBM_PROBLEMS
 
 from cspace_geodesic.evaluation.mplib_baseline import mplib_python
 
 REPO = Path(__file__).resolve().parents[2]
-SHARED = SHARED_MBM / "box_panda"
+SHARED = MBM_PROBLEMS / "box_panda"
 
-pytestmark = needs_shared_mbm
 
 
 def _benchmark():

@@ -5,17 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from shared_problems import SHARED_MBM, needs_shared_mbm
+from mbm_problems import MBM_PROBLEMS
 
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 
 REPO = Path(__file__).resolve().parents[2]
-PROBLEM = SHARED_MBM / "table_pick_panda"
+PROBLEM = MBM_PROBLEMS / "table_pick_panda"
 
 
-@needs_shared_mbm
 def test_aorrtc_zero_length_path_is_not_exact(tmp_path):
     """AORRTC answers this query (seed 0) with a two-state path at the goal, length 0, which
     OMPL calls exact; it is a failure, not a solution."""

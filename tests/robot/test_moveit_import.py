@@ -1,6 +1,6 @@
 """MoveIt scenes and requests (robot/moveit_scene.py, robot/moveit_request.py): poses composed
 as MoveIt does, MoveIt's dimensions converted, meshes written once, bad input named, and the
-shared MotionBenchMaker problems read."""
+shipped MotionBenchMaker problems (benchmarks/mbm) read."""
 
 import math
 import textwrap
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
-from shared_problems import SHARED_MBM, needs_shared_mbm
+from mbm_problems import MBM_PROBLEMS
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.arm import Robot
@@ -19,9 +19,8 @@ from cspace_geodesic.robot.moveit_request import MotionRequest, load_moveit_requ
 from cspace_geodesic.robot.moveit_scene import load_moveit_scene
 
 REPO = Path(__file__).resolve().parents[2]
-MBM = SHARED_MBM
+MBM = MBM_PROBLEMS
 MBM_SCENES = sorted(MBM.glob("*/scene*.yaml"))
-needs_mbm = needs_shared_mbm
 S = math.sqrt(0.5)
 C = math.sqrt(3) / 2
 
@@ -230,9 +229,8 @@ def test_bad_scene_is_an_input_error_naming_the_field(tmp_path, case):
         assert needle in message, (needle, message)
 
 
-@needs_mbm
 @pytest.mark.parametrize("path", MBM_SCENES, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_every_shared_mbm_scene_reads(path):
+def test_every_shipped_mbm_scene_reads(path):
     raw = yaml.safe_load(path.read_text())["world"]["collision_objects"]
     obstacles = load_moveit_scene(path)
     assert len(obstacles) == sum(len(o["primitives"]) for o in raw)
@@ -255,10 +253,8 @@ def mbm_robot():
 
 
 MBM_REQUEST = MBM / "box_panda" / "request0001.yaml"
-needs_request = pytest.mark.skipif(not MBM_REQUEST.is_file(), reason="no shared MBM request")
 
 
-@needs_request
 def test_mbm_request_start_and_goal_are_the_yaml_numbers(mbm_robot):
     raw = yaml.safe_load(MBM_REQUEST.read_text())
     state = dict(zip(raw["start_state"]["joint_state"]["name"],
@@ -378,3 +374,17 @@ def test_robot_toml_reads_a_moveit_scene_file(tmp_path):
     robot = Robot(description)
     assert robot.why_not_free(np.array([-2.35, 0.0])) is not None  # the arm through the post
     assert robot.why_not_free(np.array([2.4, -0.6])) is None
+
+
+def test_the_21_mbm_problems_ship_with_the_repository():
+    """Problems 1, 3 and 4 of each of the seven scenarios, scene beside request (issue 39: a
+    clone runs every MBM test; an empty folder would leave the parametrised test above with no
+    cases and pass)."""
+    scenarios = sorted(p.name for p in MBM.iterdir() if p.is_dir())
+    assert len(scenarios) == 7, scenarios
+    for scenario in scenarios:
+        for k in (1, 3, 4):
+            assert (MBM / scenario / f"scene000{k}.yaml").is_file(), (scenario, k)
+            assert (MBM / scenario / f"request000{k}.yaml").is_file(), (scenario, k)
+    assert len(MBM_SCENES) == 21
+    assert "Apache" in (MBM.parent / "LICENSE-Apache-2.0").read_text()
