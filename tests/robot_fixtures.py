@@ -35,10 +35,16 @@ CACHE_DIR = Path(tempfile.mkdtemp(prefix="cspace-geodesic-test-cache-"))
 """Banks and OMPL paths of the test runs (one folder per test session, removed at exit)."""
 atexit.register(shutil.rmtree, CACHE_DIR, True)
 
-SMALL_RUN = RobotDataConfig(n_free=3000, n_boundary=1500,
-                             data=PathDataConfig(paths=6, planner="RRTConnect", budget=5.0,
-                                                 simplify=0.3, first_solution=True))
-"""A planar2 run that trains in seconds."""
+SMALL_RUN = RobotDataConfig(n_free=3000, n_boundary=1500, data=PathDataConfig(paths=6))
+"""A planar2 run that trains in seconds. Its data paths come from the lazy roadmap, the
+default, whose search and shortcuts stop on counts (nodes, rounds): what a test trains on is
+the same on any machine and under any load (issue 39; OMPL's simplifier runs for seconds)."""
+
+FIRST_SOLUTION_RUN = RobotDataConfig(n_free=3000, n_boundary=1500, data=PathDataConfig(
+    paths=6, planner="RRTConnect", budget=30.0, simplify=0.0, first_solution=True))
+"""``SMALL_RUN`` with RRTConnect's first solutions, not simplified, as the data paths: stopped
+on the solution (30 s is a cap planar2 never comes near; RRTConnect solves it in ms), so
+count-stopped as well."""
 
 
 @cache
@@ -51,9 +57,10 @@ def planar2_run(iterations: int = 600) -> RobotRun:
 
 @cache
 def planar2_default_run(iterations: int = 600, bank_seed: int = 0) -> RobotRun:
-    """``planar2_run`` with the robot training defaults (``ROBOT_TRAIN_CONFIG``: Soner weight
-    100), what ``train ROBOT.toml`` uses; ``bank_seed`` draws another bank."""
+    """A planar2 run with the robot training defaults (``ROBOT_TRAIN_CONFIG``: Soner weight
+    100), what ``train ROBOT.toml`` uses, on ``FIRST_SOLUTION_RUN``'s data; ``bank_seed`` draws
+    another bank."""
     config = ROBOT_TRAIN_CONFIG.replace(seed=0, min_iterations=iterations,
                                         max_iterations=iterations)
-    return train_robot(robot_domain("planar2"), replace(SMALL_RUN, bank_seed=bank_seed), config,
-                       cache_dir=CACHE_DIR, progress=False)
+    return train_robot(robot_domain("planar2"), replace(FIRST_SOLUTION_RUN, bank_seed=bank_seed),
+                       config, cache_dir=CACHE_DIR, progress=False)

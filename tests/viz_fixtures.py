@@ -31,7 +31,7 @@ TINY = TrainConfig(seed=0, min_iterations=40, max_iterations=40)
 def planar2_dir() -> Path:
     """A planar2 field trained for 40 iterations on 2 OMPL paths (model, data, paths)."""
     config = RobotDataConfig(n_free=1000, n_boundary=500, data=PathDataConfig(
-        paths=2, planner="RRTConnect", budget=5.0, simplify=0.2, first_solution=True))
+        paths=2, planner="RRTConnect", budget=30.0, simplify=0.0, first_solution=True))
     run = train_robot(robot_domain("planar2"), config, TINY, cache_dir=CACHE_DIR,
                       progress=False)
     out = FIELDS_DIR / "planar2"

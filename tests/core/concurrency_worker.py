@@ -19,7 +19,7 @@ from cspace_geodesic.samples.bank import load_or_create_bank
 ROBOT = Path(__file__).resolve().parents[2] / "robots" / "planar2.toml"
 BANK = (2000, 1000, 5)
 """free, boundary, seed: about a second of FCL sampling."""
-DATA = PathDataConfig(paths=2, planner="RRTConnect", budget=5.0, simplify=0.1,
+DATA = PathDataConfig(paths=2, planner="RRTConnect", budget=30.0, simplify=0.0,
                       first_solution=True, seed=11)
 TRIALS = [Trial("convex", 0, 0.0, 0, max_iterations=20, min_iterations=20)]
 

@@ -20,7 +20,7 @@ def test_label_path_exact_on_an_l_shape():
 @pytest.fixture(scope="module")
 def planar_data():
     domain = robot_domain("planar2")
-    config = PathDataConfig(paths=3, planner="RRTConnect", budget=5.0, simplify=0.1,
+    config = PathDataConfig(paths=3, planner="RRTConnect", budget=30.0, simplify=0.0,
                             spacing=0.05, seed=7, first_solution=True)
     return domain, config, ompl_path_data(domain, None, config, cache_dir=CACHE_DIR)
 
@@ -56,7 +56,7 @@ def test_data_cache_round_trip(planar_data):
 
 def test_parallel_generation(tmp_path):
     domain = robot_domain("planar2")
-    config = PathDataConfig(paths=2, planner="RRTConnect", budget=5.0, simplify=0.05, seed=3,
+    config = PathDataConfig(paths=2, planner="RRTConnect", budget=30.0, simplify=0.0, seed=3,
                             first_solution=True)
     data = ompl_path_data(domain, None, config, workers=2, cache_dir=tmp_path)
     assert data.n_paths == 2 and data.summary()["paths"] == 2

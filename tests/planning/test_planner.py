@@ -34,18 +34,20 @@ def test_short_training_cuts_the_error_against_fmm(run, fmm):
 
 
 def test_plans_succeed_and_every_segment_is_certified():
-    """With the robot defaults (Soner weight 100), 600 iterations and 6 data paths, raw descent
-    reaches the goal from many of these 12 starts, but how many depends on the bank drawn:
-    measured 12, 4 and 7 of 12 for bank seeds 0, 1, 2 on the coal backend (4 and 12 for seeds
-    3 and 4; on python-fcl, whose box–box distances came out up to 8 cm too large and let the
-    proof accept segments near the box, 4, 12 and 12): at least 20 of the 36 must. Every
-    segment of every path, failed ones included (the planner cuts a descent before the first
-    segment it cannot certify), passes the planner's own certification and a check 4x finer
-    than it. Shown to fail (2026-12-23, pytest plugins patching the package): with every
-    field's evaluator replaced by the Euclidean distance to the goal, 12 of 36 reach it; with
-    that and the planner's cut removed as well, a "successful" path crosses an obstacle at its
-    segment 3. (With the cut removed alone it passes: these descents do not enter the
-    obstacles; test_certified_plans.py makes them.)"""
+    """With the robot defaults (Soner weight 100), 600 iterations and 6 count-stopped data
+    paths (``FIRST_SOLUTION_RUN``: RRTConnect's first solutions, not simplified), raw descent
+    reaches the goal from many of these 12 starts per bank: at least 20 of the 36 must.
+    Measured (2026-12-24, AMD EPYC, issue 39) 12, 12 and 12 of 12 for bank seeds 0, 1, 2 under
+    each of torch's CPU capabilities AVX512, AVX2 and DEFAULT, on an idle machine and beside
+    the other tests; before, with 0.3 s of OMPL simplification in the data, 12, 4, 7 on one
+    machine and 16 of 36 on another with a busy core (the load shaped the data). On the
+    roadmap's data (``SMALL_RUN``) it is 12 (AVX512) and 13 (DEFAULT) of 36. Every segment of
+    every path, failed ones included (the planner cuts a descent before the first segment it
+    cannot certify), passes the planner's own certification and a check 4x finer than it.
+    Shown to fail (2026-12-24, ``Field.evaluator`` patched before the test to answer the
+    Euclidean distance to the goal and its gradient): 12 of 36 reach it. Earlier (2026-12-23),
+    with that and the planner's cut removed as well, a "successful" path crossed an obstacle at
+    its segment 3."""
     results, wins = [], []
     for bank_seed in (0, 1, 2):
         field = planar2_default_run(bank_seed=bank_seed).field

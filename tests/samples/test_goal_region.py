@@ -70,14 +70,14 @@ def test_bad_region_config_is_a_clear_error(kwargs, message):
 def test_shell_paths_start_in_the_shell_and_merge():
     dom = robot_domain("planar2")
     goal = dom.robot.goal
-    shell = PathDataConfig(paths=4, planner="RRTConnect", budget=2.0, simplify=0.1,
+    shell = PathDataConfig(paths=4, planner="RRTConnect", budget=30.0, simplify=0.0,
                            shell=(0.3, 0.8))
     data = ompl_path_data(dom, goal, shell, cache_dir=CACHE_DIR)
     gaps = [np.linalg.norm(p[0] - goal) for p in data.paths]
     assert len(gaps) == 4 and all(0.3 - 1e-9 <= g <= 0.8 + 1e-9 for g in gaps)
     assert all(np.allclose(p[-1], goal) for p in data.paths)
-    main = ompl_path_data(dom, goal, PathDataConfig(paths=2, planner="RRTConnect", budget=2.0,
-                                                    simplify=0.1), cache_dir=CACHE_DIR)
+    main = ompl_path_data(dom, goal, PathDataConfig(paths=2, planner="RRTConnect", budget=30.0,
+                                                    simplify=0.0), cache_dir=CACHE_DIR)
     merged = merge_path_data([main, data])
     assert merged.n_paths == 6 and merged.n_points == main.n_points + data.n_points
     assert np.array_equal(merged.paths[0], main.paths[0])

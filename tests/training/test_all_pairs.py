@@ -26,7 +26,7 @@ from cspace_geodesic.training.robot import RobotDataConfig, train_robot
 from cspace_geodesic.training.trainer import seeded_model, train_field
 
 GOALS = {"reach_left": [2.4, -0.6], "folded_down": [-1.5, 2.0]}
-PAIRS = PathDataConfig(paths=4, planner="RRTConnect", budget=0.5, simplify=0.2,
+PAIRS = PathDataConfig(paths=4, planner="RRTConnect", budget=30.0, simplify=0.0,
                        first_solution=True)
 RUN = RobotDataConfig(n_free=2000, n_boundary=1000, data=PAIRS)
 TRAIN = TrainConfig(seed=0, min_iterations=300, max_iterations=300, weight_soner=100.0,

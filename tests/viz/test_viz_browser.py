@@ -34,7 +34,7 @@ def test_panda_replay_html_draws_the_robot_offline_without_js_errors(tmp_path):
     path = np.linspace(start, start + DELTA, 12)
     assert domain.segment_valid(path[:-1], path[1:]).all()  # a certified little path
     ompl = OmplPlanner(domain).plan(start, start - DELTA / 2, OmplConfig(
-        planner="RRTConnect", budget=5.0, simplify=0.2, seed=0))
+        planner="RRTConnect", budget=30.0, simplify=0.0, seed=0))
     assert ompl.exact
     legend = ["panda: a short test replay", "blue ghost: OMPL RRTConnect"]
     with_robot, without = tmp_path / "panda.html", tmp_path / "panda_scene_only.html"

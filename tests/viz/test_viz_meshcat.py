@@ -46,7 +46,7 @@ def test_static_replay_holds_scene_robots_ghosts_traces_and_one_animation(tmp_pa
     robot = robot_domain("planar2").robot
     path = np.linspace(START, END, 8)
     ompl = OmplPlanner(robot_domain("planar2")).plan(START, robot.goal, OmplConfig(
-        planner="RRTConnect", budget=5.0, simplify=0.2, seed=0))
+        planner="RRTConnect", budget=30.0, simplify=0.0, seed=0))
     assert ompl.exact
     out = tmp_path / "replay.html"
     config = ReplayConfig(speed=2.0, fps=10, hold=0.5)
