@@ -29,12 +29,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) experiments/robot_pipeline.py robots/planar2.toml --quick
 
-# Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores. Then the
-# README's headline tables: fails while a result one quotes is not current for the code
+# Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores; -rs lists
+# every skip with its reason. Then the tests marked `reproduction` (they train a field and
+# compare it with a measured number; tests/conftest.py) once more with torch held to another
+# CPU capability than the one it runs (avx2, or default where avx2 is what it runs), so a
+# result that holds on one instruction set only fails here (issue 39). Then the README's
+# headline tables: fails while a result one quotes is not current for the code
 # (experiments/check_results.py --headline, a few seconds; re-run them with
 # experiments/rerun_headline.py).
 test: $(STAMP)
-	$(PY) -m pytest -q -n 2 --durations=25
+	$(PY) -m pytest -q -n 2 -rs --durations=25
+	other=$$($(PY) -c "import torch; print('default' if torch.backends.cpu.get_cpu_capability() == 'AVX2' else 'avx2')"); \
+	echo "reproduction tests again under ATEN_CPU_CAPABILITY=$$other"; \
+	ATEN_CPU_CAPABILITY=$$other $(PY) -m pytest -q -n 2 -rs -m reproduction
 	$(PY) experiments/check_results.py --headline
 
 lint: $(STAMP)

@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -13,3 +15,25 @@ def domains() -> dict[str, cg.PolygonDomain]:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
+
+
+REPRODUCTION = (
+    "data/test_roadmap_paths.py", "evaluation/test_mplib_baseline.py",
+    "evaluation/test_paper_rule_unchanged.py", "field/test_data_fit.py",
+    "field/test_speed_model.py", "planning/test_batch_planning.py",
+    "planning/test_certified_plans.py", "planning/test_planner.py", "planning/test_refine.py",
+    "planning/test_steps.py", "robot/test_independent_engine.py",
+    "training/test_all_pairs.py", "training/test_checkpoint.py",
+    "training/test_determinism.py", "training/test_moved_field.py",
+    "training/test_run_folder.py", "training/test_trainer.py",
+)
+"""Test files that train a field and compare what it does with a measured number: marked
+``reproduction``, and run a second time by ``make test`` with torch held to another CPU
+capability (issue 39). tests/layout/test_reproduction_marks.py keeps the list complete."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    tests = Path(__file__).parent
+    for item in items:
+        if Path(item.fspath).relative_to(tests).as_posix() in REPRODUCTION:
+            item.add_marker(pytest.mark.reproduction)
