@@ -1,0 +1,227 @@
+"""An independent re-check of certified paths (issue 39): pybullet (Bullet's collision, not FCL
+or its fork coal) places the arm by its own forward kinematics (pybullet's URDF loader, not
+pinocchio or pytorch-kinematics) and measures the signed distance of every link that an active
+joint moves to every obstacle, at samples no more than ``MAX_TRAVEL`` apart in the travel of any
+link frame.
+
+What is shared with the library: the URDF's collision elements as yourdfpy reads them
+(robot/urdf_model.py: shape, size, origin in the link frame, mesh file) and the scene's
+obstacles as the robot TOML lists them (shape, size, pose). Link meshes are Bullet concave
+triangle meshes (``GEOM_FORCE_CONCAVE_TRIMESH``), not their convex hulls (the UR5's links are
+far from convex); obstacle meshes are refused (every scene re-checked here is primitives).
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.robot.arm import Robot
+from cspace_geodesic.robot.resources import resolve_mesh_uri
+
+MAX_TRAVEL = 1e-3
+"""Largest motion of any link frame between two checked samples (m)."""
+
+
+@dataclass(frozen=True)
+class Penetration:
+    """The deepest contact of a path found by pybullet."""
+
+    depth: float
+    """Penetration depth (m), > 0 inside an obstacle."""
+    link: str
+    obstacle: str
+    q: np.ndarray
+    """The configuration [dof] where it was found."""
+
+
+_TMP = Path(tempfile.mkdtemp(prefix="cspace-geodesic-pybullet-"))
+atexit.register(shutil.rmtree, _TMP, True)
+
+
+def _urdf_for_pybullet(urdf: Path) -> str:
+    """The URDF with ``package://`` mesh references made absolute (pybullet does not resolve
+    ROS packages), written to a temporary folder removed at exit; its path."""
+    text = urdf.read_text()
+
+    def absolute(m: re.Match[str]) -> str:
+        try:
+            return f'filename="{resolve_mesh_uri(m.group(1), urdf)}"'
+        except InputError:  # a mesh the loader is told to ignore (visuals) may stay as it is
+            return m.group(0)
+
+    out = _TMP / f"{len(list(_TMP.iterdir()))}-{urdf.name}"
+    out.write_text(re.sub(r'filename="([^"]+)"', absolute, text))
+    return str(out)
+
+
+def _quat(matrix: np.ndarray) -> list[float]:
+    """Rotation matrix [3, 3] -> quaternion (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(matrix).as_quat().tolist()
+
+
+class PybulletScene:
+    """One robot in its scene, in a pybullet DIRECT client of its own."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.client = pb.connect(pb.DIRECT)
+        c = self.client
+        self.arm = pb.loadURDF(_urdf_for_pybullet(robot.config.urdf), useFixedBase=True,
+                               flags=pb.URDF_IGNORE_COLLISION_SHAPES
+                               | pb.URDF_IGNORE_VISUAL_SHAPES,
+                               physicsClientId=c)
+        self.joint_index, self.link_index = {}, {}
+        for j in range(pb.getNumJoints(self.arm, physicsClientId=c)):
+            info = pb.getJointInfo(self.arm, j, physicsClientId=c)
+            self.joint_index[info[1].decode()] = j
+            self.link_index[info[12].decode()] = j
+        moved = self._moved_links()
+        self.shapes = []  # (link, body, (position, quaternion) of the shape in the link frame)
+        for s in robot.model.shapes:
+            if s.link not in moved:
+                continue
+            body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape(
+                s.shape, s.params, s.mesh_file), physicsClientId=c)
+            self.shapes.append((s.link, body, (s.origin[:3, 3].tolist(),
+                                               _quat(s.origin[:3, :3]))))
+        self.obstacles = []  # (name, body)
+        for ob in robot.config.obstacles:
+            if ob.shape == "mesh":
+                raise ValueError(f"obstacle {ob.name!r} is a mesh: pybullet_reference re-checks "
+                                 f"primitive scenes only")
+            body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape(
+                ob.shape, ob.params, None), basePosition=list(ob.position),
+                baseOrientation=list(ob.quaternion), physicsClientId=c)
+            self.obstacles.append((ob.name, body))
+
+    def _moved_links(self) -> set[str]:
+        """Links downstream of an active joint (the URDF tree, as pybullet read it)."""
+        c, moved = self.client, set()
+        active = {self.joint_index[j] for j in self.robot.config.joints}
+        for j in range(pb.getNumJoints(self.arm, physicsClientId=c)):
+            k = j
+            while k >= 0:
+                if k in active:
+                    moved.add(pb.getJointInfo(self.arm, j, physicsClientId=c)[12].decode())
+                    break
+                k = pb.getJointInfo(self.arm, k, physicsClientId=c)[16]  # parent link index
+        return moved
+
+    def _shape(self, shape: str, params: tuple[float, ...], mesh: Path | None) -> int:
+        c = self.client
+        if shape == "box":
+            return pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[p / 2 for p in params],
+                                           physicsClientId=c)
+        if shape == "sphere":
+            return pb.createCollisionShape(pb.GEOM_SPHERE, radius=params[0], physicsClientId=c)
+        if shape == "cylinder":
+            return pb.createCollisionShape(pb.GEOM_CYLINDER, radius=params[0], height=params[1],
+                                           physicsClientId=c)
+        return pb.createCollisionShape(pb.GEOM_MESH, fileName=str(mesh), meshScale=list(params),
+                                       flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
+
+    def _frames(self, q: np.ndarray) -> list[tuple]:
+        """Pose the arm's joints at q [dof]; the link frames (position, quaternion) of the
+        shapes' links (pybullet's forward kinematics)."""
+        c = self.client
+        for joint, value in self.robot.fixed.items():
+            pb.resetJointState(self.arm, self.joint_index[joint], value, physicsClientId=c)
+        for joint, value in zip(self.robot.config.joints, q, strict=True):
+            pb.resetJointState(self.arm, self.joint_index[joint], float(value),
+                               physicsClientId=c)
+        states = pb.getLinkStates(self.arm, self._links, computeForwardKinematics=True,
+                                  physicsClientId=c)
+        return [(st[4], st[5]) for st in states]
+
+    def _positions(self, q: np.ndarray) -> np.ndarray:
+        """The link frames' positions [L, 3] at q [dof]."""
+        return np.array([f[0] for f in self._frames(q)])
+
+    @property
+    def _links(self) -> list[int]:
+        if not hasattr(self, "_link_list"):
+            names = list(dict.fromkeys(link for link, _, _ in self.shapes))
+            self._link_list = [self.link_index[n] for n in names]
+            self._shape_link = [names.index(link) for link, _, _ in self.shapes]
+            self._obstacle_boxes = [pb.getAABB(ob, physicsClientId=self.client)
+                                    for _, ob in self.obstacles]
+        return self._link_list
+
+    def set(self, q: np.ndarray) -> None:
+        """Pose the arm and its collision bodies at q [dof]."""
+        frames = self._frames(q)
+        for (_, body, (pos, quat)), k in zip(self.shapes, self._shape_link, strict=True):
+            wp, wq = pb.multiplyTransforms(*frames[k], pos, quat)
+            pb.resetBasePositionAndOrientation(body, wp, wq, physicsClientId=self.client)
+
+    def _pairs(self, cutoff: float):
+        """(link, body, obstacle name, obstacle body) whose bounding boxes, grown by
+        ``cutoff``, overlap at the current pose (Bullet's own AABBs)."""
+        for link, body, _ in self.shapes:
+            lo, hi = pb.getAABB(body, physicsClientId=self.client)
+            for (name, ob), (olo, ohi) in zip(self.obstacles, self._obstacle_boxes, strict=True):
+                if all(lo[i] - cutoff <= ohi[i] and olo[i] <= hi[i] + cutoff for i in range(3)):
+                    yield link, body, name, ob
+
+    def deepest(self, q: np.ndarray) -> Penetration | None:
+        """The deepest link-obstacle penetration at q [dof] (None when none touches)."""
+        self.set(q)
+        worst = None
+        for link, body, name, ob in self._pairs(0.0):
+            for pt in pb.getClosestPoints(body, ob, distance=0.0, physicsClientId=self.client):
+                depth = -pt[8]
+                if depth > 0 and (worst is None or depth > worst.depth):
+                    worst = Penetration(depth, link, name, np.array(q, dtype=float))
+        return worst
+
+    def min_distance(self, q: np.ndarray, cutoff: float = 0.05) -> float:
+        """The smallest link-obstacle signed distance at q [dof] (m), capped at ``cutoff``."""
+        self.set(q)
+        d = cutoff
+        for _, body, _, ob in self._pairs(cutoff):
+            for pt in pb.getClosestPoints(body, ob, distance=cutoff, physicsClientId=self.client):
+                d = min(d, pt[8])
+        return d
+
+    def samples(self, path: np.ndarray) -> np.ndarray:
+        """Configurations along ``path`` [K, dof] (straight joint-space segments), no two
+        consecutive ones more than ``MAX_TRAVEL`` apart in any link frame's position."""
+        path = np.asarray(path, dtype=np.float64)
+        self._links  # noqa: B018 - builds the link tables
+        out = [path[:1]]
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            ends = np.linalg.norm(self._positions(b) - self._positions(a), axis=1)
+            n = max(1, math.ceil(ends.max() / MAX_TRAVEL))
+            while True:
+                qs = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+                frames = np.stack([self._positions(q) for q in qs])
+                if np.linalg.norm(np.diff(frames, axis=0), axis=2).max() <= MAX_TRAVEL:
+                    break
+                n *= 2
+            out.append(qs[1:])
+        return np.concatenate(out)
+
+    def deepest_along(self, path: np.ndarray) -> tuple[Penetration | None, int]:
+        """The deepest penetration along ``path`` [K, dof] and the number of samples checked."""
+        qs = self.samples(path)
+        worst = None
+        for q in qs:
+            p = self.deepest(q)
+            if p is not None and (worst is None or p.depth > worst.depth):
+                worst = p
+        return worst, len(qs)
+
+    def close(self) -> None:
+        pb.disconnect(physicsClientId=self.client)

@@ -1,0 +1,101 @@
+"""Certified paths re-checked by an independent engine (issue 39): pybullet, with its own
+kinematics and collision (tests/pybullet_reference.py), samples the neural raw descents, the
+hybrid's repaired plans and OMPL's paths on the Panda, the UR5 and a MotionBenchMaker problem
+at <= 1 mm of any link's travel, and finds no link inside an obstacle deeper than the measured
+distance margin (experiments/results/distance_margins.md: 1 µm). A straight segment through an
+obstacle is found (the check can fail).
+
+The fields are short trainings (300 iterations, 3 data paths stopped at their first solution,
+not simplified: count-stopped, no wall-clock budget shapes them): most raw descents stop short
+of the goal, and what the planner reports of them (the certified prefix) is re-checked all the
+same; the hybrid then joins each to the goal."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mbm_problems import MBM_PROBLEMS
+from pybullet_reference import PybulletScene
+from robot_fixtures import CACHE_DIR
+
+from cspace_geodesic.cli.app import main
+from cspace_geodesic.data.goal_paths import PathDataConfig
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, train_robot
+
+REPO = Path(__file__).resolve().parents[2]
+MARGIN = 1e-6
+"""The measured distance margin (m): 10x the worst overstatement of coal's distances found by
+experiments/distance_margins.py, floored at 1 µm (test_distance_margins.py pins it)."""
+DATA = RobotDataConfig(n_free=2000, n_boundary=1000, data=PathDataConfig(
+    paths=3, planner="RRTConnect", budget=30.0, simplify=0.0, first_solution=True))
+STARTS = 3
+
+
+def mbm_box_toml(tmp: Path) -> Path:
+    out = tmp / "box1.toml"
+    problem = MBM_PROBLEMS / "box_panda"
+    assert main(["import-moveit", str(problem / "scene0001.yaml"), "--request",
+                 str(problem / "request0001.yaml"), "--robot",
+                 str(REPO / "robots" / "panda_mbm.toml"), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module", params=["panda", "ur5", "mbm-box-0001"])
+def paths(request, tmp_path_factory):
+    """(robot name, pybullet scene, {kind: [path, ...]}) for one robot."""
+    if request.param.startswith("mbm"):
+        toml = mbm_box_toml(tmp_path_factory.mktemp("mbm"))
+    else:
+        toml = REPO / "robots" / f"{request.param}.toml"
+    domain = CSpaceDomain.from_toml(toml)
+    run = train_robot(domain, DATA, ROBOT_TRAIN_CONFIG.replace(
+        seed=0, min_iterations=300, max_iterations=300), cache_dir=CACHE_DIR, progress=False)
+    planner = NeuralPlanner(run.field, DescentConfig(repair_budget=5.0, repair_simplify=0.0))
+    starts = domain.sample_interior(STARTS, np.random.default_rng(7))
+    raw = [planner.plan(s) for s in starts]
+    hybrid = [planner.plan_hybrid(s, raw=r) for s, r in zip(starts, raw, strict=True)]
+    ompl = OmplPlanner(domain)
+    oracle = [ompl.plan(s, domain.robot.goal, OmplConfig(planner="RRTConnect", budget=30.0,
+                                                         simplify=0.0, seed=k))
+              for k, s in enumerate(starts)]
+    assert all(h.success for h in hybrid) and all(o.exact for o in oracle)
+    scene = PybulletScene(domain.robot)
+    yield request.param, scene, {"neural raw": [r.path for r in raw if len(r.path) > 1],
+                                 "hybrid": [h.path for h in hybrid],
+                                 "OMPL RRTConnect": [o.path for o in oracle]}
+    scene.close()
+
+
+@pytest.mark.slow
+def test_no_certified_path_enters_an_obstacle_under_pybullet(paths):
+    name, scene, kinds = paths
+    checked = 0
+    for kind, found in kinds.items():
+        assert found, (name, kind)
+        for path in found:
+            worst, n = scene.deepest_along(path)
+            checked += n
+            assert worst is None or worst.depth <= MARGIN, (name, kind, worst)
+    assert checked >= 100 * sum(len(v) for v in kinds.values())  # <= 1 mm apart, not waypoints
+
+
+def test_a_path_pushed_through_an_obstacle_is_found():
+    """The Panda's shelf scene: from the slot goal straight to a configuration on the other
+    side of the lower board, which coal's proof refuses; pybullet finds the penetration."""
+    domain = CSpaceDomain.from_toml(REPO / "robots" / "panda.toml")
+    goal = domain.robot.goal
+    rng = np.random.default_rng(0)
+    free = domain.sample_interior(200, rng)
+    cut = next(q for q in free if not domain.segment_valid(goal[None], q[None])[0])
+    scene = PybulletScene(domain.robot)
+    try:
+        worst, _ = scene.deepest_along(np.stack([goal, cut]))
+    finally:
+        scene.close()
+    assert worst is not None and worst.depth > 1e-3, worst
