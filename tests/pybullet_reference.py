@@ -33,15 +33,22 @@ MAX_TRAVEL = 1e-3
 
 
 @dataclass(frozen=True)
-class Penetration:
-    """The deepest contact of a path found by pybullet."""
+class Closest:
+    """The closest link-obstacle pair pybullet found along a path."""
 
-    depth: float
-    """Penetration depth (m), > 0 inside an obstacle."""
-    link: str
-    obstacle: str
-    q: np.ndarray
+    distance: float
+    """Signed distance (m): < 0 is a link inside an obstacle, by that depth; ``CUTOFF`` when
+    nothing came nearer."""
+    link: str | None
+    obstacle: str | None
+    q: np.ndarray | None
     """The configuration [dof] where it was found."""
+    samples: int
+    """Configurations checked."""
+
+
+CUTOFF = 0.05
+"""Distances beyond this (m) are not measured (reported as CUTOFF)."""
 
 
 _TMP = Path(tempfile.mkdtemp(prefix="cspace-geodesic-pybullet-"))
@@ -175,25 +182,16 @@ class PybulletScene:
                 if all(lo[i] - cutoff <= ohi[i] and olo[i] <= hi[i] + cutoff for i in range(3)):
                     yield link, body, name, ob
 
-    def deepest(self, q: np.ndarray) -> Penetration | None:
-        """The deepest link-obstacle penetration at q [dof] (None when none touches)."""
+    def closest(self, q: np.ndarray) -> tuple[float, str | None, str | None]:
+        """(signed distance (m), link, obstacle) of the closest link-obstacle pair at q [dof];
+        (``CUTOFF``, None, None) when none is nearer."""
         self.set(q)
-        worst = None
-        for link, body, name, ob in self._pairs(0.0):
-            for pt in pb.getClosestPoints(body, ob, distance=0.0, physicsClientId=self.client):
-                depth = -pt[8]
-                if depth > 0 and (worst is None or depth > worst.depth):
-                    worst = Penetration(depth, link, name, np.array(q, dtype=float))
-        return worst
-
-    def min_distance(self, q: np.ndarray, cutoff: float = 0.05) -> float:
-        """The smallest link-obstacle signed distance at q [dof] (m), capped at ``cutoff``."""
-        self.set(q)
-        d = cutoff
-        for _, body, _, ob in self._pairs(cutoff):
-            for pt in pb.getClosestPoints(body, ob, distance=cutoff, physicsClientId=self.client):
-                d = min(d, pt[8])
-        return d
+        best: tuple[float, str | None, str | None] = (CUTOFF, None, None)
+        for link, body, name, ob in self._pairs(CUTOFF):
+            for pt in pb.getClosestPoints(body, ob, distance=CUTOFF, physicsClientId=self.client):
+                if pt[8] < best[0]:
+                    best = (pt[8], link, name)
+        return best
 
     def samples(self, path: np.ndarray) -> np.ndarray:
         """Configurations along ``path`` [K, dof] (straight joint-space segments), no two
@@ -213,15 +211,15 @@ class PybulletScene:
             out.append(qs[1:])
         return np.concatenate(out)
 
-    def deepest_along(self, path: np.ndarray) -> tuple[Penetration | None, int]:
-        """The deepest penetration along ``path`` [K, dof] and the number of samples checked."""
+    def closest_along(self, path: np.ndarray) -> Closest:
+        """The closest link-obstacle pair along ``path`` [K, dof], sampled by ``samples``."""
         qs = self.samples(path)
-        worst = None
+        best = Closest(CUTOFF, None, None, None, len(qs))
         for q in qs:
-            p = self.deepest(q)
-            if p is not None and (worst is None or p.depth > worst.depth):
-                worst = p
-        return worst, len(qs)
+            d, link, name = self.closest(q)
+            if d < best.distance:
+                best = Closest(d, link, name, np.array(q, dtype=float), len(qs))
+        return best
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.client)

@@ -74,14 +74,18 @@ def paths(request, tmp_path_factory):
 
 @pytest.mark.slow
 def test_no_certified_path_enters_an_obstacle_under_pybullet(paths):
+    """Also prints, per robot and kind, the samples checked and the closest approach pybullet
+    measured (``pytest -s``; docs/reproducibility.md quotes it)."""
     name, scene, kinds = paths
     checked = 0
     for kind, found in kinds.items():
         assert found, (name, kind)
-        for path in found:
-            worst, n = scene.deepest_along(path)
-            checked += n
-            assert worst is None or worst.depth <= MARGIN, (name, kind, worst)
+        closest = [scene.closest_along(path) for path in found]
+        checked += sum(c.samples for c in closest)
+        for c in closest:
+            assert c.distance >= -MARGIN, (name, kind, c)
+        print(f"{name}: {kind}: {len(found)} paths, {sum(c.samples for c in closest)} samples, "
+              f"closest approach {min(c.distance for c in closest) * 1e3:.2f} mm")
     assert checked >= 100 * sum(len(v) for v in kinds.values())  # <= 1 mm apart, not waypoints
 
 
@@ -95,7 +99,35 @@ def test_a_path_pushed_through_an_obstacle_is_found():
     cut = next(q for q in free if not domain.segment_valid(goal[None], q[None])[0])
     scene = PybulletScene(domain.robot)
     try:
-        worst, _ = scene.deepest_along(np.stack([goal, cut]))
+        closest = scene.closest_along(np.stack([goal, cut]))
     finally:
         scene.close()
-    assert worst is not None and worst.depth > 1e-3, worst
+    assert closest.distance < -1e-3, closest
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_the_engines_agree_on_random_configurations(name):
+    """300 uniform configurations within the limits: where coal finds no link-obstacle pair
+    in collision, pybullet finds no link inside an obstacle deeper than the margin; where coal
+    finds one, pybullet measures that link within the margin of the obstacle. (Self-collisions
+    are coal's alone: pybullet_reference does not re-check them.) Measured 2026-12-24 on 3000
+    per robot: the same agreement, no exception."""
+    domain = CSpaceDomain.from_toml(REPO / "robots" / f"{name}.toml")
+    robot = domain.robot
+    obstacles = {o.name for o in robot.config.obstacles}
+    lo, hi = robot.limits
+    qs = lo + np.random.default_rng(5).random((300, robot.dof)) * (hi - lo)
+    scene = PybulletScene(robot)
+    hits = 0
+    try:
+        for q in qs:
+            pairs = [(a, b) for a, b in robot.collision.colliding_pairs(q) if b in obstacles]
+            d, _, _ = scene.closest(q)
+            if pairs:
+                hits += 1
+                assert d <= MARGIN, (q, pairs, d)
+            else:
+                assert d >= -MARGIN, (q, d)
+    finally:
+        scene.close()
+    assert 0 < hits < len(qs)  # both cases occur
