@@ -9,8 +9,10 @@ variant, today's trainer) once per capability, each in a process of its own hold
 capability, and tabulates per row and capability the e_distance mean ± std, the iterations,
 and the per-seed differences between capabilities, beside the committed table's row.
 
-Re-run (about 25 min on 2 cores; resumes from experiments/results/cross_capability/CAP/):
-    .venv/bin/python experiments/cross_capability.py --capabilities avx512 avx2 --workers 2
+Re-run (about 15 min on 2 cores for the three; resumes from
+experiments/results/cross_capability/CAP/):
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/cross_capability.py \
+        --capabilities avx512 avx2 default --workers 2
 Writes experiments/results/cross_capability.{md,json}.
 """
 
@@ -108,6 +110,8 @@ def summarise(capabilities: list[str]) -> dict[str, Any]:
                     "median_rel_e_distance": float(np.nanmedian(np.abs(da - db)
                                                                 / np.maximum(da, db))),
                     "max_rel_e_distance": float(np.nanmax(np.abs(da - db) / np.maximum(da, db))),
+                    "max_e_distance_ratio": float(np.nanmax(np.maximum(da, db)
+                                                            / np.minimum(da, db))),
                     "mean_shift_in_stds": float(abs(np.nanmean(da) - np.nanmean(db))
                                                 / max(np.nanstd(da), np.nanstd(db)))}
         row["pairs"] = pairs
@@ -138,14 +142,15 @@ def write_report(rows: dict[str, Any], capabilities: list[str], command: str) ->
                      + " |")
     lines += ["", "Per seed, between capabilities (same seed, same code, same machine):", "",
               "| row | pair | seeds stopping at the same iteration | iterations apart (median, "
-              "max) | e_distance apart, relative (median, max) | row means apart, in row stds |",
-              "|---|---|---|---|---|---|"]
+              "max) | e_distance apart, relative to the larger (median, max) | largest e_distance "
+              "ratio | row means apart, in row stds |",
+              "|---|---|---|---|---|---|---|"]
     for name, row in rows.items():
         for pair, p in row["pairs"].items():
             lines.append(f"| {name} | {pair} | {p['seeds_same_iterations']} of {len(SEEDS)} | "
                          f"{p['median_abs_iterations']:.0f}, {p['max_abs_iterations']:.0f} | "
                          f"{p['median_rel_e_distance']:.0%}, {p['max_rel_e_distance']:.0%} | "
-                         f"{p['mean_shift_in_stds']:.2f} |")
+                         f"{p['max_e_distance_ratio']:.1f}x | {p['mean_shift_in_stds']:.2f} |")
     text = "\n".join(lines) + "\n"
     write_atomic(HERE / "results" / "cross_capability.md", lambda tmp: tmp.write_text(text))
 
