@@ -32,16 +32,22 @@ demo: $(STAMP)
 # Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores; -rs lists
 # every skip with its reason. Then the tests marked `reproduction` (they train a field and
 # compare it with a measured number; tests/conftest.py) once more with torch held to another
-# CPU capability than the one it runs (avx2, or default where avx2 is what it runs), so a
-# result that holds on one instruction set only fails here (issue 39). Then the README's
+# CPU capability than the one it runs (avx2 where it runs AVX512, default where AVX2; none
+# below DEFAULT), so a result that holds on one instruction set only fails here (issue 39;
+# tests/conftest.py refuses a capability torch does not take). Then the README's
 # headline tables: fails while a result one quotes is not current for the code
 # (experiments/check_results.py --headline, a few seconds; re-run them with
 # experiments/rerun_headline.py).
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 -rs --durations=25
-	other=$$($(PY) -c "import torch; print('default' if torch.backends.cpu.get_cpu_capability() == 'AVX2' else 'avx2')"); \
-	echo "reproduction tests again under ATEN_CPU_CAPABILITY=$$other"; \
-	ATEN_CPU_CAPABILITY=$$other $(PY) -m pytest -q -n 2 -rs -m reproduction
+	set -e; \
+	other=$$($(PY) -c "import torch; print({'AVX512': 'avx2', 'AVX2': 'default'}.get(torch.backends.cpu.get_cpu_capability(), ''))"); \
+	if [ -z "$$other" ]; then \
+		echo "torch runs its DEFAULT kernels here: no other CPU capability to hold it to; second pass skipped"; \
+	else \
+		echo "reproduction tests again under ATEN_CPU_CAPABILITY=$$other"; \
+		ATEN_CPU_CAPABILITY=$$other $(PY) -m pytest -q -n 2 -rs -m reproduction; \
+	fi
 	$(PY) experiments/check_results.py --headline
 
 lint: $(STAMP)

@@ -1,3 +1,4 @@
+import os
 from pathlib import Path
 
 import numpy as np
@@ -35,5 +36,26 @@ capability (issue 39). tests/layout/test_reproduction_marks.py keeps the list co
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     tests = Path(__file__).parent
     for item in items:
-        if Path(item.fspath).relative_to(tests).as_posix() in REPRODUCTION:
+        path = Path(item.fspath)
+        if path.is_relative_to(tests) and path.relative_to(tests).as_posix() in REPRODUCTION:
             item.add_marker(pytest.mark.reproduction)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Under ``ATEN_CPU_CAPABILITY`` torch must run that capability: on a CPU without it,
+    torch would quietly run another, and a second pass would repeat the first."""
+    wanted = os.environ.get("ATEN_CPU_CAPABILITY")
+    if wanted:
+        import torch
+
+        got = torch.backends.cpu.get_cpu_capability()
+        if got.lower() != wanted.lower():
+            raise pytest.UsageError(f"ATEN_CPU_CAPABILITY={wanted}, but torch runs {got} "
+                                    f"(this CPU does not support {wanted})")
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    import torch
+
+    return (f"torch {torch.__version__}, CPU capability "
+            f"{torch.backends.cpu.get_cpu_capability()}")

@@ -1,14 +1,17 @@
 """An independent re-check of certified paths (issue 39): pybullet (Bullet's collision, not FCL
 or its fork coal) places the arm by its own forward kinematics (pybullet's URDF loader, not
 pinocchio or pytorch-kinematics) and measures the signed distance of every link that an active
-joint moves to every obstacle, at samples no more than ``MAX_TRAVEL`` apart in the travel of any
-link frame.
+joint moves to every obstacle, at samples between which no point of such a link moves more
+than ``MAX_TRAVEL`` (frame translation plus rotation angle times the link's reach). Bullet's
+collision margin is set to 0 on every body (its default rounds box corners by 1 mm).
 
 What is shared with the library: the URDF's collision elements as yourdfpy reads them
 (robot/urdf_model.py: shape, size, origin in the link frame, mesh file) and the scene's
 obstacles as the robot TOML lists them (shape, size, pose). Link meshes are Bullet concave
 triangle meshes (``GEOM_FORCE_CONCAVE_TRIMESH``), not their convex hulls (the UR5's links are
-far from convex); obstacle meshes are refused (every scene re-checked here is primitives).
+far from convex): Bullet sees their surface only, so an obstacle wholly inside a link mesh is
+found by a containment test (trimesh) instead. Obstacle meshes are refused (every scene
+re-checked here is primitives).
 """
 
 from __future__ import annotations
@@ -23,13 +26,14 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as pb
+import trimesh
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.arm import Robot
 from cspace_geodesic.robot.resources import resolve_mesh_uri
 
 MAX_TRAVEL = 1e-3
-"""Largest motion of any link frame between two checked samples (m)."""
+"""Largest motion of any point of a moved link between two checked samples (m)."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class Closest:
     """Configurations checked."""
 
 
-CUTOFF = 0.05
+CUTOFF = 0.01
 """Distances beyond this (m) are not measured (reported as CUTOFF)."""
 
 
@@ -69,6 +73,21 @@ def _urdf_for_pybullet(urdf: Path) -> str:
     out = _TMP / f"{len(list(_TMP.iterdir()))}-{urdf.name}"
     out.write_text(re.sub(r'filename="([^"]+)"', absolute, text))
     return str(out)
+
+
+def _local_points(shape: str, params: tuple[float, ...], mesh: Path | None) -> np.ndarray:
+    """Points [P, 3] whose convex hull holds the shape, in its own frame: box corners, the
+    corners of a sphere's or cylinder's bounding box, a mesh's (scaled) vertices."""
+    if shape == "mesh":
+        return np.asarray(trimesh.load(str(mesh), force="mesh").vertices) * np.asarray(params)
+    if shape == "box":
+        half = np.asarray(params) / 2
+    elif shape == "sphere":
+        half = np.full(3, params[0])
+    else:  # cylinder: (radius, length) along z
+        half = np.array([params[0], params[0], params[1] / 2])
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    return signs * half
 
 
 def _quat(matrix: np.ndarray) -> list[float]:
@@ -96,22 +115,39 @@ class PybulletScene:
             self.link_index[info[12].decode()] = j
         moved = self._moved_links()
         self.shapes = []  # (link, body, (position, quaternion) of the shape in the link frame)
+        self.meshes = {}  # body -> the link mesh (trimesh, in the body's frame), for containment
+        reach: dict[str, float] = {}
         for s in robot.model.shapes:
             if s.link not in moved:
                 continue
-            body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape(
-                s.shape, s.params, s.mesh_file), physicsClientId=c)
+            body = self._body(s.shape, s.params, s.mesh_file)
             self.shapes.append((s.link, body, (s.origin[:3, 3].tolist(),
                                                _quat(s.origin[:3, :3]))))
+            corners = _local_points(s.shape, s.params, s.mesh_file)
+            if s.shape == "mesh":
+                self.meshes[body] = trimesh.load(str(s.mesh_file), force="mesh").apply_scale(
+                    s.params)
+            placed = corners @ s.origin[:3, :3].T + s.origin[:3, 3]
+            reach[s.link] = max(reach.get(s.link, 0.0), float(np.linalg.norm(placed,
+                                                                             axis=1).max()))
+        self.reach = reach
+        """Per link: the farthest any point of its shapes lies from the link frame's origin (m)."""
         self.obstacles = []  # (name, body)
         for ob in robot.config.obstacles:
             if ob.shape == "mesh":
                 raise ValueError(f"obstacle {ob.name!r} is a mesh: pybullet_reference re-checks "
                                  f"primitive scenes only")
-            body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape(
-                ob.shape, ob.params, None), basePosition=list(ob.position),
-                baseOrientation=list(ob.quaternion), physicsClientId=c)
-            self.obstacles.append((ob.name, body))
+            self.add_obstacle(ob.name, ob.shape, ob.params, ob.position, ob.quaternion)
+
+    def add_obstacle(self, name: str, shape: str, params: tuple[float, ...],
+                     position, quaternion=(0.0, 0.0, 0.0, 1.0)) -> None:
+        """One more primitive obstacle (box, sphere, cylinder), posed in the world."""
+        body = self._body(shape, params, None)
+        pb.resetBasePositionAndOrientation(body, list(position), list(quaternion),
+                                           physicsClientId=self.client)
+        self.obstacles.append((name, body))
+        if hasattr(self, "_link_list"):
+            del self._link_list  # the obstacle boxes are read again
 
     def _moved_links(self) -> set[str]:
         """Links downstream of an active joint (the URDF tree, as pybullet read it)."""
@@ -125,6 +161,15 @@ class PybulletScene:
                     break
                 k = pb.getJointInfo(self.arm, k, physicsClientId=c)[16]  # parent link index
         return moved
+
+    def _body(self, shape: str, params: tuple[float, ...], mesh: Path | None) -> int:
+        """A static body of one shape, with Bullet's collision margin set to 0 (with its default
+        of 1 mm, box corners and edges are rounded: a 1.3 mm corner penetration read 0.6 mm)."""
+        c = self.client
+        body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape(
+            shape, params, mesh), physicsClientId=c)
+        pb.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=c)
+        return body
 
     def _shape(self, shape: str, params: tuple[float, ...], mesh: Path | None) -> int:
         c = self.client
@@ -152,9 +197,18 @@ class PybulletScene:
                                   physicsClientId=c)
         return [(st[4], st[5]) for st in states]
 
-    def _positions(self, q: np.ndarray) -> np.ndarray:
-        """The link frames' positions [L, 3] at q [dof]."""
-        return np.array([f[0] for f in self._frames(q)])
+    def _poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The link frames at q [dof]: positions [L, 3] and unit quaternions [L, 4]."""
+        frames = self._frames(q)
+        return np.array([f[0] for f in frames]), np.array([f[1] for f in frames])
+
+    def _travel(self, a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]
+                ) -> float:
+        """A bound on how far any point of any link's shapes moves between two poses of the
+        arm (``_poses``): per link |Δp| + reach · rotation angle (m)."""
+        dp = np.linalg.norm(b[0] - a[0], axis=1)
+        cos_half = np.clip(np.abs(np.sum(a[1] * b[1], axis=1)), 0.0, 1.0)
+        return float(np.max(dp + self._reach * 2.0 * np.arccos(cos_half)))
 
     @property
     def _links(self) -> list[int]:
@@ -164,6 +218,7 @@ class PybulletScene:
             self._shape_link = [names.index(link) for link, _, _ in self.shapes]
             self._obstacle_boxes = [pb.getAABB(ob, physicsClientId=self.client)
                                     for _, ob in self.obstacles]
+            self._reach = np.array([self.reach[n] for n in names])
         return self._link_list
 
     def set(self, q: np.ndarray) -> None:
@@ -184,28 +239,47 @@ class PybulletScene:
 
     def closest(self, q: np.ndarray) -> tuple[float, str | None, str | None]:
         """(signed distance (m), link, obstacle) of the closest link-obstacle pair at q [dof];
-        (``CUTOFF``, None, None) when none is nearer."""
+        (``CUTOFF``, None, None) when none is nearer. A concave link mesh is a surface to
+        Bullet, so an obstacle wholly inside one touches nothing: that case (the obstacle's
+        bounding box inside the link's, its centre inside the mesh by trimesh's test) is
+        reported as a penetration of depth ``CUTOFF``."""
         self.set(q)
         best: tuple[float, str | None, str | None] = (CUTOFF, None, None)
         for link, body, name, ob in self._pairs(CUTOFF):
             for pt in pb.getClosestPoints(body, ob, distance=CUTOFF, physicsClientId=self.client):
                 if pt[8] < best[0]:
                     best = (pt[8], link, name)
+            if body in self.meshes and self._inside(body, ob):
+                best = (-CUTOFF, link, name)
         return best
 
+    def _inside(self, body: int, ob: int) -> bool:
+        """Whether obstacle ``ob`` lies wholly inside link mesh ``body`` (as posed now)."""
+        c = self.client
+        lo, hi = pb.getAABB(body, physicsClientId=c)
+        olo, ohi = pb.getAABB(ob, physicsClientId=c)
+        if not all(lo[i] <= olo[i] and ohi[i] <= hi[i] for i in range(3)):
+            return False
+        pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        centre, _ = pb.getBasePositionAndOrientation(ob, physicsClientId=c)
+        inv_pos, inv_quat = pb.invertTransform(pos, quat)
+        local, _ = pb.multiplyTransforms(inv_pos, inv_quat, centre, [0, 0, 0, 1])
+        return bool(self.meshes[body].contains([local])[0])
+
     def samples(self, path: np.ndarray) -> np.ndarray:
-        """Configurations along ``path`` [K, dof] (straight joint-space segments), no two
-        consecutive ones more than ``MAX_TRAVEL`` apart in any link frame's position."""
+        """Configurations along ``path`` [K, dof] (straight joint-space segments), between
+        two consecutive ones no point of any moved link moving more than ``MAX_TRAVEL``
+        (bounded by ``_travel``: frame translation plus rotation times the link's reach)."""
         path = np.asarray(path, dtype=np.float64)
         self._links  # noqa: B018 - builds the link tables
         out = [path[:1]]
         for a, b in zip(path[:-1], path[1:], strict=True):
-            ends = np.linalg.norm(self._positions(b) - self._positions(a), axis=1)
-            n = max(1, math.ceil(ends.max() / MAX_TRAVEL))
+            n = max(1, math.ceil(self._travel(self._poses(a), self._poses(b)) / MAX_TRAVEL))
             while True:
                 qs = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
-                frames = np.stack([self._positions(q) for q in qs])
-                if np.linalg.norm(np.diff(frames, axis=0), axis=2).max() <= MAX_TRAVEL:
+                poses = [self._poses(q) for q in qs]
+                if max(self._travel(u, v) for u, v in zip(poses[:-1], poses[1:],
+                                                          strict=True)) <= MAX_TRAVEL:
                     break
                 n *= 2
             out.append(qs[1:])

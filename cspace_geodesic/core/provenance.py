@@ -132,13 +132,14 @@ def cpu_flags_hash() -> str | None:
 def machine() -> dict[str, Any]:
     """Where a result was made, as far as it moves the numbers: {"cpu_model", "cpu_flags" (a
     hash of the feature flags), "machine" (the architecture), "cpus", and, once torch is
-    imported, "torch_cpu_capability" (the kernels torch chose: DEFAULT, AVX2, AVX512, ...;
-    ``ATEN_CPU_CAPABILITY`` holds it to another) and "torch_threads"}. torch is not imported
-    here (provenance stays cheap)."""
+    imported, "torch_version", "torch_cpu_capability" (the kernels torch chose: DEFAULT, AVX2,
+    AVX512, ...; ``ATEN_CPU_CAPABILITY`` holds it to another) and "torch_threads"}. torch is
+    not imported here (provenance stays cheap)."""
     info: dict[str, Any] = {"cpu_model": cpu_model(), "cpu_flags": cpu_flags_hash(),
                             "machine": platform.machine(), "cpus": os.cpu_count()}
     torch = sys.modules.get("torch")
     if torch is not None:
+        info["torch_version"] = torch.__version__
         info["torch_cpu_capability"] = torch.backends.cpu.get_cpu_capability()
         info["torch_threads"] = torch.get_num_threads()
     return info

@@ -37,8 +37,13 @@ def test_data_gradients_are_unit_and_point_away_from_goal(planar_data):
         d = label_path(path, config.spacing)
         # one step along -∇d is one step along the path toward the goal: d drops by the step
         np.testing.assert_allclose(-np.diff(d.distance), config.spacing, atol=1e-9)
+        # and where no vertex of the path lies between two labelled points, the step to the
+        # next is exactly -spacing·∇d (a step across a vertex turns with the path: these paths
+        # are RRTConnect's first solutions, not simplified, whose corners can be hairpins)
         ahead = d.points[1:] - d.points[:-1]
-        assert np.all(np.sum(ahead * d.gradient[:-1], axis=1) < 0)
+        straight = np.all(np.isclose(ahead, -config.spacing * d.gradient[:-1], atol=1e-9),
+                          axis=1)
+        assert (~straight).sum() <= len(path) - 2, ((~straight).sum(), len(path))
         # the last point lies on the final straight segment into the goal
         away = (d.points[-1] - goal) / np.linalg.norm(d.points[-1] - goal)
         assert away @ d.gradient[-1] == pytest.approx(1.0, abs=1e-9)

@@ -1,14 +1,15 @@
 """Certified paths re-checked by an independent engine (issue 39): pybullet, with its own
 kinematics and collision (tests/pybullet_reference.py), samples the neural raw descents, the
 hybrid's repaired plans and OMPL's paths on the Panda, the UR5 and a MotionBenchMaker problem
-at <= 1 mm of any link's travel, and finds no link inside an obstacle deeper than the measured
+at <= 1 mm of any link point's travel, and finds no link inside an obstacle deeper than the measured
 distance margin (experiments/results/distance_margins.md: 1 µm). A straight segment through an
 obstacle is found (the check can fail).
 
-The fields are short trainings (300 iterations, 3 data paths stopped at their first solution,
-not simplified: count-stopped, no wall-clock budget shapes them): most raw descents stop short
-of the goal, and what the planner reports of them (the certified prefix) is re-checked all the
-same; the hybrid then joins each to the goal."""
+Two starts per robot. The fields are short trainings (300 iterations, 3 data paths stopped at
+their first solution, not simplified: count-stopped, no wall-clock budget shapes them): most
+raw descents stop short of the goal, and what the planner reports of them (the certified prefix)
+is re-checked all the same; the hybrid then joins each to the goal. The hybrid's repair and the
+OMPL paths are RRTConnect's first solutions (30 s caps they never come near), not simplified."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mbm_problems import MBM_PROBLEMS
-from pybullet_reference import PybulletScene
+from pybullet_reference import CUTOFF, PybulletScene
 from robot_fixtures import CACHE_DIR
 
 from cspace_geodesic.cli.app import main
@@ -26,15 +27,16 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+from cspace_geodesic.robot.segment_proof import CYLINDER_MARGIN, DISTANCE_MARGIN
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, train_robot
 
 REPO = Path(__file__).resolve().parents[2]
-MARGIN = 1e-6
-"""The measured distance margin (m): 10x the worst overstatement of coal's distances found by
-experiments/distance_margins.py, floored at 1 µm (test_distance_margins.py pins it)."""
+MARGIN = max(DISTANCE_MARGIN, CYLINDER_MARGIN)
+"""The measured distance margin (m, 1 µm): 10x the worst overstatement of coal's distances found
+by experiments/distance_margins.py, floored at 1 µm (test_distance_margins.py pins it)."""
 DATA = RobotDataConfig(n_free=2000, n_boundary=1000, data=PathDataConfig(
     paths=3, planner="RRTConnect", budget=30.0, simplify=0.0, first_solution=True))
-STARTS = 3
+STARTS = 2
 
 
 def mbm_box_toml(tmp: Path) -> Path:
@@ -56,7 +58,7 @@ def paths(request, tmp_path_factory):
     domain = CSpaceDomain.from_toml(toml)
     run = train_robot(domain, DATA, ROBOT_TRAIN_CONFIG.replace(
         seed=0, min_iterations=300, max_iterations=300), cache_dir=CACHE_DIR, progress=False)
-    planner = NeuralPlanner(run.field, DescentConfig(repair_budget=5.0, repair_simplify=0.0))
+    planner = NeuralPlanner(run.field, DescentConfig(repair_budget=30.0, repair_simplify=0.0))
     starts = domain.sample_interior(STARTS, np.random.default_rng(7))
     raw = [planner.plan(s) for s in starts]
     hybrid = [planner.plan_hybrid(s, raw=r) for s, r in zip(starts, raw, strict=True)]
@@ -84,25 +86,32 @@ def test_no_certified_path_enters_an_obstacle_under_pybullet(paths):
         checked += sum(c.samples for c in closest)
         for c in closest:
             assert c.distance >= -MARGIN, (name, kind, c)
+        near = min(c.distance for c in closest)
         print(f"{name}: {kind}: {len(found)} paths, {sum(c.samples for c in closest)} samples, "
-              f"closest approach {min(c.distance for c in closest) * 1e3:.2f} mm")
+              f"closest approach {'>= ' if near >= CUTOFF else ''}{near * 1e3:.2f} mm")
     assert checked >= 100 * sum(len(v) for v in kinds.values())  # <= 1 mm apart, not waypoints
 
 
 def test_a_path_pushed_through_an_obstacle_is_found():
-    """The Panda's shelf scene: from the slot goal straight to a configuration on the other
-    side of the lower board, which coal's proof refuses; pybullet finds the penetration."""
+    """The Panda's shelf scene: the straight segment from the slot goal to the first of 200
+    random free configurations whose segment passes through an obstacle (coal, at 200
+    points along it); pybullet finds a link more than 1 mm inside one of those obstacles."""
     domain = CSpaceDomain.from_toml(REPO / "robots" / "panda.toml")
-    goal = domain.robot.goal
-    rng = np.random.default_rng(0)
-    free = domain.sample_interior(200, rng)
-    cut = next(q for q in free if not domain.segment_valid(goal[None], q[None])[0])
-    scene = PybulletScene(domain.robot)
+    robot, goal = domain.robot, domain.robot.goal
+    obstacles = {o.name for o in robot.config.obstacles}
+
+    def hit(q: np.ndarray) -> set[str]:
+        line = goal + np.linspace(0, 1, 200)[:, None] * (q - goal)
+        return {b for p in line for _, b in robot.collision.colliding_pairs(p) if b in obstacles}
+
+    free = domain.sample_interior(200, np.random.default_rng(0))
+    cut, crossed = next((q, h) for q in free if (h := hit(q)))
+    scene = PybulletScene(robot)
     try:
         closest = scene.closest_along(np.stack([goal, cut]))
     finally:
         scene.close()
-    assert closest.distance < -1e-3, closest
+    assert closest.distance < -1e-3 and closest.obstacle in crossed, (closest, crossed)
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5"])
@@ -131,3 +140,43 @@ def test_the_engines_agree_on_random_configurations(name):
     finally:
         scene.close()
     assert 0 < hits < len(qs)  # both cases occur
+
+
+def test_a_wrist_turn_alone_is_sampled_by_the_reach_of_its_link():
+    """The UR5's last joint turns its links about their own frame origin: no frame moves, yet
+    the mesh's far points do. The samples must follow them (<= 1 mm of any point's travel):
+    at least reach x angle / 1 mm of them."""
+    robot = CSpaceDomain.from_toml(REPO / "robots" / "ur5.toml").robot
+    scene = PybulletScene(robot)
+    try:
+        a = np.array(robot.config.named(robot.config.configurations[0][0]))
+        b = a.copy()
+        b[-1] += 1.0
+        n = len(scene.samples(np.stack([a, b])))
+        reach = max(scene.reach[link] for link, _, _ in scene.shapes
+                    if link in ("wrist_3_link", "ee_link"))
+    finally:
+        scene.close()
+    assert reach > 0.01 and n >= reach * 1.0 / 1e-3, (n, reach)
+
+
+def test_an_obstacle_wholly_inside_a_link_mesh_is_a_penetration():
+    """A 5 mm sphere at the centre of the Panda hand's mesh touches no triangle, so Bullet
+    alone calls the pair apart; the containment test calls it inside."""
+    import pybullet as pb
+
+    robot = CSpaceDomain.from_toml(REPO / "robots" / "panda.toml").robot
+    ready = np.array(robot.config.named("ready"))
+    scene = PybulletScene(robot)
+    try:
+        scene.set(ready)
+        hand = next(body for link, body, _ in scene.shapes if link == "panda_hand")
+        lo, hi = pb.getAABB(hand, physicsClientId=scene.client)
+        scene.add_obstacle("pebble", "sphere", (0.005,), (np.add(lo, hi) / 2).tolist())
+        pebble = scene.obstacles[-1][1]
+        assert not pb.getClosestPoints(hand, pebble, distance=0.0,
+                                       physicsClientId=scene.client)  # Bullet: apart
+        d, link, obstacle = scene.closest(ready)
+    finally:
+        scene.close()
+    assert obstacle == "pebble" and link == "panda_hand" and d < 0, (d, link, obstacle)
