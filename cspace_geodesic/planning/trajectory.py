@@ -1,0 +1,221 @@
+"""Time-parameterised trajectories of certified paths (issue 41, first part: the library
+function; the command line, ``Plan.trajectory``, the robot TOML's acceleration limits and the
+views are still to come).
+
+``time_parameterise(domain, path, limits, rate)`` turns a certified joint-space path [K, dof]
+into a trajectory sampled at ``rate`` Hz that respects per-joint velocity and acceleration
+limits:
+
+1. a cubic spline through the waypoints (parameterised by arc length), time-optimally
+   parameterised by TOPP-RA (``toppra``) under the limits, where it is not slower than 2.
+   and its samples, joined by straight segments no longer than the domain's resolution, pass
+   the same proof as the path (``first_invalid_segment(..., prove=True)``), else
+2. the piecewise-linear path itself, stopping at every corner: each segment a rest-to-rest
+   trapezoidal profile under the limits (joints synchronised), which stays on the certified
+   segments by construction.
+
+The result says which of the two it is (``Trajectory.method``).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.errors import InputError, as_points
+from cspace_geodesic.domains.base import Domain
+from cspace_geodesic.domains.certification import first_invalid_segment
+
+SPLINE = "spline"
+STOP_AT_CORNERS = "stop-at-corners"
+
+
+@dataclass(frozen=True)
+class TrajectoryLimits:
+    """Per-joint limits of a trajectory."""
+
+    joints: tuple[str, ...]
+    """Joint names, in the order of a configuration vector."""
+    velocity: tuple[float, ...]
+    """Largest |q̇| per joint (rad/s or m/s)."""
+    acceleration: tuple[float, ...]
+    """Largest |q̈| per joint (rad/s² or m/s²)."""
+
+    def __post_init__(self) -> None:
+        for name, values in (("velocity", self.velocity), ("acceleration", self.acceleration)):
+            if len(values) != len(self.joints):
+                raise InputError(f"{name} limits: expected {len(self.joints)} values (joints "
+                                 f"{list(self.joints)}), got {len(values)}")
+            for joint, v in zip(self.joints, values, strict=True):
+                if not (np.isfinite(v) and v > 0):
+                    raise InputError(f"{name} limit of joint {joint!r} must be a number > 0, "
+                                     f"got {v!r}")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A trajectory sampled in time: the fields of ROS ``trajectory_msgs/JointTrajectory``."""
+
+    joint_names: tuple[str, ...]
+    time_from_start: np.ndarray
+    """Sample times [T] (s), from 0 to the duration."""
+    positions: np.ndarray
+    """[T, dof]"""
+    velocities: np.ndarray
+    """[T, dof]"""
+    accelerations: np.ndarray
+    """[T, dof]"""
+    method: str
+    """``SPLINE`` (TOPP-RA on a spline through the waypoints, certified) or
+    ``STOP_AT_CORNERS`` (the certified path, at rest at every waypoint)."""
+    seconds: float
+    """Time it took to parameterise (s)."""
+
+    @property
+    def duration(self) -> float:
+        return float(self.time_from_start[-1])
+
+    def to_json(self) -> dict[str, Any]:
+        return {"joint_names": list(self.joint_names), "method": self.method,
+                "duration": self.duration, "seconds_to_parameterise": self.seconds,
+                "points": [{"time_from_start": float(t), "positions": p.tolist(),
+                            "velocities": v.tolist(), "accelerations": a.tolist()}
+                           for t, p, v, a in zip(self.time_from_start, self.positions,
+                                                 self.velocities, self.accelerations,
+                                                 strict=True)]}
+
+    def write(self, path: str | Path) -> None:
+        """JSON (``.json``) or CSV (``.csv``: time, then positions, velocities and
+        accelerations per joint), atomically."""
+        path = Path(path)
+        if path.suffix == ".json":
+            write_json(path, self.to_json())
+            return
+        if path.suffix != ".csv":
+            raise InputError(f"{path}: a trajectory is written as .json or .csv")
+        header = ["time_from_start", *(f"{j}.position" for j in self.joint_names),
+                  *(f"{j}.velocity" for j in self.joint_names),
+                  *(f"{j}.acceleration" for j in self.joint_names)]
+        rows = np.column_stack([self.time_from_start, self.positions, self.velocities,
+                                self.accelerations])
+
+        def writer(tmp: Path) -> None:
+            with tmp.open("w", newline="") as f:
+                out = csv.writer(f)
+                out.writerow(header)
+                out.writerows(rows.tolist())
+
+        write_atomic(path, writer)
+
+
+def _times(duration: float, rate: float) -> np.ndarray:
+    n = max(1, int(np.ceil(duration * rate - 1e-9)))
+    return np.linspace(0.0, duration, n + 1)
+
+
+def stop_at_corners(path: np.ndarray, limits: TrajectoryLimits, rate: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The path [K, dof] at rest at every waypoint: per segment a trapezoidal (or triangular)
+    speed profile along it, as fast as the joint limits allow. (t [T], q, q̇, q̈ [T, dof])."""
+    vmax, amax = np.asarray(limits.velocity), np.asarray(limits.acceleration)
+    starts, profiles = [0.0], []
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        d = b - a
+        length = float(np.linalg.norm(d))
+        if length == 0.0:
+            continue
+        u = np.abs(d) / length
+        v = float(np.min(vmax[u > 0] / u[u > 0]))  # path speed, path acceleration
+        acc = float(np.min(amax[u > 0] / u[u > 0]))
+        t_acc = v / acc
+        if acc * t_acc**2 >= length:  # triangular: never reaches v
+            t_acc = float(np.sqrt(length / acc))
+            v, t_flat = acc * t_acc, 0.0
+        else:
+            t_flat = (length - acc * t_acc**2) / v
+        profiles.append((a, d / length, length, acc, t_acc, t_flat, v))
+        starts.append(starts[-1] + 2 * t_acc + t_flat)
+    if not profiles:
+        z = np.zeros((1, path.shape[1]))
+        return np.zeros(1), path[:1].copy(), z, z.copy()
+    ts = _times(starts[-1], rate)
+    q = np.empty((len(ts), path.shape[1]))
+    qd, qdd = np.zeros_like(q), np.zeros_like(q)
+    k = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, len(profiles) - 1)
+    for i, (t, seg) in enumerate(zip(ts, k, strict=True)):
+        a, u, length, acc, t_acc, t_flat, v = profiles[seg]
+        tau = t - starts[seg]
+        if tau < t_acc:
+            s, sd, sdd = 0.5 * acc * tau**2, acc * tau, acc
+        elif tau < t_acc + t_flat:
+            s, sd, sdd = 0.5 * acc * t_acc**2 + v * (tau - t_acc), v, 0.0
+        else:
+            r = max(0.0, 2 * t_acc + t_flat - tau)
+            s, sd, sdd = length - 0.5 * acc * r**2, acc * r, -acc
+        q[i], qd[i], qdd[i] = a + s * u, sd * u, sdd * u
+    q[-1], qd[-1], qdd[-1] = path[-1], 0.0, 0.0
+    return ts, q, qd, qdd
+
+
+def _spline(path: np.ndarray, limits: TrajectoryLimits, rate: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """TOPP-RA on a cubic spline through the waypoints, or None when it finds no profile."""
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    toppra.setup_logging("WARNING")
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    keep = np.r_[True, np.diff(s) > 1e-12]
+    s, way = s[keep], path[keep]
+    if len(way) < 2:
+        return None
+    curve = toppra.SplineInterpolator(s / s[-1], way)
+    v = np.asarray(limits.velocity)
+    a = np.asarray(limits.acceleration)
+    problem = toppra.algorithm.TOPPRA(
+        [toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
+         toppra.constraint.JointAccelerationConstraint(np.column_stack([-a, a]))],
+        curve, parametrizer="ParametrizeConstAccel")
+    traj = problem.compute_trajectory()
+    if traj is None:
+        return None
+    ts = _times(float(traj.duration), rate)
+    return ts, traj(ts), traj(ts, 1), traj(ts, 2)
+
+
+def time_parameterise(domain: Domain, path: np.ndarray, limits: TrajectoryLimits,
+                      rate: float = 100.0, subdivision: int = 4) -> Trajectory:
+    """A trajectory of the certified ``path`` [K, dof] under ``limits``, sampled at ``rate``
+    Hz: the TOPP-RA spline where its samples pass the proof, else the path with stops at
+    its corners (module docstring)."""
+    path = as_points(path, len(limits.joints), "path")
+    if not (np.isfinite(rate) and rate > 0):
+        raise InputError(f"trajectory rate must be a number of samples per second > 0, "
+                         f"got {rate!r}")
+    t0 = time.perf_counter()
+    stops = stop_at_corners(path, limits, rate)
+    spline = _spline(path, limits, rate) if len(path) > 2 else None
+    if (spline is not None and spline[0][-1] <= stops[0][-1]
+            and _certified(domain, spline[1], subdivision)):
+        (ts, q, qd, qdd), method = spline, SPLINE
+    else:
+        (ts, q, qd, qdd), method = stops, STOP_AT_CORNERS
+    return Trajectory(tuple(limits.joints), ts, q, qd, qdd, method, time.perf_counter() - t0)
+
+
+def _certified(domain: Domain, samples: np.ndarray, subdivision: int) -> bool:
+    """Whether the samples [T, dof], joined by straight segments split to the domain's
+    resolution, pass the proof."""
+    resolution = getattr(domain, "resolution", None)
+    dense = [samples[:1]]
+    for a, b in zip(samples[:-1], samples[1:], strict=True):
+        n = 1 if not resolution else max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
+        dense.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    return first_invalid_segment(domain, np.concatenate(dense), subdivision, prove=True) is None
