@@ -8,8 +8,8 @@ limits:
 
 1. a cubic spline through the waypoints (parameterised by arc length), time-optimally
    parameterised by TOPP-RA (``toppra``) under the limits, where it is not slower than 2.
-   and its samples, joined by straight segments no longer than the domain's resolution, pass
-   the same proof as the path (``first_invalid_segment(..., prove=True)``), else
+   and its samples, joined by straight segments, pass the same certification as the path
+   (``first_invalid_segment(..., prove=True)``), else
 2. the piecewise-linear path itself, stopping at every corner: each segment a rest-to-rest
    trapezoidal profile under the limits (joints synchronised), which stays on the certified
    segments by construction.
@@ -211,11 +211,6 @@ def time_parameterise(domain: Domain, path: np.ndarray, limits: TrajectoryLimits
 
 
 def _certified(domain: Domain, samples: np.ndarray, subdivision: int) -> bool:
-    """Whether the samples [T, dof], joined by straight segments split to the domain's
-    resolution, pass the proof."""
-    resolution = getattr(domain, "resolution", None)
-    dense = [samples[:1]]
-    for a, b in zip(samples[:-1], samples[1:], strict=True):
-        n = 1 if not resolution else max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
-        dense.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
-    return first_invalid_segment(domain, np.concatenate(dense), subdivision, prove=True) is None
+    """Whether the samples [T, dof], joined by straight segments, pass the proof (which
+    checks each segment at the domain's resolution and cuts what it cannot prove whole)."""
+    return first_invalid_segment(domain, samples, subdivision, prove=True) is None
