@@ -104,29 +104,35 @@ def rerun_command(script: str | Path, argv: list[str] | None = None) -> str:
 
 
 @functools.lru_cache(maxsize=1)
+def _cpuinfo() -> dict[str, str]:
+    """The first processor's fields of Linux ``/proc/cpuinfo``, keys lower-cased ({} where
+    there is none)."""
+    fields: dict[str, str] = {}
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return fields
+    for line in text.splitlines():
+        key, sep, value = line.partition(":")
+        if sep:
+            fields.setdefault(key.strip().lower(), value.strip())
+    return fields
+
+
 def cpu_model() -> str:
     """The CPU's model name (Linux ``/proc/cpuinfo``; else ``platform.processor()``)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
+    return (_cpuinfo().get("model name") or platform.processor() or platform.machine()
+            or "unknown")
 
 
-@functools.lru_cache(maxsize=1)
 def cpu_flags_hash() -> str | None:
     """12 hex digits of the SHA-256 of the CPU's sorted feature flags (Linux), or None: two
     CPUs with the same model name and flags run the same kernels the same way."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith(("flags", "features")):
-                flags = " ".join(sorted(line.split(":", 1)[1].split()))
-                return hashlib.sha256(flags.encode()).hexdigest()[:12]
-    except OSError:
-        pass
-    return None
+    info = _cpuinfo()
+    flags = info.get("flags", info.get("features"))
+    if flags is None:
+        return None
+    return hashlib.sha256(" ".join(sorted(flags.split())).encode()).hexdigest()[:12]
 
 
 def machine() -> dict[str, Any]:
