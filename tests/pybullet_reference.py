@@ -75,16 +75,14 @@ def _urdf_for_pybullet(urdf: Path) -> str:
     return str(out)
 
 
-def _local_points(shape: str, params: tuple[float, ...], mesh: Path | None) -> np.ndarray:
-    """Points [P, 3] whose convex hull holds the shape, in its own frame: box corners, the
-    corners of a sphere's or cylinder's bounding box, a mesh's (scaled) vertices."""
-    if shape == "mesh":
-        return np.asarray(trimesh.load(str(mesh), force="mesh").vertices) * np.asarray(params)
+def _box_corners(shape: str, params: tuple[float, ...]) -> np.ndarray:
+    """The 8 corners [8, 3] of a primitive's bounding box in its own frame (box, sphere,
+    cylinder of (radius, length) along z): points whose convex hull holds the shape."""
     if shape == "box":
         half = np.asarray(params) / 2
     elif shape == "sphere":
         half = np.full(3, params[0])
-    else:  # cylinder: (radius, length) along z
+    else:
         half = np.array([params[0], params[0], params[1] / 2])
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
     return signs * half
@@ -123,16 +121,25 @@ class PybulletScene:
             body = self._body(s.shape, s.params, s.mesh_file)
             self.shapes.append((s.link, body, (s.origin[:3, 3].tolist(),
                                                _quat(s.origin[:3, :3]))))
-            corners = _local_points(s.shape, s.params, s.mesh_file)
             if s.shape == "mesh":
                 self.meshes[body] = trimesh.load(str(s.mesh_file), force="mesh").apply_scale(
                     s.params)
+                corners = np.asarray(self.meshes[body].vertices)
+            else:
+                corners = _box_corners(s.shape, s.params)
             placed = corners @ s.origin[:3, :3].T + s.origin[:3, 3]
             reach[s.link] = max(reach.get(s.link, 0.0), float(np.linalg.norm(placed,
                                                                              axis=1).max()))
         self.reach = reach
         """Per link: the farthest any point of its shapes lies from the link frame's origin (m)."""
+        names = list(reach)  # the moved links with shapes, in the order of self.shapes
+        self._link_list = [self.link_index[n] for n in names]
+        self._shape_link = [names.index(link) for link, _, _ in self.shapes]
+        self._reach = np.array([reach[n] for n in names])
+        for joint, value in robot.fixed.items():  # held joints: posed once, never reset
+            pb.resetJointState(self.arm, self.joint_index[joint], value, physicsClientId=c)
         self.obstacles = []  # (name, body)
+        self._obstacle_boxes = []  # Bullet's AABB of each obstacle (they do not move)
         for ob in robot.config.obstacles:
             if ob.shape == "mesh":
                 raise ValueError(f"obstacle {ob.name!r} is a mesh: pybullet_reference re-checks "
@@ -146,8 +153,7 @@ class PybulletScene:
         pb.resetBasePositionAndOrientation(body, list(position), list(quaternion),
                                            physicsClientId=self.client)
         self.obstacles.append((name, body))
-        if hasattr(self, "_link_list"):
-            del self._link_list  # the obstacle boxes are read again
+        self._obstacle_boxes.append(pb.getAABB(body, physicsClientId=self.client))
 
     def _moved_links(self) -> set[str]:
         """Links downstream of an active joint (the URDF tree, as pybullet read it)."""
@@ -188,12 +194,10 @@ class PybulletScene:
         """Pose the arm's joints at q [dof]; the link frames (position, quaternion) of the
         shapes' links (pybullet's forward kinematics)."""
         c = self.client
-        for joint, value in self.robot.fixed.items():
-            pb.resetJointState(self.arm, self.joint_index[joint], value, physicsClientId=c)
         for joint, value in zip(self.robot.config.joints, q, strict=True):
             pb.resetJointState(self.arm, self.joint_index[joint], float(value),
                                physicsClientId=c)
-        states = pb.getLinkStates(self.arm, self._links, computeForwardKinematics=True,
+        states = pb.getLinkStates(self.arm, self._link_list, computeForwardKinematics=True,
                                   physicsClientId=c)
         return [(st[4], st[5]) for st in states]
 
@@ -209,17 +213,6 @@ class PybulletScene:
         dp = np.linalg.norm(b[0] - a[0], axis=1)
         cos_half = np.clip(np.abs(np.sum(a[1] * b[1], axis=1)), 0.0, 1.0)
         return float(np.max(dp + self._reach * 2.0 * np.arccos(cos_half)))
-
-    @property
-    def _links(self) -> list[int]:
-        if not hasattr(self, "_link_list"):
-            names = list(dict.fromkeys(link for link, _, _ in self.shapes))
-            self._link_list = [self.link_index[n] for n in names]
-            self._shape_link = [names.index(link) for link, _, _ in self.shapes]
-            self._obstacle_boxes = [pb.getAABB(ob, physicsClientId=self.client)
-                                    for _, ob in self.obstacles]
-            self._reach = np.array([self.reach[n] for n in names])
-        return self._link_list
 
     def set(self, q: np.ndarray) -> None:
         """Pose the arm and its collision bodies at q [dof]."""
@@ -271,7 +264,6 @@ class PybulletScene:
         two consecutive ones no point of any moved link moving more than ``MAX_TRAVEL``
         (bounded by ``_travel``: frame translation plus rotation times the link's reach)."""
         path = np.asarray(path, dtype=np.float64)
-        self._links  # noqa: B018 - builds the link tables
         out = [path[:1]]
         for a, b in zip(path[:-1], path[1:], strict=True):
             n = max(1, math.ceil(self._travel(self._poses(a), self._poses(b)) / MAX_TRAVEL))
