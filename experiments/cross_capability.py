@@ -27,8 +27,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ablation_common import write_text
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.evaluation.ablation import Trial, load_record, run_sweep, statistics
 
@@ -73,6 +74,13 @@ def worker(capability: str, workers: int, quiet: bool) -> None:
     run_sweep(trials(), OUT / capability.upper(), workers=workers, progress=not quiet)
 
 
+def per_seed(row: dict[str, Any], capability: str, key: str) -> np.ndarray:
+    """A row's per-seed values [12] of ``key`` under ``capability``, NaN where a trial is
+    missing."""
+    return np.array([np.nan if x is None else x
+                     for x in row["capabilities"][capability][f"per_seed_{key}"]], dtype=float)
+
+
 def summarise(capabilities: list[str]) -> dict[str, Any]:
     caps = [c.upper() for c in capabilities]
     rows: dict[str, Any] = {}
@@ -94,14 +102,8 @@ def summarise(capabilities: list[str]) -> dict[str, Any]:
         pairs = {}
         for i, a in enumerate(caps):
             for b in caps[i + 1:]:
-                da = np.array([x if x is not None else np.nan
-                               for x in row["capabilities"][a]["per_seed_e_distance"]])
-                db = np.array([x if x is not None else np.nan
-                               for x in row["capabilities"][b]["per_seed_e_distance"]])
-                ia = np.array([x if x is not None else np.nan
-                               for x in row["capabilities"][a]["per_seed_iterations"]])
-                ib = np.array([x if x is not None else np.nan
-                               for x in row["capabilities"][b]["per_seed_iterations"]])
+                da, db = (per_seed(row, c, "e_distance") for c in (a, b))
+                ia, ib = (per_seed(row, c, "iterations") for c in (a, b))
                 same = int(np.sum(ia == ib))
                 pairs[f"{a} vs {b}"] = {
                     "seeds_same_iterations": same,
@@ -151,8 +153,7 @@ def write_report(rows: dict[str, Any], capabilities: list[str], command: str) ->
                          f"{p['median_abs_iterations']:.0f}, {p['max_abs_iterations']:.0f} | "
                          f"{p['median_rel_e_distance']:.0%}, {p['max_rel_e_distance']:.0%} | "
                          f"{p['max_e_distance_ratio']:.1f}x | {p['mean_shift_in_stds']:.2f} |")
-    text = "\n".join(lines) + "\n"
-    write_atomic(HERE / "results" / "cross_capability.md", lambda tmp: tmp.write_text(text))
+    write_text(HERE / "results" / "cross_capability.md", "\n".join(lines) + "\n")
 
 
 def main() -> None:
