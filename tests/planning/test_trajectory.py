@@ -11,10 +11,10 @@ import pytest
 from robot_fixtures import robot_domain
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.planning.trajectory import (
     SPLINE,
     TrajectoryLimits,
-    _certified,
     stop_at_corners,
     time_parameterise,
 )
@@ -47,7 +47,7 @@ def test_trajectories_keep_their_limits_and_their_certificate(name):
         assert np.all(np.abs(a) <= 1.01 * np.asarray(limits.acceleration)), np.abs(a).max(0)
         np.testing.assert_allclose(traj.positions[0], path[0], atol=1e-9)
         np.testing.assert_allclose(traj.positions[-1], path[-1], atol=1e-9)
-        assert _certified(domain, traj.positions, 4)
+        assert first_invalid_segment(domain, traj.positions, 4, prove=True) is None
         assert traj.duration <= stop_at_corners(path, limits, 100.0)[0][-1] + 1e-9
     if name != "panda":
         assert SPLINE in methods, methods
