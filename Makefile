@@ -35,9 +35,10 @@ demo: $(STAMP)
 # CPU capability than the one it runs (avx2 where it runs AVX512, default where AVX2; none
 # below DEFAULT), so a result that holds on one instruction set only fails here (issue 39;
 # tests/conftest.py refuses a capability torch does not take). Then the README's
-# headline tables: fails while a result one quotes is not current for the code
-# (experiments/check_results.py --headline, a few seconds; re-run them with
-# experiments/rerun_headline.py).
+# headline tables: fails while a result one quotes is not current for the code and its table
+# does not say so (experiments/check_results.py --headline, a few seconds; --stamp writes the
+# stale notice, experiments/rerun_headline.py re-runs them, --headline --fresh is the check of
+# a round's final code; docs/reproducibility.md).
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 -rs --durations=25
 	set -e; \

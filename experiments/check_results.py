@@ -17,9 +17,14 @@ folder's train.json). "quoted" names the READMEs that cite the result's file.
 Report (CI; always exit 0):  .venv/bin/python experiments/check_results.py
 Strict (exit 1 when a result is not current; ``--quoted`` only those the READMEs quote):
                              .venv/bin/python experiments/check_results.py --strict
-Headline (exit 1 when a result a README's headline table quotes is not current; a table is
-marked headline by ``<!-- headline: experiments/results/PATH ... -->`` just above it):
-                             .venv/bin/python experiments/check_results.py --headline
+Headline (exit 1 when a result a README's headline table quotes is not current and the table
+does not say so; a table is marked headline by ``<!-- headline: experiments/results/PATH ...
+-->`` just above it, and says so by a stale notice between the mark and the table, naming the
+commits its numbers come from, written by ``--stamp``; ``--fresh``: no notice excuses a stale
+result, every headline result must be current, the check of a round's final code):
+                             .venv/bin/python experiments/check_results.py --headline [--fresh]
+Stamp (write, refresh or remove the headline tables' stale notices):
+                             .venv/bin/python experiments/check_results.py --stamp
 Portable (rewrite absolute machine paths in the results relative to the checkout):
                              .venv/bin/python experiments/check_results.py --portable
 """
@@ -543,18 +548,84 @@ def headline_results(text: str) -> list[str]:
             for path in expand(token)]
 
 
-def headline_failures(reports: dict[str, Report], readme_text: dict[str, str]) -> list[str]:
-    """One line per result a headline table quotes that is not current (or not a committed
-    result): what the README marks and why it fails."""
+NOTICE = re.compile(r"^> \*\*Measured at ([0-9a-f]{7}(?:, [0-9a-f]{7})*); the code it depends "
+                    r"on has changed since\*\*.*$", re.M)
+"""The stale notice of a headline table: one line between its headline mark and the table,
+written by ``--stamp`` (``notice_line``). It says the table's numbers are those of the named
+commits and that the code has changed since; ``--headline`` accepts a stale result under it,
+``--headline --fresh`` does not."""
+NOTICE_START = "> **Measured at "
+
+
+def headline_marks(text: str) -> list[tuple[re.Match[str], str]]:
+    """Each headline mark and the text between it and its table (where a notice goes)."""
+    out = []
+    for m in HEADLINE.finditer(text):
+        rest = text[m.end():]
+        table = re.search(r"^\s*\|", rest, re.M)
+        out.append((m, rest[:table.start()] if table else rest))
+    return out
+
+
+def notice_line(stale: list[Report]) -> str:
+    """The notice for a table whose results ``stale`` are not current (their commits, the
+    code changed since, how to re-run them)."""
+    commits = sorted({(r.commit or "")[:7] for r in stale if r.commit})
+    reasons = "; ".join(f"{r.path[len(RESULTS) + 1:]}: {r.reason}" for r in stale)
+    return (f"{NOTICE_START}{', '.join(commits)}; the code it depends on has changed since** "
+            f"({reasons}). These numbers are those commits'; re-run at this code with "
+            "`.venv/bin/python experiments/rerun_headline.py --workers 2`.")
+
+
+def headline_failures(reports: dict[str, Report], readme_text: dict[str, str],
+                      fresh: bool = False) -> list[str]:
+    """One line per headline table that misstates its results: a result it quotes that is not
+    a committed result, or is not current while the table has no stale notice naming its
+    commit (``fresh``: not current at all), or a notice over a table whose results are all
+    current."""
     out = []
     for name, text in readme_text.items():
-        for path in headline_results(text):
-            r = reports.get(path)
-            if r is None:
-                out.append(f"{name}: headline result {path} is not a committed result")
-            elif r.status != "current":
-                out.append(f"{name}: headline result {path} is {r.status}: {r.reason}")
+        for m, between in headline_marks(text):
+            notice = NOTICE.search(between)
+            noticed = set(notice.group(1).split(", ")) if notice else set()
+            stale = []
+            for token in m.group(1).split():
+                for path in expand(token):
+                    r = reports.get(path)
+                    if r is None:
+                        out.append(f"{name}: headline result {path} is not a committed result")
+                    elif r.status != "current":
+                        stale.append(r)
+                        if fresh or (r.commit or "")[:7] not in noticed:
+                            out.append(f"{name}: headline result {path} is {r.status}: "
+                                       f"{r.reason}")
+            if notice and not stale and not fresh:
+                out.append(f"{name}: the headline table under {m.group(0)!r} says its results "
+                           "are stale, but they are current: remove the notice (--stamp)")
     return out
+
+
+def stamp(reports: dict[str, Report], readme_text: dict[str, str]) -> int:
+    """Write, refresh or remove each headline table's stale notice so that it says which of
+    its results are not current; the number of READMEs changed."""
+    n = 0
+    for name, text in readme_text.items():
+        pieces, last = [], 0
+        for m, between in headline_marks(text):
+            stale = [reports[p] for t in m.group(1).split() for p in expand(t)
+                     if p in reports and reports[p].status != "current"]
+            kept = "".join(line for line in between.splitlines(keepends=True)
+                           if not line.startswith(NOTICE_START))
+            other = kept.strip("\n")
+            new = ("\n" + notice_line(stale) + "\n" if stale else "") + (
+                "\n" + other + "\n" if other else "")
+            pieces += [text[last:m.end()], new]
+            last = m.end() + len(between)
+        new_text = "".join(pieces) + text[last:]
+        if new_text != text:
+            write_atomic(ROOT / name, lambda tmp, t=new_text: tmp.write_text(t))
+            n += 1
+    return n
 
 
 def make_portable(files: list[str]) -> int:
@@ -585,6 +656,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="exit 1 when a result a README's headline table quotes (marked "
                         "<!-- headline: PATHS -->) is not current; alone, only those results "
                         "are listed (with another option: every result, as that option says)")
+    p.add_argument("--fresh", action="store_true",
+                   help="with --headline: a stale notice does not excuse a result (every "
+                        "headline result must be current: the round's final check)")
+    p.add_argument("--stamp", action="store_true",
+                   help="write or remove the headline tables' stale notices to match the "
+                        "results (then --headline passes while the tables say so)")
     p.add_argument("--portable", action="store_true",
                    help="rewrite absolute paths in the results relative to the checkout")
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
@@ -597,8 +674,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"check_results: no git checkout here ({exc}); nothing to check")
         return 0
     readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
-    if args.headline and not (args.strict or args.mark or args.portable or args.json
-                              or args.only):
+    if (args.headline or args.stamp) and not (args.strict or args.mark or args.portable
+                                              or args.json or args.only):
         # the headline results alone (each summary's rows are judged through it): seconds,
         # where the full report judges every result
         files = sorted({f for t in readme_text.values() for f in headline_results(t)} & tracked)
@@ -626,12 +703,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(reports)} results: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
           + f"; quoted by the READMEs and not current: {len(bad_quoted)}",
           file=sys.stderr if args.json else sys.stdout)
+    if args.stamp:
+        changed = stamp({r.path: r for r in reports}, readme_text)
+        print(f"stale notices written or removed in {changed} README(s)")
+        readme_text = {name: (ROOT / name).read_text() for name in readme_text}
     if args.headline:
-        failures = headline_failures({r.path: r for r in reports}, readme_text)
+        failures = headline_failures({r.path: r for r in reports}, readme_text, args.fresh)
         for line in failures:
             print(line)
         n_marked = sum(len(headline_results(t)) for t in readme_text.values())
-        print(f"headline results: {n_marked} marked, {len(failures)} not current")
+        print(f"headline results: {n_marked} marked, {len(failures)} misstated"
+              + (" (stale notices do not count: --fresh)" if args.fresh else ""))
         if failures:
             return 1
     if args.strict:

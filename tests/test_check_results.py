@@ -212,3 +212,44 @@ def test_a_summary_over_a_folder_of_rows_is_stale_while_it_leaves_one_out(checko
     assert report.status == "stale"
     assert "leaves out 1 row(s) beside its sources: experiments/results/rows/c.json" in (
         report.reason)
+
+
+def test_a_stale_headline_table_passes_only_while_it_says_so(checkout, capsys) -> None:
+    """A stale headline result passes ``--headline`` only under a notice naming its commit
+    (``--stamp`` writes it); ``--fresh`` refuses it anyway; once the result is current again a
+    left-over notice fails, and ``--stamp`` removes it, restoring the README byte for byte."""
+    readme = checkout / "README.md"
+    original = "# x\n\n<!-- headline: experiments/results/r.json -->\n| a |\n|---|\n"
+    readme.write_text(original)
+    git(checkout, "add", "README.md")
+    commit_all(checkout, "readme")
+    result_commit = json.loads((checkout / "experiments/results/r.json").read_text())[
+        "provenance"]["git_commit"]
+    (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 2\n')
+    commit_all(checkout, "code")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    check_results.reset(checkout)
+    assert check_results.main(["--stamp"]) == 0
+    stamped = readme.read_text()
+    assert f"> **Measured at {result_commit[:7]}; the code it depends on has changed since**" \
+        in stamped
+    assert "cspace_geodesic/m.py" in stamped and "\n\n| a |" in stamped  # a blank line: a table
+    commit_all(checkout, "stamped")
+    capsys.readouterr()
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 0
+    check_results.reset(checkout)
+    assert check_results.main(["--headline", "--fresh"]) == 1
+    readme.write_text(stamped.replace(result_commit[:7], "0000000"))  # a notice naming another
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    readme.write_text(stamped)
+    (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 1\n')
+    commit_all(checkout, "code back")  # the result's code is its commit's again: current
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    assert "remove the notice" in capsys.readouterr().out
+    check_results.reset(checkout)
+    check_results.main(["--stamp"])
+    assert readme.read_text() == original
