@@ -53,11 +53,19 @@ from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.roadmap import RoadmapConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.benchmark_log import (
+    Experiment,
+    PlannerRuns,
+    make_database,
+    write_log,
+)
 from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
+from cspace_geodesic.evaluation.path_metrics import path_metrics
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig
 from cspace_geodesic.planning.results import DescentConfig
+from cspace_geodesic.planning.trajectory import robot_limits
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
@@ -188,7 +196,9 @@ def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConf
 def ompl_queries(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray,
                  config: OmplConfig, workers: int, ray: str | None) -> list[dict]:
     """One OMPL query per start, each path re-certified like the neural ones
-    (``baseline_record``): [{ok, exact, length, seconds}]."""
+    (``baseline_record``): [{ok, exact, approximate, length, seconds}, and where it is
+    certified its ``path_metrics`` (clearance, trajectory duration)]."""
+    limits = robot_limits(domain.robot)
     meta = domain.to_metadata()
     tasks = [(k, meta, s, goal, OmplConfig(**{**asdict(config), "seed": config.seed + k}))
              for k, s in enumerate(starts)]
@@ -198,8 +208,11 @@ def ompl_queries(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray,
             raise RuntimeError(f"OMPL worker failed:\n{outcome.error}")
         rec = baseline_record(domain, outcome.value, DescentConfig())
         out[outcome.task[0]] = {"ok": rec["success"], "exact": bool(outcome.value.exact),
+                                "approximate": bool(outcome.value.approximate),
                                 "length": rec["length"] if rec["success"] else None,
-                                "seconds": rec["seconds"]}
+                                "seconds": rec["seconds"],
+                                **(path_metrics(domain, outcome.value.path, limits)
+                                   if rec["success"] else {})}
     return out
 
 
@@ -294,6 +307,11 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
         planner=args.ao_planner, budget=args.ao_budget, simplify=0.5,
         seed=args.seed * 7919 + 5000), args.workers, args.ray)
     external = mplib_records(args, domain, starts, goal) if args.mplib else None
+    limits = robot_limits(domain.robot)
+
+    def metrics(r) -> dict:  # a certified neural path's clearance and trajectory
+        return path_metrics(domain, r.path, limits) if r.success else {}
+
     queries = []
     for k, r in enumerate(raw):
         queries.append({
@@ -301,11 +319,11 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
             "raw": {"ok": r.success, "length": r.length if r.success else None,
                     "failure": r.failure.value if r.failure else None,
                     "cut_goal_distance": None if r.success
-                    else float(np.linalg.norm(r.path[-1] - goal))},
+                    else float(np.linalg.norm(r.path[-1] - goal)), **metrics(r)},
             "hybrid": None if hybrid is None else {
                 "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
                 "length": hybrid[k].length if hybrid[k].success else None,
-                "seconds": hybrid[k].seconds},
+                "seconds": hybrid[k].seconds, **metrics(hybrid[k])},
             "rrtconnect": connect[k], "ao": ao[k],
             "mplib": None if external is None else external[k]})
         queries[-1]["best_ompl"] = best_ompl(queries[-1])
@@ -388,11 +406,90 @@ def planner_counts(qs: list[dict]) -> dict[str, dict]:
         found = [_found(q, method) for q in rs]
         ok = [_ok(q, method) for q in rs]
         seconds = [q[method]["seconds"] for q in rs if "seconds" in q[method]]
+        timed = [q[method] for q in rs if q[method].get("duration") is not None]
+        best = [q[method]["duration"] / b for q in rs
+                if q[method].get("duration") is not None
+                and (b := best_ompl_duration(q)) is not None]
         out[method] = {"queries": len(rs), "found": int(sum(found)), "certified": int(sum(ok)),
                        "refused": int(sum(f and not c for f, c in zip(found, ok, strict=True))),
                        "median_seconds": _median(seconds),
-                       "p90_seconds": float(np.percentile(seconds, 90)) if seconds else None}
+                       "p90_seconds": float(np.percentile(seconds, 90)) if seconds else None,
+                       "trajectories": len(timed),
+                       "median_duration": _median([t["duration"] for t in timed]),
+                       "duration_per_rad": _median([t["duration"] / t["length"] for t in timed
+                                                    if t.get("length")]),
+                       "duration_vs_best_ompl": _median(best),
+                       "spline_share": (float(np.mean([t["trajectory"] == "spline"
+                                                       for t in timed])) if timed else None),
+                       "parameterise_seconds": _median([t["parameterise_seconds"]
+                                                        for t in timed])}
     return out
+
+
+def best_ompl_duration(q: dict) -> float | None:
+    """The shortest trajectory duration of the query's certified OMPL paths, or None."""
+    d = [q[m]["duration"] for m in ("rrtconnect", "ao")
+         if ompl_ok(q[m]) and q[m].get("duration") is not None]
+    return min(d) if d else None
+
+
+def log_planner_name(method: str, row: dict) -> str:
+    """A planner's name in the OMPL benchmark log (OMPL's ``geometric_`` prefix for its own)."""
+    ao = (row.get("provenance") or {}).get("config", {}).get("ao_planner", "AORRTC")
+    return {"raw": "neural_raw", "hybrid": "neural_hybrid",
+            "rrtconnect": "geometric_RRTConnect", "ao": f"geometric_{ao}",
+            "mplib": "mplib_RRTConnect"}[method]
+
+
+def benchmark_experiment(row: dict) -> Experiment:
+    """A problem row as an OMPL benchmark experiment (evaluation/benchmark_log.py): one
+    planner block per planner the row recorded, one run per query. ``time``: the neural
+    descent's is its batch's time per query (the descents run as one batch); ``solved``: the
+    planner returned what it calls a solution (``_found``); ``certified``: it passed the proof
+    (the summary's success)."""
+    config = (row.get("provenance") or {}).get("config", {})
+    planners = []
+    for method in PLANNER_NAMES:
+        qs = [q for q in row["queries"] if q.get(method) is not None]
+        if not qs:
+            continue
+        runs = []
+        for q in qs:
+            rec = q[method]
+            runs.append({
+                "time": row["raw_seconds_per_query"] if method == "raw" else rec.get("seconds"),
+                "solved": _found(q, method), "certified": _ok(q, method),
+                "approximate solution": rec.get("approximate"),
+                "solution length": rec.get("length") if _ok(q, method) else None,
+                "solution clearance": rec.get("clearance"),
+                "trajectory duration": rec.get("duration")})
+        planners.append(PlannerRuns(log_planner_name(method, row), runs))
+    seconds = row["seconds"]
+    return Experiment(
+        name=row["problem"], planners=planners,
+        time_limit=float(config.get("connect_budget", 5.0)), seed=int(config.get("seed", 0)),
+        total_seconds=float(sum(seconds.values())),
+        properties={"scenario": (row["scenario"], "TEXT"),
+                    "training_time": (_minutes(row) * 60, "REAL"),
+                    "data_time": (seconds.get("bank", 0.0) + seconds.get("data", 0.0), "REAL"),
+                    "iterations": (row.get("iterations"), "INTEGER"),
+                    "from_cache": (_cached(row), "BOOLEAN")},
+        setup=row["command"], date=str((row.get("provenance") or {}).get("date", "")),
+        host="")
+
+
+def write_benchmark(out: Path, rows: list[dict]) -> Path | None:
+    """The OMPL benchmark logs of the rows that planned (OUT/ompl/PROBLEM.log) and the
+    database ``ompl_benchmark_statistics`` makes of them (OUT/ompl/benchmark.db)."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    if not ok:
+        return None
+    folder = out / "ompl"
+    for old in folder.glob("*.log"):
+        if old.stem not in {r["problem"] for r in ok}:
+            old.unlink()
+    logs = [write_log(folder / f"{r['problem']}.log", benchmark_experiment(r)) for r in ok]
+    return make_database(folder / "benchmark.db", logs)
 
 
 def summarise(rows: list[dict]) -> list[dict]:
@@ -464,6 +561,21 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
         lines.append(f"| {PLANNER_NAMES[method]} | {c['queries']} | {c['found']} | "
                      f"{c['certified']} | {c['refused']} | {_pct(c['certified'] / c['queries'])} | "
                      f"{_num(c['median_seconds'], 3)} | {_num(c['p90_seconds'], 3)} |")
+    timed = {m: c for m, c in summary[-1]["planners"].items() if c.get("trajectories")}
+    if timed:
+        lines += ["", "Trajectories (planning/trajectory.py: TOPP-RA on a spline through the "
+                  "certified waypoints where its samples pass the same proof, else stops at "
+                  "every corner; the robot TOML's velocity and acceleration limits, 100 Hz): "
+                  "per planner over its certified paths; duration / best OMPL: the median over "
+                  "the queries of the duration over the shorter of the two OMPL trajectories.",
+                  "", "| planner | trajectories | median duration (s) | s per rad of path | "
+                  "duration / best OMPL | spline (rest: stops at corners) | time to "
+                  "parameterise (median s) |", "|---" * 7 + "|"]
+        for method, c in timed.items():
+            lines.append(f"| {PLANNER_NAMES[method]} | {c['trajectories']} | "
+                         f"{_num(c['median_duration'])} | {_num(c['duration_per_rad'], 3)} | "
+                         f"{_num(c['duration_vs_best_ompl'], 3)} | {_pct(c['spline_share'])} | "
+                         f"{_num(c['parameterise_seconds'], 3)} |")
     if summary[-1]["mplib"] is not None:
         lines += ["", "mplib RRTConnect (C++ OMPL + FCL, its trajectories certified by the same "
                   "proof): " + "; ".join(
@@ -607,7 +719,10 @@ def main(argv: list[str] | None = None) -> None:
     write_json(args.out / "summary.json", stamped({"scenarios": summary, "sources": sources},
                                                   {"problems": len(rows)}))
     figure(args.out / "success.png", summary)
+    db = write_benchmark(args.out, rows)
     print(markdown(summary, commands, args.queries))
+    if db is not None:
+        print(f"OMPL benchmark logs and database (Planner Arena) -> {db.parent}")
 
 
 if __name__ == "__main__":

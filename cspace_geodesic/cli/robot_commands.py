@@ -56,6 +56,12 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                     help="build the robot from this config (refused unless it is the free space "
                          "the field was trained for)")
     pl.add_argument("--out", type=Path, default=None, help="output .npz (default DIR/path.npz)")
+    pl.add_argument("--trajectory", type=Path, default=None, metavar="OUT.json",
+                    help="also write the plan time-parameterised (TOPP-RA, certified; the "
+                         "robot TOML's velocity and acceleration limits): ROS JointTrajectory "
+                         "fields as OUT.json and the same samples as OUT.csv")
+    pl.add_argument("--rate", type=float, default=100.0,
+                    help="trajectory samples per second (default 100)")
     add_learn_arguments(pl)
 
 
@@ -259,9 +265,17 @@ def command_plan(args: argparse.Namespace) -> int:
     from cspace_geodesic.training.run_folder import load_run_folder
 
     check_learn_flags(args)
+    if args.trajectory is not None and args.trajectory.suffix != ".json":
+        raise InputError(f"--trajectory {args.trajectory}: expected a file ending in .json (the "
+                         f"CSV is written beside it)")
     run = load_run_folder(args.directory, args.robot) if args.learn else None
     field = run.field if run is not None else load_robot_field(args.directory, args.robot)
     robot = field.domain.robot
+    limits = None
+    if args.trajectory is not None:  # refuse missing limits before planning
+        from cspace_geodesic.planning.trajectory import robot_limits
+
+        limits = robot_limits(robot)
     start = parse_configuration(args.start, robot, "--start")
     goal = parse_configuration(args.goal, robot, "--goal") if args.goal else None
     planner = NeuralPlanner(field)
@@ -286,6 +300,17 @@ def command_plan(args: argparse.Namespace) -> int:
         print(f"{what} after descent failed ({result.descent_failure.value}): "
               f"{result.repair_seconds:.3f} s")
     print(f"path -> {out}")
+    if limits is not None:
+        if not result.success:
+            print("no trajectory: the plan failed")
+        else:
+            traj = result.trajectory(field.domain, limits, args.rate)
+            traj.write(args.trajectory)
+            traj.write(args.trajectory.with_suffix(".csv"))
+            print(f"trajectory ({traj.method}): {traj.duration:.3f} s, "
+                  f"{len(traj.time_from_start)} samples at {args.rate:g} Hz, parameterised in "
+                  f"{traj.seconds:.3f} s -> {args.trajectory} and "
+                  f"{args.trajectory.with_suffix('.csv')}")
     if run is not None:
         learn_from_plan(args, run, raw, result)
     return 0 if result.success else 1

@@ -6,10 +6,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
+
+if TYPE_CHECKING:
+    from cspace_geodesic.domains.base import Domain
+    from cspace_geodesic.planning.trajectory import Trajectory, TrajectoryLimits
 
 
 class Failure(StrEnum):
@@ -115,6 +120,21 @@ class PlanResult:
     """Time spent in the repair, its certification and any further attempts."""
     repaired_by: str | None = None
     """What made the repaired part: 'roadmap' or 'ompl' (None: not repaired)."""
+
+    def trajectory(self, domain: Domain, limits: TrajectoryLimits | None = None,
+                   rate: float = 100.0) -> Trajectory:
+        """The path time-parameterised under ``limits`` (default: the robot's,
+        ``robot_limits``), sampled at ``rate`` Hz and certified like the path
+        (planning/trajectory.py). A failed plan's path (start to where it stopped) too."""
+        from cspace_geodesic.planning.trajectory import robot_limits, time_parameterise
+
+        if limits is None:
+            robot = getattr(domain, "robot", None)
+            if robot is None:
+                raise InputError("a trajectory on a domain without a robot needs its limits "
+                                 "(TrajectoryLimits)")
+            limits = robot_limits(robot)
+        return time_parameterise(domain, self.path, limits, rate)
 
     def to_json(self) -> dict:
         return {"success": self.success, "path": self.path.tolist(), "length": self.length,

@@ -1,6 +1,4 @@
-"""Time-parameterised trajectories of certified paths (issue 41, first part: the library
-function; the command line, ``Plan.trajectory``, the robot TOML's acceleration limits and the
-views are still to come).
+"""Time-parameterised trajectories of certified paths.
 
 ``time_parameterise(domain, path, limits, rate)`` turns a certified joint-space path [K, dof]
 into a trajectory sampled at ``rate`` Hz that respects per-joint velocity and acceleration
@@ -14,7 +12,9 @@ limits:
    trapezoidal profile under the limits (joints synchronised), which stays on the certified
    segments by construction.
 
-The result says which of the two it is (``Trajectory.method``).
+The result says which of the two it is (``Trajectory.method``). A robot's limits:
+``robot_limits`` (velocity from the URDF or ``[limits] velocity``, acceleration from the
+robot TOML's ``[limits] acceleration``). ``PlanResult.trajectory`` calls ``time_parameterise``.
 """
 
 from __future__ import annotations
@@ -56,6 +56,27 @@ class TrajectoryLimits:
                 if not (np.isfinite(v) and v > 0):
                     raise InputError(f"{name} limit of joint {joint!r} must be a number > 0, "
                                      f"got {v!r}")
+
+
+def robot_limits(robot: Any) -> TrajectoryLimits:
+    """A robot's (robot/arm.py ``Robot``) trajectory limits: velocity from its TOML's ``[limits]
+    velocity`` or else the URDF, acceleration from ``[limits] acceleration``; an InputError
+    names the joint that has none."""
+    config = robot.config
+    velocity = config.velocity
+    if velocity is None:
+        values = [robot.model.joint_velocity(j) for j in config.joints]
+        missing = [j for j, v in zip(config.joints, values, strict=True) if v is None]
+        if missing:
+            raise InputError(f"{config.source}: joint {missing[0]!r} has no velocity limit in "
+                             f"{config.urdf.name}; give [limits] velocity = [...] (one per "
+                             f"joint in 'joints')")
+        velocity = tuple(values)
+    if config.acceleration is None:
+        raise InputError(f"{config.source}: no acceleration limit for joint "
+                         f"{config.joints[0]!r}: a trajectory needs [limits] acceleration = "
+                         f"[...] (rad/s² or m/s², one per joint in 'joints')")
+    return TrajectoryLimits(tuple(config.joints), tuple(velocity), tuple(config.acceleration))
 
 
 @dataclass(frozen=True)

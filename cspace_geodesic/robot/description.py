@@ -13,6 +13,8 @@
 
     [limits]           # optional overrides of the URDF limits, [lower, upper]
     panda_joint1 = [-2.0, 2.0]
+    acceleration = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]  # rad/s², one per joint: needed
+    velocity = [2.0, ...]   # optional, rad/s, one per joint (default: the URDF's) for trajectories
 
     [configurations]
     ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
@@ -67,6 +69,7 @@ class RobotDescription:
     """Other joints held at a value, as (name, value) pairs."""
     limits: tuple[tuple[str, float, float], ...]
     """Limit overrides as (joint, lower, upper)."""
+
     goal: tuple[float, ...]
     """Default goal configuration, one value per active joint."""
     configurations: tuple[tuple[str, tuple[float, ...]], ...]
@@ -75,6 +78,11 @@ class RobotDescription:
     """The scene."""
     source: str
     """Where the config came from (a path), for messages."""
+    acceleration: tuple[float, ...] | None = None
+    """Largest |q̈| per active joint (``[limits] acceleration``), for trajectories; None: not
+    given (a trajectory is then refused, naming the joint)."""
+    velocity: tuple[float, ...] | None = None
+    """Largest |q̇| per active joint (``[limits] velocity``); None: the URDF's."""
 
     @property
     def dof(self) -> int:
@@ -96,7 +104,10 @@ class RobotDescription:
         out: dict[str, Any] = {
             "name": self.name, "urdf": self.urdf_ref, "joints": list(self.joints),
             "goal": list(self.goal), "fixed": dict(self.fixed),
-            "limits": {j: [lo, hi] for j, lo, hi in self.limits},
+            "limits": {**{j: [lo, hi] for j, lo, hi in self.limits},
+                       **({"acceleration": list(self.acceleration)} if self.acceleration
+                          else {}),
+                       **({"velocity": list(self.velocity)} if self.velocity else {})},
             "configurations": {k: list(v) for k, v in self.configurations},
             "scene": {"obstacles": [o.to_mapping() for o in self.obstacles]},
         }
@@ -137,7 +148,10 @@ def robot_description_from_mapping(raw: dict[str, Any], base_dir: Path,
     if both:
         raise InputError(f"{source}: joint(s) {both} are both active and fixed")
     limits = []
-    for joint, value in get_table(raw, "limits", source).items():
+    table = dict(get_table(raw, "limits", source))
+    rates = {key: _joint_rates(table.pop(key), joints, f"{source}: limits.{key}")
+             for key in ("acceleration", "velocity") if key in table}
+    for joint, value in table.items():
         lo, hi = as_vector(value, 2, f"{source}: limits.{joint} [lower, upper]")
         if not lo < hi:
             raise InputError(f"{source}: limits.{joint}: lower {lo} must be below upper {hi}")
@@ -161,4 +175,16 @@ def robot_description_from_mapping(raw: dict[str, Any], base_dir: Path,
     return RobotDescription(name=name, urdf=urdf, srdf=srdf, urdf_ref=urdf_ref,
                             srdf_ref=srdf_ref, base_dir=base_dir, joints=tuple(joints),
                             fixed=fixed, limits=tuple(limits), goal=goal,
-                            configurations=configurations, obstacles=obstacles, source=source)
+                            configurations=configurations, obstacles=obstacles, source=source,
+                            acceleration=rates.get("acceleration"),
+                            velocity=rates.get("velocity"))
+
+
+def _joint_rates(value: Any, joints: list[str], where: str) -> tuple[float, ...]:
+    """A per-joint limit (``[limits] acceleration`` or ``velocity``): one number > 0 per
+    active joint, in the order of ``joints``; an InputError names the joint otherwise."""
+    values = as_vector(value, len(joints), f"{where} (one value per joint in 'joints')")
+    for joint, v in zip(joints, values, strict=True):
+        if not v > 0:
+            raise InputError(f"{where}: the limit of joint {joint!r} must be > 0, got {v}")
+    return values

@@ -60,6 +60,12 @@ class UrdfModel:
             return None
         return float(j.limit.lower), float(j.limit.upper)
 
+    def joint_velocity(self, joint: str) -> float | None:
+        """The URDF's velocity limit (rad/s or m/s), or None when it gives none (or 0)."""
+        j = self.urdf.joint_map[joint]
+        v = None if j.limit is None else j.limit.velocity
+        return float(v) if v else None
+
     def movable_joints(self) -> list[str]:
         """Names of revolute, prismatic and continuous joints, in URDF order."""
         return [j.name for j in self.urdf.robot.joints
