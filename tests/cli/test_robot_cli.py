@@ -316,3 +316,37 @@ def test_train_refine_rounds_add_data_from_failed_starts(tmp_path, capsys):
     run_fails(["train", str(ROBOTS_DIR / "planar2.toml"), *short, "--refine-rounds", "-1",
                "--out", str(tmp_path / "bad")], capsys, "--refine-rounds: expected a count")
     assert not (tmp_path / "bad").exists()
+
+
+def test_plan_writes_a_certified_trajectory(trained, tmp_path, capsys):
+    """``plan --trajectory t.json``: the hybrid plan of a far start, time-parameterised under
+    planar2.toml's limits, written as JSON (ROS JointTrajectory fields) and CSV with the same
+    samples; the samples keep the limits (finite differences, +1 %) and pass the proof."""
+    from cspace_geodesic.domains.certification import first_invalid_segment
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+
+    out = tmp_path / "t.json"
+    rc = main(["plan", str(trained), "--start", "straight_right", "--hybrid", "--trajectory",
+               str(out), "--rate", "50", "--out", str(tmp_path / "p.npz")])
+    text = capsys.readouterr().out
+    assert rc == 0 and "trajectory (" in text, text
+    traj = json.loads(out.read_text())
+    assert traj["joint_names"] == ["joint1", "joint2"]
+    t = np.array([p["time_from_start"] for p in traj["points"]])
+    q = np.array([p["positions"] for p in traj["points"]])
+    qd = np.array([p["velocities"] for p in traj["points"]])
+    assert t[0] == 0 and np.all(np.diff(t) <= 1 / 50 + 1e-12) and traj["duration"] == t[-1]
+    np.testing.assert_allclose(q[0], [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(q[-1], [2.4, -0.6], atol=1e-9)
+    v = np.diff(q, axis=0) / np.diff(t)[:, None]
+    a = np.diff(qd, axis=0) / np.diff(t)[:, None]
+    assert np.abs(v).max() <= 1.01 * 1.0 and np.abs(a).max() <= 1.01 * 2.0  # planar2.toml
+    domain = CSpaceDomain.from_toml(ROBOTS_DIR / "planar2.toml")
+    assert first_invalid_segment(domain, q, 4, prove=True) is None
+    rows = np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, 0], t)
+    np.testing.assert_allclose(rows[:, 1:3], q)
+    run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--trajectory",
+               str(tmp_path / "t.txt")], capsys, "expected a file ending in .json")
+    run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--trajectory", str(out),
+               "--rate", "0"], capsys, "rate must be a number of samples per second > 0")
