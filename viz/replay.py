@@ -2,7 +2,7 @@
 translucent ghost moving at the same time, the goal as a static ghost, end-effector traces.
 
 Both paths move at the same joint-space speed (rad/s, Euclidean), so the shorter one arrives
-first and waits; every animation track ends at the same frame, so meshcat's loop keeps them in
+first and waits (trajectories, ``(times, positions)``, move at real time instead); every animation track ends at the same frame, so meshcat's loop keeps them in
 step. ``write_replay_html`` writes meshcat's self-contained static HTML (``static_html``), which
 opens offline and plays; play, pause, reset, a time scrubber and the time scale are under
 "Open Controls" → Animations.
@@ -92,15 +92,40 @@ def resample(path: np.ndarray, n_frames: int, config: ReplayConfig) -> np.ndarra
     return at_arc_length(path, np.arange(n_frames) / config.fps * config.speed)
 
 
-def add_replay(vis: meshcat.Visualizer, robot: Robot, path: np.ndarray,
-               ompl_path: np.ndarray | None = None, goal: np.ndarray | None = None,
+def resample_in_time(times: np.ndarray, positions: np.ndarray, n_frames: int,
+                     config: ReplayConfig) -> np.ndarray:
+    """A trajectory's configurations [n_frames, dof] at real time, frame f at time f / fps
+    (linear between its samples, times [T], positions [T, dof]); after its end the last
+    sample is held."""
+    t = np.arange(n_frames) / config.fps
+    return np.stack([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])],
+                    axis=1)
+
+
+def _timed(item: np.ndarray | tuple[np.ndarray, np.ndarray] | None
+           ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """A replay item: a path [K, dof] (None times: moves at ``speed``) or a trajectory
+    (times [T], positions [T, dof]: moves at real time)."""
+    if isinstance(item, tuple):
+        return np.asarray(item[0], dtype=np.float64), np.asarray(item[1])
+    return None, item
+
+
+def add_replay(vis: meshcat.Visualizer, robot: Robot,
+               path: np.ndarray | tuple[np.ndarray, np.ndarray],
+               ompl_path: np.ndarray | tuple[np.ndarray, np.ndarray] | None = None,
+               goal: np.ndarray | None = None,
                config: ReplayConfig = ReplayConfig(), ee_link: str | None = None,
                draw_robots: bool = True) -> Replay:
     """Draw the scene, the robots and the traces in ``vis`` and start the animation.
 
-    path, ompl_path: [K, dof] joint paths; goal: [dof]. ``draw_robots`` False leaves out every
-    robot (solid and ghosts) and keeps the obstacles and traces: the same scene without it.
+    path, ompl_path: [K, dof] joint paths (moving at ``config.speed``), or trajectories as
+    (times [T], positions [T, dof]) (moving at real time); goal: [dof]. ``draw_robots`` False
+    leaves out every robot (solid and ghosts) and keeps the obstacles and traces: the same
+    scene without it.
     """
+    times, path = _timed(path)
+    ompl_times, ompl_path = _timed(ompl_path)
     path = check_path(path, robot, "path")
     ompl_path = None if ompl_path is None or len(ompl_path) == 0 else check_path(
         ompl_path, robot, "OMPL path")
@@ -111,9 +136,16 @@ def add_replay(vis: meshcat.Visualizer, robot: Robot, path: np.ndarray,
         raise InputError(f"end-effector link {ee_link!r} is not a link of {robot.name!r}; links: "
                          f"{sorted(robot.model.urdf.link_map)}")
     lengths = [arc_length(p)[-1] for p in (path, ompl_path) if p is not None]
-    seconds = max(lengths) / config.speed + config.hold
+    durations = [t[-1] if t is not None else length / config.speed
+                 for t, length in zip((times, ompl_times), lengths, strict=False)]
+    seconds = max(durations) + config.hold
     n_frames = max(2, int(np.ceil(seconds * config.fps)) + 1)
-    frames = resample(path, n_frames, config)
+
+    def frames_of(t: np.ndarray | None, p: np.ndarray) -> np.ndarray:
+        return resample(p, n_frames, config) if t is None else resample_in_time(
+            t, p, n_frames, config)
+
+    frames = frames_of(times, path)
     draw_obstacles(vis, robot.config.obstacles)
     animation = Animation(default_framerate=config.fps)
     solid = RobotDrawing(robot, "robot", config.geometry)
@@ -125,7 +157,7 @@ def add_replay(vis: meshcat.Visualizer, robot: Robot, path: np.ndarray,
         solid.set_configuration(vis, frames[0])
         solid.animate(animation, vis, frames)
     if ompl_path is not None:
-        ghost_frames = resample(ompl_path, n_frames, config)
+        ghost_frames = frames_of(ompl_times, ompl_path)
         _trace(vis, robot, ee_link, "traces/ompl", ghost_frames, OMPL_TRACE_RGBA)
         if draw_robots:
             ghost.draw(vis)
@@ -182,8 +214,10 @@ def replay_html(vis: meshcat.Visualizer, legend: Sequence[str] = ()) -> str:
     return page
 
 
-def write_replay_html(out: str | Path, robot: Robot, path: np.ndarray,
-                      ompl_path: np.ndarray | None = None, goal: np.ndarray | None = None,
+def write_replay_html(out: str | Path, robot: Robot,
+                      path: np.ndarray | tuple[np.ndarray, np.ndarray],
+                      ompl_path: np.ndarray | tuple[np.ndarray, np.ndarray] | None = None,
+                      goal: np.ndarray | None = None,
                       config: ReplayConfig = ReplayConfig(), legend: Sequence[str] = (),
                       ee_link: str | None = None, draw_robots: bool = True) -> Replay:
     """Build the replay on a private meshcat server and write its static HTML, atomically."""

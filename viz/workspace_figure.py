@@ -52,10 +52,8 @@ def outline_xy(points: np.ndarray) -> np.ndarray:
         return xy
 
 
-def draw_workspace(ax: plt.Axes, robot: Robot, path: np.ndarray,
-                   ompl_path: np.ndarray | None = None, poses: int = 9) -> None:
-    """Obstacles (their colours), the arm's collision shapes at ``poses`` configurations
-    evenly spaced along path [K, dof] (darker toward the end) and the end-effector traces."""
+def draw_obstacles_xy(ax: plt.Axes, robot: Robot) -> None:
+    """The scene's obstacles from above (their colours and names)."""
     for k, ob in enumerate(robot.config.obstacles):
         rgba = ob.color or OBSTACLE_PALETTE[k % len(OBSTACLE_PALETTE)]
         pts = shape_points(ob.shape, ob.params, ob.pose(), ob.mesh_file)
@@ -63,6 +61,13 @@ def draw_workspace(ax: plt.Axes, robot: Robot, path: np.ndarray,
                              edgecolor="black", linewidth=0.8, zorder=2))
         ax.annotate(ob.name, pts[:, :2].mean(axis=0), ha="center", va="center", fontsize=7,
                     zorder=3)
+
+
+def draw_workspace(ax: plt.Axes, robot: Robot, path: np.ndarray,
+                   ompl_path: np.ndarray | None = None, poses: int = 9) -> None:
+    """Obstacles (their colours), the arm's collision shapes at ``poses`` configurations
+    evenly spaced along path [K, dof] (darker toward the end) and the end-effector traces."""
+    draw_obstacles_xy(ax, robot)
     links = list(dict.fromkeys(s.link for s in robot.model.shapes))
     qs = at_arc_length(path, np.linspace(0, arc_length(path)[-1], poses))
     link_poses = robot.kinematics.link_poses(qs, links)

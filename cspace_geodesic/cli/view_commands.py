@@ -1,9 +1,14 @@
 """``cspace-geodesic view DIR``: replay a plan in meshcat (live, or a static HTML file) and draw
 the 2D figure of a field.
 
-The plan is the neural descent from ``--start`` (``--hybrid``: with the OMPL repair) or the
-waypoints of ``--path FILE``; ``--compare-ompl`` adds an OMPL path from the same start. Without
-``--html`` or ``--figure`` a meshcat server runs until Ctrl-C.
+The plan is the neural descent from ``--start`` (``--hybrid``: with the OMPL repair), the
+waypoints of ``--path FILE`` or the trajectory of ``--trajectory FILE`` (written by ``plan
+--trajectory``; replayed at real time, and with ``--compare-ompl`` the OMPL path too, under the
+same limits); ``--compare-ompl`` adds an OMPL path from the same start. ``--figure``: the 2D
+figure for polygon domains and 2-joint robots; for arms, the joint positions and velocities of
+the neural (and OMPL) trajectories against time and their end-effector traces
+(viz/trajectory_figure.py). Without ``--html`` or ``--figure`` a meshcat server runs until
+Ctrl-C.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from cspace_geodesic.core.errors import InputError, as_points
 from cspace_geodesic.field.field import Field
 
 if TYPE_CHECKING:
+    from cspace_geodesic.planning.trajectory import Trajectory
     from cspace_geodesic.robot.arm import Robot
 
 
@@ -35,6 +41,9 @@ def add_view_parser(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--start", help="plan from q1,...,qn (or a configuration name)")
     src.add_argument("--path", type=Path,
                      help="replay this path: path.npz written by 'plan', or an .npy [K, dof]")
+    src.add_argument("--trajectory", type=Path,
+                     help="replay this trajectory at real time: the .json written by 'plan "
+                          "--trajectory' (meshcat's Animations controls: play, time slider)")
     vw.add_argument("--hybrid", action="store_true",
                     help="with --start: repair a failed descent with OMPL (reported)")
     vw.add_argument("--compare-ompl", action="store_true",
@@ -46,7 +55,9 @@ def add_view_parser(sub: argparse._SubParsersAction) -> None:
     vw.add_argument("--html", type=Path, default=None,
                     help="write a self-contained static HTML replay instead of serving it")
     vw.add_argument("--figure", type=Path, default=None,
-                    help="write the 2D figure (polygon domains, 2-joint robots) as a PNG")
+                    help="write a figure as a PNG: the 2D figure (polygon domains, 2-joint "
+                         "robots), or an arm's trajectories (positions, velocities, "
+                         "end-effector traces)")
     vw.add_argument("--port", type=int, default=None,
                     help="live mode: web port (default 7000; the next free one if taken)")
     vw.add_argument("--speed", type=float, default=None,
@@ -73,6 +84,10 @@ class ViewPlan:
     """What is shown, one sentence a line (printed, and the HTML legend)."""
     neural_label: str
     ompl_label: str
+    trajectory: Trajectory | None = None
+    """The trajectory of ``path`` (``--trajectory``, or made for an arm's ``--figure``)."""
+    ompl_trajectory: Trajectory | None = None
+    """The OMPL path's, where it is exact and a trajectory is shown."""
 
 
 def command_view(args: argparse.Namespace) -> int:
@@ -94,12 +109,17 @@ def command_view(args: argparse.Namespace) -> int:
     if not is_robot and (args.figure is None or args.html is not None):
         raise InputError(f"{args.directory}: a field on the 2D domain {field.domain.name!r} has "
                          f"no robot to replay in meshcat; use --figure OUT.png")
-    if args.figure is not None and field.dim != 2:
-        raise InputError(f"--figure: 2D figures need a polygon domain or a robot with 2 joints; "
-                         f"{field.domain.name!r} has {field.dim}")
+    if args.trajectory is not None and not is_robot:
+        raise InputError(f"--trajectory: {args.directory} holds a field on the 2D domain "
+                         f"{field.domain.name!r}; trajectories are replayed on robots")
     if args.hybrid and args.path is not None:
         raise InputError("--hybrid plans from --start; a --path file is replayed as it is")
-    refuse_unused_view_flags(args, is_robot)
+    if args.hybrid and args.trajectory is not None:
+        raise InputError("--hybrid plans from --start; a --trajectory file is replayed as it is")
+    if args.trajectory is not None and args.speed is not None:
+        raise InputError("--speed: a --trajectory replays at real time; drop --speed")
+    refuse_unused_view_flags(args, is_robot, is_robot and args.figure is not None
+                             and field.dim > 2)
     config = None
     if is_robot:
         from cspace_geodesic.viz.replay import ReplayConfig
@@ -113,7 +133,10 @@ def command_view(args: argparse.Namespace) -> int:
     for line in plan.lines:
         print(line)
     if args.figure is not None:
-        write_figure(args, field, plan)
+        if field.dim == 2:
+            write_figure(args, field, plan)
+        else:
+            write_trajectory_figure(args, field, plan)
         print(f"figure -> {args.figure}")
     if not is_robot:
         return 0
@@ -121,10 +144,11 @@ def command_view(args: argparse.Namespace) -> int:
     if args.html is not None:
         from cspace_geodesic.viz.replay import write_replay_html
 
-        replay = write_replay_html(args.html, robot, plan.path, plan.ompl_path, field.goal,
+        path, ompl = _replayed(args, plan)
+        replay = write_replay_html(args.html, robot, path, ompl, field.goal,
                                    config, legend=_legend(plan, robot.name), ee_link=args.ee_link)
         size = args.html.stat().st_size / 2**20
-        print(f"replay: {replay.seconds:.1f} s at {args.speed:g} rad/s, end-effector "
+        print(f"replay: {replay.seconds:.1f} s {_pace(args, plan)}, end-effector "
               f"{replay.end_effector!r} -> {args.html} ({size:.1f} MB, opens offline)")
         return 0
     if args.figure is not None:
@@ -137,8 +161,10 @@ VIEW_DEFAULTS = {"ompl_planner": "RRTConnect", "ompl_budget": 5.0, "port": 7000,
 """What the flags left out (None) mean; a flag given where it does nothing is refused."""
 
 
-def refuse_unused_view_flags(args: argparse.Namespace, is_robot: bool) -> None:
-    """An InputError for a flag that this view would ignore; then fill in the defaults."""
+def refuse_unused_view_flags(args: argparse.Namespace, is_robot: bool,
+                             arm_figure: bool = False) -> None:
+    """An InputError for a flag that this view would ignore (``arm_figure``: the figure is an
+    arm's trajectory figure, which draws an end-effector trace); then fill in the defaults."""
     replay = is_robot and (args.html is not None or args.figure is None)
     live = replay and args.html is None
     if not args.compare_ompl:
@@ -152,7 +178,7 @@ def refuse_unused_view_flags(args: argparse.Namespace, is_robot: bool) -> None:
                          "--figure) uses a port; drop --port")
     if not replay:
         for flag, value in (("--speed", args.speed), ("--geometry", args.geometry),
-                            ("--ee-link", args.ee_link)):
+                            *((("--ee-link", args.ee_link),) if not arm_figure else ())):
             if value is not None:
                 raise InputError(f"{flag}: only a meshcat replay of a robot (--html, or live) "
                                  f"uses it; a --figure alone has none, drop {flag}")
@@ -172,7 +198,12 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
     robot = _robot_of(field)
     unit = " rad" if robot is not None else ""  # a polygon's lengths are in its own units
     lines: list[str] = []
-    if args.path is not None:
+    trajectory = None
+    if args.trajectory is not None:
+        path, trajectory, label = _trajectory_file(args.trajectory, robot)
+        lines.append(f"{field.domain.name}: {label}: {trajectory.duration:.2f} s, "
+                     f"{len(path)} samples")
+    elif args.path is not None:
         from cspace_geodesic.viz.joint_path import arc_length, check_path, read_path_file
 
         raw = read_path_file(args.path)
@@ -204,7 +235,7 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
             lines.append(f"{field.domain.name}: neural descent from {where} failed "
                          f"({result.failure.value}) after {result.length:.3f}{unit}: showing the "
                          f"certified prefix ({len(path)} waypoints); the goal is the green ghost")
-    ompl_path, ompl_label = None, "OMPL path"
+    ompl_path, ompl_label, ompl_exact = None, "OMPL path", False
     if args.compare_ompl:
         cfg = OmplConfig(planner=args.ompl_planner, budget=args.ompl_budget, simplify=0.5,
                          seed=args.seed)
@@ -212,6 +243,7 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
         what = f"OMPL {cfg.planner} ({cfg.budget:g} s budget)"
         if res.exact:
             ompl_path, ompl_label = res.path, f"OMPL {cfg.planner} ({res.length:.2f})"
+            ompl_exact = True
             lines.append(f"{what}: exact path, {res.length:.3f}{unit}, {len(res.path)} "
                          f"waypoints, {res.seconds:.2f} s")
         elif res.approximate:
@@ -219,7 +251,63 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
             lines.append(f"{what}: only an approximate path that stops short of the goal")
         else:
             lines.append(f"{what}: no path found")
-    return ViewPlan(path, ompl_path, tuple(lines), label, ompl_label)
+    ompl_trajectory = None
+    wants = trajectory is not None or (args.figure is not None and robot is not None
+                                       and field.dim > 2)
+    if wants:
+        from cspace_geodesic.planning.trajectory import robot_limits, time_parameterise
+
+        limits = robot_limits(robot)
+        if trajectory is None:
+            trajectory = time_parameterise(field.domain, path, limits)
+            lines.append(f"neural trajectory ({trajectory.method}): {trajectory.duration:.2f} s")
+        if ompl_exact:
+            ompl_trajectory = time_parameterise(field.domain, ompl_path, limits)
+            lines.append(f"OMPL trajectory ({ompl_trajectory.method}): "
+                         f"{ompl_trajectory.duration:.2f} s, the same limits")
+    return ViewPlan(path, ompl_path, tuple(lines), label, ompl_label, trajectory,
+                    ompl_trajectory)
+
+
+def _trajectory_file(file: Path, robot: Robot | None) -> tuple[np.ndarray, Trajectory, str]:
+    """A --trajectory file's positions (checked against the robot), trajectory and label."""
+    from cspace_geodesic.planning.trajectory import read_trajectory
+    from cspace_geodesic.viz.joint_path import check_path
+
+    trajectory = read_trajectory(file)
+    if robot is None or trajectory.joint_names != tuple(robot.config.joints):
+        raise InputError(f"{file}: joint_names {list(trajectory.joint_names)} are not this "
+                         f"robot's joints {list(robot.config.joints) if robot else []}")
+    path = check_path(trajectory.positions, robot, str(file))
+    return path, trajectory, f"trajectory from {file.name}"
+
+
+def _replayed(args: argparse.Namespace, plan: ViewPlan):
+    """What the replay moves: with --trajectory, the trajectories at real time (the file's,
+    and OMPL's under the same limits); else the paths at the replay speed."""
+    if args.trajectory is None:
+        return plan.path, plan.ompl_path
+    ompl = plan.ompl_path
+    if plan.ompl_trajectory is not None:
+        ompl = (plan.ompl_trajectory.time_from_start, plan.ompl_trajectory.positions)
+    elif ompl is not None:  # approximate: not parameterised; shown still at its end
+        ompl = None
+    return (plan.trajectory.time_from_start, plan.trajectory.positions), ompl
+
+
+def _pace(args: argparse.Namespace, plan: ViewPlan) -> str:
+    return "at real time" if args.trajectory is not None else f"at {args.speed:g} rad/s"
+
+
+def write_trajectory_figure(args: argparse.Namespace, field: Field, plan: ViewPlan) -> None:
+    """An arm's figure: the neural (and OMPL) trajectories against time, end-effector traces."""
+    from cspace_geodesic.viz.trajectory_figure import save_trajectory_figure
+
+    shown = [(plan.neural_label, plan.trajectory)]
+    if plan.ompl_trajectory is not None:
+        shown.append((plan.ompl_label, plan.ompl_trajectory))
+    save_trajectory_figure(args.figure, display_robot(field), shown, args.ee_link,
+                           title=f"{field.domain.name}: {plan.neural_label}")
 
 
 def _robot_of(field: Field) -> Robot | None:
@@ -319,9 +407,9 @@ def serve_live(args: argparse.Namespace, robot, field: Field, plan: ViewPlan, co
     with server:
         if server.moved_from is not None:
             print(f"port {server.moved_from} is in use; serving on port {server.port} instead")
-        replay = add_replay(server.vis, robot, plan.path, plan.ompl_path, field.goal, config,
-                            args.ee_link)
-        print(f"replay: {replay.seconds:.1f} s at {args.speed:g} rad/s, end-effector "
+        path, ompl = _replayed(args, plan)
+        replay = add_replay(server.vis, robot, path, ompl, field.goal, config, args.ee_link)
+        print(f"replay: {replay.seconds:.1f} s {_pace(args, plan)}, end-effector "
               f"{replay.end_effector!r}; the legend lines above describe it")
         try:  # from the message on, Ctrl-C stops cleanly (it may come before the loop runs)
             print(f"meshcat is serving the replay at {server.web_url}  (Ctrl-C to stop)",

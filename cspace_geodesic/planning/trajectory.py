@@ -135,6 +135,43 @@ class Trajectory:
         write_atomic(path, writer)
 
 
+def read_trajectory(path: str | Path) -> Trajectory:
+    """A trajectory written by ``Trajectory.write`` as JSON (``plan --trajectory``); an
+    InputError names the file and the field that is wrong."""
+    import json
+
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable trajectory JSON ({exc})") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("points"), list) \
+            or not raw["points"]:
+        raise InputError(f"{path}: expected an object with 'joint_names' and a non-empty "
+                         f"'points' list (written by 'plan --trajectory')")
+    names = raw.get("joint_names")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise InputError(f"{path}: field 'joint_names' must be a list of joint names")
+    columns = {}
+    for key in ("time_from_start", "positions", "velocities", "accelerations"):
+        try:
+            values = np.array([p[key] for p in raw["points"]], dtype=np.float64)
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"{path}: every point needs a numeric {key!r}") from None
+        want = (len(raw["points"]),) if key == "time_from_start" else (len(raw["points"]),
+                                                                         len(names))
+        if values.shape != want or not np.all(np.isfinite(values)):
+            raise InputError(f"{path}: {key!r} must be finite, shape {list(want)}; got "
+                             f"{list(values.shape)}")
+        columns[key] = values
+    t = columns["time_from_start"]
+    if t[0] != 0 or np.any(np.diff(t) <= 0):
+        raise InputError(f"{path}: 'time_from_start' must start at 0 and increase")
+    return Trajectory(tuple(names), t, columns["positions"], columns["velocities"],
+                      columns["accelerations"], str(raw.get("method", "")),
+                      float(raw.get("seconds_to_parameterise", 0.0)))
+
+
 def _times(duration: float, rate: float) -> np.ndarray:
     n = max(1, int(np.ceil(duration * rate - 1e-9)))
     return np.linspace(0.0, duration, n + 1)

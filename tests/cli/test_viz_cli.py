@@ -98,8 +98,9 @@ def test_path_file_for_another_robot_is_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--start", "ready", "--figure", "f.png"], "2D figures need a polygon domain or a robot "
-                                                "with 2 joints; 'panda' has 7"),
+    (["--trajectory", "t.json", "--html", "x.html"], "t.json: not a readable trajectory JSON"),
+    (["--trajectory", "t.json", "--speed", "2", "--html", "x.html"],
+     "--speed: a --trajectory replays at real time"),
     (["--start", "ready", "--port", "0"], "--port: expected a port in 1..65535, got 0"),
     (["--start", "ready", "--speed", "-1", "--html", "x.html"], "replay speed must be > 0"),
     (["--start", "ready", "--geometry", "wire", "--html", "x.html"], "geometry 'wire'"),
@@ -112,7 +113,8 @@ def test_path_file_for_another_robot_is_refused(tmp_path, capsys):
 def test_robot_bad_input_writes_nothing(tmp_path, capsys, extra, message):
     np.savez(tmp_path / "p.npz", path=np.zeros((2, 7)))
     before = {p.name for p in tmp_path.iterdir()}
-    extra = [str(tmp_path / e) if e.endswith((".png", ".html", ".npz")) else e for e in extra]
+    extra = [str(tmp_path / e) if e.endswith((".png", ".html", ".npz", ".json")) else e
+             for e in extra]
     fails(["view", str(panda_dir()), *extra], capsys, message)
     assert {p.name for p in tmp_path.iterdir()} == before
 
@@ -185,3 +187,36 @@ def test_figure_only_flags_that_would_do_nothing_are_refused(tmp_path, capsys, e
         fails(["view", str(directory), "--start", start, "--figure", str(png), *extra], capsys,
               message)
         assert not png.exists()
+
+
+def test_a_trajectory_replays_at_real_time_and_an_arm_gets_its_figure(tmp_path, capsys):
+    """``plan --trajectory`` then ``view --trajectory``: the replay lasts the trajectory's
+    duration (plus the hold at the end), with OMPL's trajectory under the same limits; the
+    file is refused on another robot. ``view --figure`` on the 7-joint Panda draws positions,
+    velocities and end-effector traces of the neural and the OMPL trajectory."""
+    import json
+
+    traj = tmp_path / "t.json"
+    assert main(["plan", str(planar2_dir()), "--start", "2.3,-0.5", "--trajectory",
+                 str(traj), "--out", str(tmp_path / "p.npz")]) == 0
+    duration = json.loads(traj.read_text())["duration"]
+    capsys.readouterr()
+    html = tmp_path / "r.html"
+    assert main(["view", str(planar2_dir()), "--trajectory", str(traj), "--compare-ompl",
+                 "--html", str(html)]) == 0
+    out = capsys.readouterr().out
+    assert "trajectory from t.json" in out and "at real time" in out, out
+    assert "OMPL trajectory (" in out, out
+    seconds = float(out.split("replay: ")[1].split(" s ")[0])
+    ompl = float(out.split("OMPL trajectory (")[1].split("): ")[1].split(" s")[0])
+    # hold 1 s; printed to 0.1 s, frames at 1/30 s
+    assert seconds == pytest.approx(max(duration, ompl) + 1.0, abs=0.09)
+    fails(["view", str(panda_dir()), "--trajectory", str(traj), "--html",
+           str(tmp_path / "x.html")], capsys, "are not this robot's joints")
+    png = tmp_path / "arm.png"
+    assert main(["view", str(panda_dir()), "--start", "ready", "--compare-ompl", "--figure",
+                 str(png), "--ee-link", "panda_hand"]) == 0
+    out = capsys.readouterr().out
+    assert "neural trajectory (" in out and "OMPL trajectory (" in out, out
+    with Image.open(png) as im:
+        assert im.width > 2.5 * im.height  # positions, velocities, traces
