@@ -410,7 +410,9 @@ def planner_counts(qs: list[dict]) -> dict[str, dict]:
         best = [q[method]["duration"] / b for q in rs
                 if q[method].get("duration") is not None
                 and (b := best_ompl_duration(q)) is not None]
+        marked = [q[method]["approximate"] for q in rs if "approximate" in q[method]]
         out[method] = {"queries": len(rs), "found": int(sum(found)), "certified": int(sum(ok)),
+                       "approximate": int(sum(marked)) if marked else None,
                        "refused": int(sum(f and not c for f, c in zip(found, ok, strict=True))),
                        "median_seconds": _median(seconds),
                        "p90_seconds": float(np.percentile(seconds, 90)) if seconds else None,
@@ -551,14 +553,20 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
             f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
             f"{_num(s['max_minutes'], 1)} |")
-    lines += ["", "Per planner, all queries (request and random starts): found = the planner "
-              "calls it a solution (OMPL: exact; mplib: \"Success\"), certified = found and "
-              "accepted by the proof, refused = found, not accepted; seconds per query over all "
-              "its queries (raw descent: its batch's time per query).", "",
-              "| planner | queries | found | certified | refused | certified share | median s "
-              "| p90 s |", "|---" * 8 + "|"]
+    lines += ["", "Per planner, all queries (request and random starts), in OMPL's words where "
+              "it has them: solved = the planner reports a solution (OMPL: an exact one; mplib: "
+              "\"Success\"), approximate solution = OMPL returned a path that stops short of "
+              "the goal (a failure), certified = solved and accepted by the proof, refused = "
+              "solved, not accepted; seconds per query over all its queries (raw descent: its "
+              "batch's time per query). The same runs as an OMPL benchmark log per problem "
+              "(ompl/PROBLEM.log) and the database ompl_benchmark_statistics made of them "
+              "(ompl/benchmark.db), for Planner Arena.", "",
+              "| planner | queries | solved | approximate solution | certified | refused | "
+              "certified share | median s | p90 s |", "|---" * 9 + "|"]
     for method, c in summary[-1]["planners"].items():
+        approx = c.get("approximate")
         lines.append(f"| {PLANNER_NAMES[method]} | {c['queries']} | {c['found']} | "
+                     f"{'–' if approx is None else approx} | "
                      f"{c['certified']} | {c['refused']} | {_pct(c['certified'] / c['queries'])} | "
                      f"{_num(c['median_seconds'], 3)} | {_num(c['p90_seconds'], 3)} |")
     timed = {m: c for m, c in summary[-1]["planners"].items() if c.get("trajectories")}

@@ -116,7 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     cmp = compare(run.field, CompareConfig(queries=args.queries, seed=args.seed,
                                            ompl_budget=args.ompl_budget),
                   reference=reference, workers=args.workers)
-    cmp.save(out, command)
+    data_time = run.seconds.get("bank", 0.0) + run.seconds.get("data", 0.0)
+    cmp.save(out, command, {"training_time": sum(run.seconds.values()), "data_time": data_time})
     write_json(out / "train.json", stamped({
         "robot": name, "command": command, "seconds_total": time.perf_counter() - t0,
         "seconds": run.seconds, "train_result": run.result.to_json(), "data": run.data.summary(),

@@ -2,8 +2,9 @@
 translucent ghost moving at the same time, the goal as a static ghost, end-effector traces.
 
 Both paths move at the same joint-space speed (rad/s, Euclidean), so the shorter one arrives
-first and waits (trajectories, ``(times, positions)``, move at real time instead); every animation track ends at the same frame, so meshcat's loop keeps them in
-step. ``write_replay_html`` writes meshcat's self-contained static HTML (``static_html``), which
+first and waits (trajectories, ``(times, positions)``, move at real time instead); every
+animation track ends at the same frame, so meshcat's loop keeps them in step.
+``write_replay_html`` writes meshcat's self-contained static HTML (``static_html``), which
 opens offline and plays; play, pause, reset, a time scrubber and the time scale are under
 "Open Controls" → Animations.
 """

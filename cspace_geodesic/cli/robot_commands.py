@@ -341,10 +341,24 @@ def command_compare(args: argparse.Namespace) -> int:
         if path is not None:
             words += [flag, str(path)]
     command = shlex.join(words)  # every flag that decides the result or where it goes
-    js, md = result.save(args.out or args.directory, command)
+    js, md = result.save(args.out or args.directory, command, _training_seconds(args.directory))
     print(result.markdown())
-    print(f"-> {js}, {md}")
+    print(f"-> {js}, {md}; OMPL benchmark log and database (Planner Arena): "
+          f"{js.with_name('compare.log')}, {js.with_name('compare.db')}")
     return 0
+
+
+def _training_seconds(directory: Path) -> dict[str, float]:
+    """The field's data and training time (s) from its train.json, for the benchmark log's
+    experiment properties (none when the folder has no such record)."""
+    import json
+
+    try:
+        seconds = json.loads((directory / "train.json").read_text())["seconds"]
+        return {"training_time": float(sum(seconds.values())),
+                "data_time": float(seconds.get("bank", 0.0) + seconds.get("data", 0.0))}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
 
 
 def command_sample(args: argparse.Namespace) -> None:

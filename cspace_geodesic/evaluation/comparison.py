@@ -30,6 +30,12 @@ from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.certification import first_invalid_segment
+from cspace_geodesic.evaluation.benchmark_log import (
+    Experiment,
+    PlannerRuns,
+    make_database,
+    write_log,
+)
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
@@ -145,14 +151,42 @@ class Comparison:
             lines += ["", f"Re-run: `{command}`"]
         return "\n".join(lines) + "\n"
 
-    def save(self, directory: str | Path, command: str | None = None) -> tuple[Path, Path]:
-        """Write ``compare.json`` (with its provenance, core/provenance.py) and ``compare.md``
-        (atomically) into ``directory``."""
+    def benchmark_experiment(self, command: str | None = None,
+                             properties: dict | None = None) -> Experiment:
+        """The comparison as an OMPL benchmark experiment (evaluation/benchmark_log.py): one
+        planner block per method, one run per query; ``solved``: the planner returned what it
+        calls a solution (OMPL: an exact path, then ``certified`` or refused by the proof);
+        clearance and trajectory duration are not measured here (nan)."""
+        names = {"neural": "neural_raw", "neural+repair": "neural_hybrid",
+                 "RRTConnect": "geometric_RRTConnect",
+                 "optimal": f"geometric_{self.config.optimal_planner}",
+                 "mplib": "mplib_RRTConnect"}
+        planners = [PlannerRuns(names[m], [
+            {"time": r["seconds"], "solved": bool(r["success"] or r.get("uncertified")),
+             "certified": bool(r["success"]),
+             "solution length": r["length"] if r["success"] else None} for r in recs])
+            for m, recs in self.records.items()]
+        return Experiment(
+            name=f"{self.robot}-compare-seed{self.config.seed}", planners=planners,
+            time_limit=self.config.ompl_budget, seed=self.config.seed,
+            total_seconds=float(sum(r["seconds"] for recs in self.records.values()
+                                    for r in recs)),
+            properties={k: (v, "REAL") for k, v in (properties or {}).items()},
+            setup=command or "")
+
+    def save(self, directory: str | Path, command: str | None = None,
+             properties: dict | None = None) -> tuple[Path, Path]:
+        """Write ``compare.json`` (with its provenance, core/provenance.py), ``compare.md``,
+        and the OMPL benchmark log ``compare.log`` with its database ``compare.db``
+        (``ompl_benchmark_statistics``; ``properties``: experiment properties, e.g. the
+        field's training time in s) into ``directory``, each atomically."""
         directory = Path(directory)
         js, md = directory / "compare.json", directory / "compare.md"
         write_json(js, stamped({**self.to_json(), "command": command}, self.config))
         text = self.markdown(command)
         write_atomic(md, lambda tmp: tmp.write_text(text))
+        log = write_log(directory / "compare.log", self.benchmark_experiment(command, properties))
+        make_database(directory / "compare.db", [log])
         return js, md
 
 

@@ -87,6 +87,18 @@ def test_compare_writes_table(trained, tmp_path, capsys):
     assert "--queries 2" in result["command"]
     md = (tmp_path / "compare.md").read_text()
     assert "OMPL RRTstar (0.2 s)" in md and "len / FMM" in md
+    # the OMPL benchmark database holds the same successes as the table's rows
+    import sqlite3
+
+    with sqlite3.connect(tmp_path / "compare.db") as c:
+        got = dict(c.execute("SELECT p.name, AVG(r.certified) FROM runs r JOIN plannerConfigs p "
+                             "ON r.plannerid = p.id GROUP BY p.name").fetchall())
+        training = c.execute("SELECT training_time FROM experiments").fetchone()[0]
+    names = {"neural": "neural_raw", "neural+repair": "neural_hybrid",
+             "RRTConnect": "geometric_RRTConnect", "optimal": "geometric_RRTstar"}
+    assert got == {names[r["method"]]: pytest.approx(r["success_rate"]) for r in result["rows"]}
+    summary = json.loads((trained / "train.json").read_text())
+    assert training == pytest.approx(sum(summary["seconds"].values()))
 
 
 @pytest.mark.parametrize("start, message", [
