@@ -49,7 +49,8 @@ from cspace_geodesic.core.provenance import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = "experiments/results"
-READMES = ("README.md", "experiments/README.md")
+READMES = ("README.md", "docs/results.md", "experiments/README.md")
+"""The files whose result citations and headline tables are judged."""
 PRODUCERS: list[tuple[str, str]] = [
     ("trials/*.json", "cspace_geodesic/evaluation/ablation.py"),
     ("quantity_*", "experiments/ablation_quantity.py"),

@@ -1,5 +1,5 @@
-"""Re-run the README's headline tables (robots against OMPL, raw success, MotionBenchMaker) at
-the checked-out code, on two cores, resuming where an earlier call stopped.
+"""Re-run the headline tables (README.md, docs/results.md: robots against OMPL, raw success,
+MotionBenchMaker) at the checked-out code, on two cores, resuming where an earlier call stopped.
 
 Run: .venv/bin/python experiments/rerun_headline.py [--workers 2] [--only NAME ...] [--list]
 

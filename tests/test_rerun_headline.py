@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_every_headline_result_has_a_job_that_writes_it() -> None:
     """Shown to fail by dropping a job (e.g. raw-ur5-seed0) from JOBS."""
-    marked = check_results.headline_results((ROOT / "README.md").read_text())
+    marked = {m for name in check_results.READMES if (ROOT / name).is_file()
+              for m in check_results.headline_results((ROOT / name).read_text())}
     assert len(marked) >= 8  # 3 comparisons, 4 raw-success rows, the MBM summary
     globs = [g for job in rerun_headline.JOBS for g in job.results] + list(
         rerun_headline.MBM_SUMMARY)
@@ -29,7 +30,8 @@ def test_every_headline_result_has_a_job_that_writes_it() -> None:
 def test_each_job_runs_a_command_the_readme_or_docs_write() -> None:
     """The robots-against-OMPL jobs are the README's commands word for word (bar the
     OMPL parallelism); every job's script exists."""
-    readme = (ROOT / "README.md").read_text()
+    readme = "\n".join((ROOT / name).read_text() for name in check_results.READMES
+                       if (ROOT / name).is_file())
     for job in rerun_headline.JOBS:
         assert (ROOT / job.command[0]).is_file(), job.name
         if job.name.startswith("compare-"):
