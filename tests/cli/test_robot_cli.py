@@ -362,3 +362,30 @@ def test_plan_writes_a_certified_trajectory(trained, tmp_path, capsys):
                str(tmp_path / "t.txt")], capsys, "expected a file ending in .json")
     run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--trajectory", str(out),
                "--rate", "0"], capsys, "rate must be a number of samples per second > 0")
+
+
+def test_plan_writes_a_trajectory_on_the_panda(tmp_path, capsys):
+    """``plan --hybrid --trajectory`` on the 7-joint Panda (an untrained field: its descent
+    fails and the repair plans): the trajectory ends at the goal, keeps Franka's limits from
+    panda.toml (finite differences, +1 %) and passes the proof."""
+    from viz_fixtures import panda_dir
+
+    from cspace_geodesic.domains.certification import first_invalid_segment
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+
+    out = tmp_path / "t.json"
+    rc = main(["plan", str(panda_dir()), "--start", "ready", "--hybrid", "--trajectory",
+               str(out), "--out", str(tmp_path / "p.npz")])
+    text = capsys.readouterr().out
+    assert rc == 0 and "trajectory (" in text, text
+    traj = json.loads(out.read_text())
+    t = np.array([p["time_from_start"] for p in traj["points"]])
+    q = np.array([p["positions"] for p in traj["points"]])
+    qd = np.array([p["velocities"] for p in traj["points"]])
+    domain = CSpaceDomain.from_toml(ROBOTS_DIR / "panda.toml")
+    np.testing.assert_allclose(q[-1], domain.robot.goal, atol=1e-9)
+    vmax = [domain.robot.model.joint_velocity(j) for j in domain.robot.config.joints]
+    amax = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
+    assert np.all(np.abs(np.diff(q, axis=0) / np.diff(t)[:, None]) <= 1.01 * np.array(vmax))
+    assert np.all(np.abs(np.diff(qd, axis=0) / np.diff(t)[:, None]) <= 1.01 * np.array(amax))
+    assert first_invalid_segment(domain, q, 4, prove=True) is None
