@@ -60,8 +60,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                     help="also write the plan time-parameterised (TOPP-RA, certified; the "
                          "robot TOML's velocity and acceleration limits): ROS JointTrajectory "
                          "fields as OUT.json and the same samples as OUT.csv")
-    pl.add_argument("--rate", type=float, default=100.0,
-                    help="trajectory samples per second (default 100)")
+    pl.add_argument("--rate", type=float, default=None,
+                    help="with --trajectory: samples per second (default 100)")
     add_learn_arguments(pl)
 
 
@@ -268,14 +268,21 @@ def command_plan(args: argparse.Namespace) -> int:
     if args.trajectory is not None and args.trajectory.suffix != ".json":
         raise InputError(f"--trajectory {args.trajectory}: expected a file ending in .json (the "
                          f"CSV is written beside it)")
+    if args.rate is not None and args.trajectory is None:
+        raise InputError("--rate: only --trajectory samples in time; add --trajectory OUT.json "
+                         "or drop --rate")
+    rate = 100.0 if args.rate is None else args.rate
+    if not (np.isfinite(rate) and rate > 0):
+        raise InputError(f"--rate: trajectory rate must be a number of samples per second > 0, "
+                         f"got {rate!r}")
     run = load_run_folder(args.directory, args.robot) if args.learn else None
     field = run.field if run is not None else load_robot_field(args.directory, args.robot)
     robot = field.domain.robot
     limits = None
     if args.trajectory is not None:  # refuse missing limits before planning
-        from cspace_geodesic.planning.trajectory import robot_limits
+        from cspace_geodesic.planning.trajectory import domain_limits
 
-        limits = robot_limits(robot)
+        limits = domain_limits(field.domain)
     start = parse_configuration(args.start, robot, "--start")
     goal = parse_configuration(args.goal, robot, "--goal") if args.goal else None
     planner = NeuralPlanner(field)
@@ -304,11 +311,11 @@ def command_plan(args: argparse.Namespace) -> int:
         if not result.success:
             print("no trajectory: the plan failed")
         else:
-            traj = result.trajectory(field.domain, limits, args.rate)
+            traj = result.trajectory(field.domain, limits, rate)
             traj.write(args.trajectory)
             traj.write(args.trajectory.with_suffix(".csv"))
             print(f"trajectory ({traj.method}): {traj.duration:.3f} s, "
-                  f"{len(traj.time_from_start)} samples at {args.rate:g} Hz, parameterised in "
+                  f"{len(traj.time_from_start)} samples at {rate:g} Hz, parameterised in "
                   f"{traj.seconds:.3f} s -> {args.trajectory} and "
                   f"{args.trajectory.with_suffix('.csv')}")
     if run is not None:

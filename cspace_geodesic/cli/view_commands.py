@@ -119,7 +119,7 @@ def command_view(args: argparse.Namespace) -> int:
     if args.trajectory is not None and args.speed is not None:
         raise InputError("--speed: a --trajectory replays at real time; drop --speed")
     refuse_unused_view_flags(args, is_robot, is_robot and args.figure is not None
-                             and field.dim > 2)
+                             and field.dim != 2)
     config = None
     if is_robot:
         from cspace_geodesic.viz.replay import ReplayConfig
@@ -252,12 +252,14 @@ def make_plan(field: Field, args: argparse.Namespace) -> ViewPlan:
         else:
             lines.append(f"{what}: no path found")
     ompl_trajectory = None
-    wants = trajectory is not None or (args.figure is not None and robot is not None
-                                       and field.dim > 2)
-    if wants:
-        from cspace_geodesic.planning.trajectory import robot_limits, time_parameterise
+    arm_figure = args.figure is not None and robot is not None and field.dim != 2
+    if trajectory is not None and ompl_path is not None and not ompl_exact:
+        lines.append("the approximate OMPL path is not replayed beside a trajectory")
+        ompl_path = None
+    if (trajectory is None and arm_figure) or (trajectory is not None and ompl_exact):
+        from cspace_geodesic.planning.trajectory import domain_limits, time_parameterise
 
-        limits = robot_limits(robot)
+        limits = domain_limits(field.domain)
         if trajectory is None:
             trajectory = time_parameterise(field.domain, path, limits)
             lines.append(f"neural trajectory ({trajectory.method}): {trajectory.duration:.2f} s")
@@ -287,11 +289,8 @@ def _replayed(args: argparse.Namespace, plan: ViewPlan):
     and OMPL's under the same limits); else the paths at the replay speed."""
     if args.trajectory is None:
         return plan.path, plan.ompl_path
-    ompl = plan.ompl_path
-    if plan.ompl_trajectory is not None:
-        ompl = (plan.ompl_trajectory.time_from_start, plan.ompl_trajectory.positions)
-    elif ompl is not None:  # approximate: not parameterised; shown still at its end
-        ompl = None
+    ompl = None if plan.ompl_trajectory is None else (plan.ompl_trajectory.time_from_start,
+                                                      plan.ompl_trajectory.positions)
     return (plan.trajectory.time_from_start, plan.trajectory.positions), ompl
 
 

@@ -8,7 +8,8 @@ where OMPL has one: ``time REAL`` (s), ``solved BOOLEAN`` (the planner returned 
 solution), ``approximate solution BOOLEAN``, ``solution length REAL`` (rad), ``solution
 clearance REAL`` (m); and this project's: ``certified BOOLEAN`` (the path passed the segment
 proof, domains/certification.py) and ``trajectory duration REAL`` (s, planning/trajectory.py).
-A value that does not apply or was not measured is written ``nan`` (NULL in the database).
+A run value that does not apply or was not measured is written ``nan`` (NULL in the
+database); an experiment property without a value is left out.
 
 ``write_log(path, experiment)`` writes one; ``make_database(db, logs)`` runs the venv's
 ``ompl_benchmark_statistics`` on them.
@@ -75,17 +76,34 @@ def _value(v: Value) -> str:
 
 
 def _name(text: str, what: str) -> str:
-    if not text or any(c in text for c in "\n;|") or text != text.strip():
-        raise InputError(f"benchmark log: {what} {text!r} must be one line without ';' or '|'")
+    """A name OMPL's parser reads back whole: one token, no ';', '|' or '='."""
+    if not text or len(text.split()) != 1 or text != text.strip() or any(c in text
+                                                                         for c in ";|="):
+        raise InputError(f"benchmark log: {what} {text!r} must be one word without ';', '|' "
+                         f"or '='")
     return text
+
+
+def log_name(text: str) -> str:
+    """``text`` as a benchmark-log name: whitespace, ';', '|' and '=' become '_'."""
+    out = "_".join(text.split())
+    for c in ";|=":
+        out = out.replace(c, "_")
+    return out or "_"
 
 
 def log_text(exp: Experiment) -> str:
     """The experiment as an OMPL benchmark log."""
     lines = [exp.version, f"Experiment {_name(exp.name, 'experiment name')}",
              f"{len(exp.properties)} experiment properties"]
-    for key, (value, kind) in exp.properties.items():
-        lines.append(f"{_name(key, 'property').replace(' ', '_')} {kind} = {_value(value)}")
+    known = {k: v for k, v in exp.properties.items() if v[0] is not None}  # unknown: left out
+    lines[-1] = f"{len(known)} experiment properties"
+    for key, (value, kind) in known.items():
+        text = _value(value)
+        if "\n" in text or " = " in text:
+            raise InputError(f"benchmark log: experiment property {key!r} = {text!r} must be one "
+                             f"line without ' = '")
+        lines.append(f"{_name(key, 'property')} {kind} = {text}")
     lines += [f"Running on {exp.host or 'unknown'}", f"Starting at {exp.date or 'unknown'}",
               "<<<|", *exp.setup.splitlines(), "|>>>", f"{exp.seed} is the random seed",
               f"{exp.time_limit} seconds per run", "0 MB per run"]

@@ -33,6 +33,7 @@ from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.evaluation.benchmark_log import (
     Experiment,
     PlannerRuns,
+    log_name,
     make_database,
     write_log,
 )
@@ -167,7 +168,7 @@ class Comparison:
              "solution length": r["length"] if r["success"] else None} for r in recs])
             for m, recs in self.records.items()]
         return Experiment(
-            name=f"{self.robot}-compare-seed{self.config.seed}", planners=planners,
+            name=log_name(f"{self.robot}-compare-seed{self.config.seed}"), planners=planners,
             time_limit=self.config.ompl_budget, seed=self.config.seed,
             total_seconds=float(sum(r["seconds"] for recs in self.records.values()
                                     for r in recs)),

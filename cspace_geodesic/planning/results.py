@@ -124,16 +124,15 @@ class PlanResult:
     def trajectory(self, domain: Domain, limits: TrajectoryLimits | None = None,
                    rate: float = 100.0) -> Trajectory:
         """The path time-parameterised under ``limits`` (default: the robot's,
-        ``robot_limits``), sampled at ``rate`` Hz and certified like the path
+        ``domain_limits``), sampled at ``rate`` Hz and certified like the path
         (planning/trajectory.py). A failed plan's path (start to where it stopped) too."""
-        from cspace_geodesic.planning.trajectory import robot_limits, time_parameterise
+        from cspace_geodesic.planning.trajectory import domain_limits, time_parameterise
 
         if limits is None:
-            robot = getattr(domain, "robot", None)
-            if robot is None:
+            if getattr(domain, "robot", None) is None:
                 raise InputError("a trajectory on a domain without a robot needs its limits "
                                  "(TrajectoryLimits)")
-            limits = robot_limits(robot)
+            limits = domain_limits(domain)
         return time_parameterise(domain, self.path, limits, rate)
 
     def to_json(self) -> dict:

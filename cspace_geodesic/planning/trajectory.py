@@ -79,6 +79,29 @@ def robot_limits(robot: Any) -> TrajectoryLimits:
     return TrajectoryLimits(tuple(config.joints), tuple(velocity), tuple(config.acceleration))
 
 
+def domain_limits(domain: Any) -> TrajectoryLimits:
+    """A robot domain's trajectory limits (``robot_limits``). A field saved before robot TOMLs
+    had ``[limits] acceleration`` carries none in its checkpoint: then the limits of the TOML
+    it was built from (``domain.config_path``), where that file still describes the same free
+    space (its domain hash); else the InputError says to pass ``--robot ROBOT.toml``."""
+    try:
+        return robot_limits(domain.robot)
+    except InputError as missing:
+        source = getattr(domain, "config_path", None)
+        if source and Path(source).is_file():
+            from cspace_geodesic.domains.cspace import CSpaceDomain
+            from cspace_geodesic.domains.hashing import domain_hash
+
+            try:
+                fresh = CSpaceDomain.from_toml(source)
+            except InputError:
+                fresh = None
+            if fresh is not None and domain_hash(fresh) == domain_hash(domain):
+                return robot_limits(fresh.robot)
+        raise InputError(f"{missing} (or build the robot from a TOML that has them: "
+                         f"--robot ROBOT.toml)") from None
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """A trajectory sampled in time: the fields of ROS ``trajectory_msgs/JointTrajectory``."""
@@ -167,9 +190,11 @@ def read_trajectory(path: str | Path) -> Trajectory:
     t = columns["time_from_start"]
     if t[0] != 0 or np.any(np.diff(t) <= 0):
         raise InputError(f"{path}: 'time_from_start' must start at 0 and increase")
+    seconds = raw.get("seconds_to_parameterise", 0.0)
+    if not isinstance(seconds, (int, float)) or isinstance(seconds, bool):
+        raise InputError(f"{path}: 'seconds_to_parameterise' must be a number, got {seconds!r}")
     return Trajectory(tuple(names), t, columns["positions"], columns["velocities"],
-                      columns["accelerations"], str(raw.get("method", "")),
-                      float(raw.get("seconds_to_parameterise", 0.0)))
+                      columns["accelerations"], str(raw.get("method", "")), float(seconds))
 
 
 def _times(duration: float, rate: float) -> np.ndarray:

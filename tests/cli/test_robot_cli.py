@@ -362,6 +362,16 @@ def test_plan_writes_a_certified_trajectory(trained, tmp_path, capsys):
                str(tmp_path / "t.txt")], capsys, "expected a file ending in .json")
     run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--trajectory", str(out),
                "--rate", "0"], capsys, "rate must be a number of samples per second > 0")
+    run_fails(["plan", str(trained), "--start", "2.3,-0.5", "--rate", "50"], capsys,
+              "--rate: only --trajectory samples in time")
+    bad = tmp_path / "bad.json"
+    bad.write_text(out.read_text().replace('"seconds_to_parameterise": ',
+                                           '"seconds_to_parameterise": "x", "_": '))
+    from cspace_geodesic.core.errors import InputError
+    from cspace_geodesic.planning.trajectory import read_trajectory
+
+    with pytest.raises(InputError, match="'seconds_to_parameterise' must be a number"):
+        read_trajectory(bad)
 
 
 def test_plan_writes_a_trajectory_on_the_panda(tmp_path, capsys):

@@ -220,3 +220,31 @@ def test_a_trajectory_replays_at_real_time_and_an_arm_gets_its_figure(tmp_path, 
     assert "neural trajectory (" in out and "OMPL trajectory (" in out, out
     with Image.open(png) as im:
         assert im.width > 2.5 * im.height  # positions, velocities, traces
+
+
+def test_a_one_joint_arm_gets_the_trajectory_figure(tmp_path, capsys):
+    """A robot with neither 2 joints nor more (one: planar2's first joint, the second held)
+    gets the trajectory figure too, not a crash."""
+    import torch
+    from viz_fixtures import TINY
+
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+    from cspace_geodesic.domains.hashing import domain_hash
+    from cspace_geodesic.field.field import Field
+    from cspace_geodesic.field.model import GeodesicModel
+
+    toml = tmp_path / "one.toml"
+    toml.write_text(f'name = "one"\nurdf = "{REPO / "robots" / "planar2.urdf"}"\n'
+                    'joints = ["joint1"]\ngoal = [1.0]\n[fixed]\njoint2 = 0.5\n'
+                    '[limits]\nacceleration = [2.0]\n')
+    domain = CSpaceDomain.from_toml(toml)
+    torch.manual_seed(0)
+    out = tmp_path / "field"
+    Field(GeodesicModel(domain.bounds, 16, 2), domain, domain.robot.goal, TINY).save(
+        out, extra={"robot_hash": domain_hash(domain)})
+    png = tmp_path / "one.png"
+    assert main(["view", str(out), "--start", "-1.0", "--figure", str(png)]) == 0, \
+        capsys.readouterr()
+    assert "neural trajectory (" in capsys.readouterr().out
+    with Image.open(png) as im:
+        assert im.width > 2.5 * im.height

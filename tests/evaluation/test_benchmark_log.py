@@ -15,6 +15,7 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.evaluation.benchmark_log import (
     Experiment,
     PlannerRuns,
+    log_name,
     log_text,
     make_database,
     write_log,
@@ -76,6 +77,12 @@ def test_bad_names_and_properties_are_refused(tmp_path):
         log_text(bad)
     with pytest.raises(InputError, match="unknown run properties \\['speed'\\]"):
         log_text(Experiment("a", [PlannerRuns("p", [{"speed": 1.0}])], 1.0, 0, 0.0))
+    with pytest.raises(InputError, match="must be one word"):  # OMPL keeps the last word
+        log_text(Experiment("my arm", [], 1.0, 0, 0.0))
+    assert log_name("my arm;x=1") == "my_arm_x_1"
+    text = log_text(Experiment("a", [], 1.0, 0, 0.0, properties={
+        "iterations": (None, "INTEGER"), "training_time": (3.0, "REAL")}))
+    assert "1 experiment properties\ntraining_time REAL = 3.0\n" in text  # None: left out
     with pytest.raises(InputError, match="no benchmark logs"):
         make_database(tmp_path / "x.db", [])
     with pytest.raises(InputError, match="not found"):

@@ -55,3 +55,19 @@ def test_a_missing_acceleration_is_refused_when_a_trajectory_is_asked_for():
     robot = Robot(robot_description_from_mapping(planar2({}), ROBOTS_DIR, "x.toml"))
     with pytest.raises(InputError, match="x.toml: no acceleration limit for joint 'joint1'"):
         robot_limits(robot)
+
+
+def test_a_checkpoint_without_limits_takes_them_from_its_toml():
+    """A field saved before ``[limits] acceleration`` existed has none in its robot: the limits
+    come from the TOML it was built from while that describes the same free space; without one,
+    the error says to pass --robot."""
+    from cspace_geodesic.domains.cspace import CSpaceDomain
+    from cspace_geodesic.planning.trajectory import domain_limits
+
+    old = Robot(robot_description_from_mapping(planar2({}), ROBOTS_DIR, "checkpoint"))
+    limits = domain_limits(CSpaceDomain(old, config_path=str(ROBOTS_DIR / "planar2.toml")))
+    assert limits.acceleration == (2.0, 2.0) and limits.velocity == (1.0, 1.0)
+    with pytest.raises(InputError, match="--robot ROBOT.toml"):
+        domain_limits(CSpaceDomain(old))
+    with pytest.raises(InputError, match="--robot ROBOT.toml"):  # another free space
+        domain_limits(CSpaceDomain(old, config_path=str(ROBOTS_DIR / "ur5.toml")))
