@@ -72,6 +72,7 @@ PRODUCERS: list[tuple[str, str]] = [
     ("cost_growth.*", "experiments/cost_growth.py"),
     ("foundation_metrics.json", "experiments/foundation_metrics.py"),
     ("import_time.md", "experiments/import_time.py"),
+    ("mbm/ompl/*", "experiments/mbm_benchmark.py"),
     ("*/*", "experiments/robot_pipeline.py"),
 ]
 """Result (relative to experiments/results, first match wins) -> the script that writes it,
@@ -330,6 +331,8 @@ def provenance_of(path: str, tracked: set[str]) -> tuple[dict[str, Any] | None, 
     """The provenance that covers ``path`` and the file it was read from."""
     p = Path(path)
     cands = [p] if p.suffix == ".json" else [p.with_suffix(".json"), p.parent / "train.json"]
+    if p.parent.name == "ompl":  # OMPL benchmark logs and their database: the summary above
+        cands.append(p.parent.parent / "summary.json")
     for c in cands:
         if str(c) in tracked or (ROOT / c).is_file():
             obj = read_json(str(c))
@@ -558,14 +561,32 @@ commits and that the code has changed since; ``--headline`` accepts a stale resu
 NOTICE_START = "> **Measured at "
 
 
-def headline_marks(text: str) -> list[tuple[re.Match[str], str]]:
-    """Each headline mark and the text between it and its table (where a notice goes)."""
+def headline_marks(text: str) -> list[tuple[re.Match[str], str, bool]]:
+    """Each headline mark, the text between it and its table (where a notice goes; up to the
+    next mark or the end when no table comes first) and whether a table follows."""
+    marks = list(HEADLINE.finditer(text))
     out = []
-    for m in HEADLINE.finditer(text):
-        rest = text[m.end():]
+    for k, m in enumerate(marks):
+        end = marks[k + 1].start() if k + 1 < len(marks) else len(text)
+        rest = text[m.end():end]
         table = re.search(r"^\s*\|", rest, re.M)
-        out.append((m, rest[:table.start()] if table else rest))
+        out.append((m, rest[:table.start()] if table else rest, table is not None))
     return out
+
+
+def _without_notice(between: str) -> str:
+    """The text between a mark and its table without its notice (the notice line and the
+    blockquote lines that continue it)."""
+    kept, in_notice = [], False
+    for line in between.splitlines(keepends=True):
+        if line.startswith(NOTICE_START):
+            in_notice = True
+            continue
+        if in_notice and line.startswith(">"):
+            continue
+        in_notice = False
+        kept.append(line)
+    return "".join(kept)
 
 
 def notice_line(stale: list[Report]) -> str:
@@ -586,7 +607,9 @@ def headline_failures(reports: dict[str, Report], readme_text: dict[str, str],
     current."""
     out = []
     for name, text in readme_text.items():
-        for m, between in headline_marks(text):
+        for m, between, has_table in headline_marks(text):
+            if not has_table:
+                out.append(f"{name}: the headline mark {m.group(0)!r} has no table under it")
             notice = NOTICE.search(between)
             noticed = set(notice.group(1).split(", ")) if notice else set()
             stale = []
@@ -600,7 +623,7 @@ def headline_failures(reports: dict[str, Report], readme_text: dict[str, str],
                         if fresh or (r.commit or "")[:7] not in noticed:
                             out.append(f"{name}: headline result {path} is {r.status}: "
                                        f"{r.reason}")
-            if notice and not stale and not fresh:
+            if notice and not stale:
                 out.append(f"{name}: the headline table under {m.group(0)!r} says its results "
                            "are stale, but they are current: remove the notice (--stamp)")
     return out
@@ -612,12 +635,12 @@ def stamp(reports: dict[str, Report], readme_text: dict[str, str]) -> int:
     n = 0
     for name, text in readme_text.items():
         pieces, last = [], 0
-        for m, between in headline_marks(text):
+        for m, between, has_table in headline_marks(text):
+            if not has_table:  # nothing to stamp: the check names the mark
+                continue
             stale = [reports[p] for t in m.group(1).split() for p in expand(t)
-                     if p in reports and reports[p].status != "current"]
-            kept = "".join(line for line in between.splitlines(keepends=True)
-                           if not line.startswith(NOTICE_START))
-            other = kept.strip("\n")
+                     if p in reports and reports[p].status != "current" and reports[p].commit]
+            other = _without_notice(between).strip("\n")
             new = ("\n" + notice_line(stale) + "\n" if stale else "") + (
                 "\n" + other + "\n" if other else "")
             pieces += [text[last:m.end()], new]
@@ -704,12 +727,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(reports)} results: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
           + f"; quoted by the READMEs and not current: {len(bad_quoted)}",
           file=sys.stderr if args.json else sys.stdout)
+    head = {f for t in readme_text.values() for f in headline_results(t)} & tracked
+    judged = {r.path: r for r in reports}
+    if args.headline or args.stamp:  # every headline result, whatever --only selects
+        judged |= {f: check(f, tracked, readme_text) for f in sorted(head - set(judged))}
     if args.stamp:
-        changed = stamp({r.path: r for r in reports}, readme_text)
+        changed = stamp(judged, readme_text)
         print(f"stale notices written or removed in {changed} README(s)")
         readme_text = {name: (ROOT / name).read_text() for name in readme_text}
     if args.headline:
-        failures = headline_failures({r.path: r for r in reports}, readme_text, args.fresh)
+        failures = headline_failures(judged, readme_text, args.fresh)
         for line in failures:
             print(line)
         n_marked = sum(len(headline_results(t)) for t in readme_text.values())

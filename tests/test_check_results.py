@@ -253,3 +253,44 @@ def test_a_stale_headline_table_passes_only_while_it_says_so(checkout, capsys) -
     check_results.reset(checkout)
     check_results.main(["--stamp"])
     assert readme.read_text() == original
+
+
+def test_stamp_keeps_stacked_marks_apart_and_removes_a_wrapped_notice(checkout, capsys) -> None:
+    """Two headline tables, one stale and one current, each under its own mark: ``--stamp``
+    notices only the stale one, and ``--headline --only`` still judges both; a notice wrapped
+    over several blockquote lines is removed whole; a mark with no table under it fails."""
+    (checkout / "experiments" / "s2.py").write_text("import cspace_geodesic.other\n")
+    git(checkout, "add", ".")
+    commit_all(checkout, "second script")
+    commit = git(checkout, "rev-parse", "HEAD")
+    result = {"value": 2, "provenance": {"git_commit": commit, "git_dirty_files": [],
+                                         "command": ["experiments/s2.py"], "config_hash": "y"}}
+    (checkout / "experiments" / "results" / "r2.json").write_text(json.dumps(result))
+    readme = checkout / "README.md"
+    original = ("# x\n\n<!-- headline: experiments/results/r2.json -->\n| b |\n|---|\n\n"
+                "<!-- headline: experiments/results/r.json -->\n| a |\n|---|\n")
+    readme.write_text(original)
+    git(checkout, "add", ".")
+    commit_all(checkout, "readme")
+    (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 2\n')
+    commit_all(checkout, "code")  # r.json stale, r2.json current
+    check_results.reset(checkout)
+    assert check_results.main(["--stamp", "--only", "r2.json"]) == 0
+    stamped = readme.read_text()
+    assert stamped.count("> **Measured at") == 1
+    assert stamped.index("> **Measured at") > stamped.index("results/r.json -->")
+    commit_all(checkout, "stamped")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline", "--only", "r2.json"]) == 0
+    capsys.readouterr()
+    wrapped = stamped.replace(" These numbers", "\n> These numbers")  # a notice over 2 lines
+    readme.write_text(wrapped)
+    (checkout / "cspace_geodesic" / "m.py").write_text('"""Doc."""\n\n\ndef f():\n    return 1\n')
+    commit_all(checkout, "code back")
+    check_results.reset(checkout)
+    check_results.main(["--stamp"])
+    assert readme.read_text() == original
+    readme.write_text(original + "\n<!-- headline: experiments/results/r.json -->\n")
+    check_results.reset(checkout)
+    assert check_results.main(["--headline"]) == 1
+    assert "has no table under it" in capsys.readouterr().out
