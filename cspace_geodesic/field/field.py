@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import platform
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,12 +22,15 @@ from cspace_geodesic.field.closed_form import (
     frozen_goal_distance_and_gradient,
 )
 from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.fused_inference import fused_goal_evaluator
 from cspace_geodesic.field.methods import method_of
 from cspace_geodesic.field.model import GeodesicModel
 
 WEIGHTS_FILE = "model.pt"
 METADATA_FILE = "model.json"
 FORMAT_VERSION = 1
+FUSED_MAX_POINTS = 2
+"""Float64 calls of at most this many points use the compiled kernel (``Field._answer``)."""
 
 
 @dataclass
@@ -57,7 +60,7 @@ class Field:
             raise InputError(f"goal {np.round(goal, 4).tolist()}: this field was trained for "
                              f"the goal {np.round(self.goal, 4).tolist()} only; train another "
                              f"field for this goal, or an all-pairs field (--all-pairs)")
-        return Field(model=self.model, domain=self.domain, goal=goal, config=self.config)
+        return replace(self, goal=goal)  # keeps a subclass's way of answering
 
     def __call__(self, x: np.ndarray, goal: np.ndarray | None = None, batch: int = 16_384,
                  float64: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -68,7 +71,8 @@ class Field:
         form). ``float64`` evaluates the float32 weights in float64 (closed form only): slower
         for large batches, but a point's answer then does not depend on the batch it comes in
         (float32 matrix products round differently for different batch sizes), which is what
-        lets the batched planner repeat the sequential one."""
+        lets the batched planner repeat the sequential one. On the CPU, float64 answers of the
+        paper's model come from the compiled path of field/fused_inference.py, without torch."""
         x = as_points(x, self.dim)
         y = self.goal if goal is None else as_points(goal, self.dim, "goal")[0]
         answer = self._answer(y, float64)
@@ -93,7 +97,30 @@ class Field:
     def _answer(self, goal: np.ndarray, float64: bool
                 ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
         """d [N] and ∇d [N, dim] (float64 arrays) to ``goal`` [dim] as a function of x [N, dim]
-        (checked by the caller): the goal-folded closed form, made once
+        (checked by the caller): in float64 on the CPU, calls of at most ``FUSED_MAX_POINTS``
+        points (a descent's) go to the compiled kernel of field/fused_inference.py where it
+        covers the model, larger ones to ``_torch_answer`` (its batched matrix products win
+        there; experiments/bench_inference.py). Both agree to float64 rounding."""
+        fused = None
+        if float64 and self.model.center.device.type == "cpu" and (
+                method_of(self.model).from_tau is not None):
+            fused = fused_goal_evaluator(self.model, goal)
+        if fused is None:
+            return self._torch_answer(goal, float64)
+        batched: list[Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]] = []
+
+        def answer(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            if len(x) <= FUSED_MAX_POINTS:
+                return fused(x)
+            if not batched:  # made on the first large call only
+                batched.append(self._torch_answer(goal, float64))
+            return batched[0](x)
+
+        return answer
+
+    def _torch_answer(self, goal: np.ndarray, float64: bool
+                      ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """``_answer`` through torch: the goal-folded closed form, made once
         (``frozen_goal_distance_and_gradient``), or autograd for a method without one."""
         device = self.model.center.device
         closed = method_of(self.model).from_tau is not None

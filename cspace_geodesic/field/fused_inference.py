@@ -1,0 +1,188 @@
+"""A frozen field's d(x, goal) and ∇ₓd without torch: the descent's inference path (issue 42).
+
+A descent asks the field about 60 times a query, one configuration at a time, and torch spends
+most of each such call on its own per-operator overhead (experiments/bench_inference.py). Here
+the weights are read once and folded (``fold``): the goal and the bound normalisation go into
+the first layer exactly as ``frozen_goal_distance_and_gradient`` (field/closed_form.py) does,
+so both symmetric rows f([x̂, ŷ]) and f([ŷ, x̂]) start from one product x @ first. Then:
+
+- ``fused_goal_evaluator``: the forward pass (residual GELU blocks, SoftPlus head), its input
+  VJP and d = ‖x − y‖(1 + τ), ∇d in one C function (fused_kernel.c, float64, one point after
+  another in a fixed order: a point's answer does not depend on the points beside it; no
+  -march, no FMA contraction, so its own arithmetic does not depend on the instruction set,
+  though the C library's erf and exp may pick other code on another CPU). It is compiled on first use with the
+  system's C compiler (``$CC``, else ``cc``; a fraction of a second, once per machine) into
+  the package's cache folder (core/cache.py), and loaded with ctypes in a fraction of a
+  millisecond per process, so the first query of a process pays nothing. Without a working
+  compiler it returns None (one warning says so) and the caller keeps torch.
+- ``numpy_goal_evaluator``: the same expression in plain numpy, line for line: the readable
+  reference the compiled one is tested against.
+
+Only the paper's model (``GeodesicModel`` without Fourier features) is covered; for anything
+else both return None.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import math
+import os
+import platform
+import shutil
+import subprocess
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.special import erf
+
+from cspace_geodesic.core.cache import default_cache_dir
+from cspace_geodesic.field.model import GeodesicModel
+
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+KERNEL_SOURCE = Path(__file__).with_name("fused_kernel.c")
+COMPILE_FLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared")
+
+Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class FoldedField:
+    """The weights of d(·, goal), float64, C-contiguous, with the goal folded in."""
+
+    first: np.ndarray  # [dim, 2·width]: x @ first + bias = both rows' first pre-activations
+    bias: np.ndarray  # [2·width]
+    hidden: np.ndarray  # [L, width, width]: the residual blocks' weights (for the VJP)
+    hidden_t: np.ndarray  # [L, width, width]: the same, transposed (for the forward pass)
+    hidden_bias: np.ndarray  # [L, width]
+    head: np.ndarray  # [width]
+    head_bias: float
+    back: np.ndarray  # [2·width, dim]: ∂(first pre-activations)/∂x, halved (τ is the mean)
+    goal: np.ndarray  # [dim]
+
+
+def fold(model: GeodesicModel, goal: np.ndarray) -> FoldedField | None:
+    """The weights of ``model`` as they are now, for d(·, ``goal`` [dim]); None for a model
+    this module does not cover (module docstring)."""
+    if type(model) is not GeodesicModel or model.encoding is not None:
+        return None
+
+    def array(t) -> np.ndarray:
+        return np.ascontiguousarray(t.detach().cpu().double().numpy())
+
+    mlp = model.f
+    w0, b0 = array(mlp.input.weight), array(mlp.input.bias)
+    center, half = array(model.center), array(model.half_extent)
+    dim = model.dim
+    y = np.ascontiguousarray(goal, dtype=np.float64)
+    w_a, w_b = w0[:, :dim], w0[:, dim:]
+    y_hat, c_hat = (y - center) / half, center / half
+    hidden = np.stack([array(layer.weight) for layer in mlp.hidden])
+    return FoldedField(
+        first=np.ascontiguousarray(np.concatenate([w_a / half, w_b / half], 0).T),
+        bias=np.concatenate([b0 + w_b @ y_hat - w_a @ c_hat, b0 + w_a @ y_hat - w_b @ c_hat]),
+        hidden=hidden, hidden_t=np.ascontiguousarray(hidden.transpose(0, 2, 1)),
+        hidden_bias=np.stack([array(layer.bias) for layer in mlp.hidden]),
+        head=array(mlp.head.weight)[0].copy(), head_bias=float(array(mlp.head.bias)[0]),
+        back=np.ascontiguousarray(0.5 * np.concatenate([w_a, w_b], 0) / half), goal=y)
+
+
+@functools.cache
+def kernel_library() -> ctypes.CDLL | None:
+    """fused_kernel.c compiled for this machine (built once, then loaded from the cache folder),
+    or None, with a warning, when no C compiler builds it."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    source = KERNEL_SOURCE.read_bytes()
+    key = hashlib.sha256(b"\0".join([source, " ".join(COMPILE_FLAGS).encode(),
+                                      platform.machine().encode(), platform.system().encode(),
+                                      str(compiler).encode()])).hexdigest()[:16]
+    library = default_cache_dir() / f"fused_kernel-{key}.so"
+    if not library.is_file():
+        try:
+            if compiler is None:
+                raise OSError("no C compiler: neither $CC nor cc nor gcc")
+            library.parent.mkdir(parents=True, exist_ok=True)
+            partial = library.with_name(f"{library.stem}.{os.getpid()}.part")
+            subprocess.run([compiler, *COMPILE_FLAGS, "-o", str(partial), str(KERNEL_SOURCE),
+                            "-lm"], check=True, capture_output=True, text=True)
+            os.replace(partial, library)  # atomic: a concurrent process sees all or nothing
+        except (OSError, subprocess.CalledProcessError) as e:
+            detail = getattr(e, "stderr", None) or str(e)
+            warnings.warn(f"{KERNEL_SOURCE.name} could not be compiled ({detail.strip()}); the "
+                          f"field's float64 answers come from torch (slower)", stacklevel=2)
+            return None
+    lib = ctypes.CDLL(str(library))
+    p = ctypes.c_void_p
+    lib.fused_distance_and_gradient.argtypes = [ctypes.c_int] * 4 + [p] * 8 + [
+        ctypes.c_double, p, p, p, p]
+    lib.fused_distance_and_gradient.restype = None
+    return lib
+
+
+def fused_goal_evaluator(model: GeodesicModel, goal: np.ndarray) -> Evaluator | None:
+    """d(x, goal) [N] and ∇ₓd [N, dim] (float64) of x [N, dim] through the compiled kernel, the
+    weights frozen as they are now; None for a model this does not cover, or without a C
+    compiler."""
+    w = fold(model, goal)
+    lib = kernel_library() if w is not None else None
+    if lib is None:
+        return None
+    layers, width = w.hidden.shape[:2]
+    dim = len(w.goal)
+    weights = [a.ctypes.data for a in (w.goal, w.first, w.bias, w.hidden, w.hidden_t,
+                                       w.hidden_bias, w.head)]
+    back = w.back.ctypes.data
+    kernel = lib.fused_distance_and_gradient
+
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != dim:
+            raise ValueError(f"x of shape {x.shape}: expected [N, {dim}]")
+        d, g = np.empty(len(x)), np.empty_like(x)
+        scratch = np.empty((layers + 4) * 2 * width)  # per call: ctypes releases the GIL
+        kernel(len(x), dim, layers, width, x.ctypes.data, *weights, w.head_bias, back,
+               d.ctypes.data, g.ctypes.data, scratch.ctypes.data)
+        return d, g
+
+    return evaluate  # its closure holds w: the arrays the kernel reads stay alive
+
+
+def _gelu_and_slope(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """GELU(a) = a Φ(a) and GELU'(a) = Φ(a) + a φ(a) (exact, erf), elementwise."""
+    cdf = 0.5 * (1.0 + erf(a * _INV_SQRT2))
+    return a * cdf, cdf + a * _INV_SQRT_2PI * np.exp(-0.5 * a * a)
+
+
+def numpy_goal_evaluator(model: GeodesicModel, goal: np.ndarray) -> Evaluator | None:
+    """``fused_goal_evaluator`` in plain numpy (the reference; slower), or None."""
+    w = fold(model, goal)
+    if w is None:
+        return None
+    width = len(w.head)
+
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(x)
+        h, slope = _gelu_and_slope((x @ w.first + w.bias).reshape(2 * n, width))
+        slopes = [slope]
+        for w_t, b in zip(w.hidden_t, w.hidden_bias, strict=True):
+            step, s = _gelu_and_slope(h @ w_t + b)
+            h = h + step
+            slopes.append(s)
+        o = h @ w.head + w.head_bias
+        value = np.logaddexp(0.0, o)  # SoftPlus
+        e = (1.0 / (1.0 + np.exp(-o)))[:, None] * w.head  # ∂f/∂h after the last block
+        for k in range(len(slopes) - 1, 0, -1):
+            e = e + (e * slopes[k]) @ w.hidden[k - 1]
+        tau = 0.5 * value.reshape(n, 2).sum(1)
+        grad_tau = (e * slopes[0]).reshape(n, 2 * width) @ w.back
+        diff = x - w.goal
+        r = np.linalg.norm(diff, axis=1)
+        unit = diff / np.where(r > 0, r, 1.0)[:, None]
+        return r * (1.0 + tau), unit * (1.0 + tau)[:, None] + r[:, None] * grad_tau
+
+    return evaluate
