@@ -516,6 +516,7 @@ def summarise(rows: list[dict]) -> list[dict]:
             "ao": _rate(rand, "ao"), "length_ratio": _ratio(rand + request),
             "mplib": _rate(rand, "mplib"), "request_mplib": sum(
                 bool(q.get("mplib") and q["mplib"]["ok"]) for q in request),
+            "mplib_requests": sum(q.get("mplib") is not None for q in request),
             "mplib_refused": sum(bool(q.get("mplib") and q["mplib"]["refused"])
                                  for q in rand + request),
             "planners": planner_counts([  # the descent's time is the batch's, per query
@@ -586,10 +587,10 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
                          f"{_num(c['parameterise_seconds'], 3)} |")
     if summary[-1]["mplib"] is not None:
         lines += ["", "mplib RRTConnect (C++ OMPL + FCL, its trajectories certified by the same "
-                  "proof): " + "; ".join(
-                      f"{s['scenario']} {s['request_mplib']}/{s['requests']} requests, "
+                  "proof; only the problems whose rows have its records): " + "; ".join(
+                      f"{s['scenario']} {s['request_mplib']}/{s['mplib_requests']} requests, "
                       f"{_pct(s['mplib'])} random, {s['mplib_refused']} found but refused"
-                      for s in summary)]
+                      for s in summary if s["mplib_requests"])]
     cached = summary[-1]["cached"]
     if cached:
         lines += ["", "Data + train times leave out problems whose banks or data paths came "
