@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
         "µs per call: d and ∇d of a Panda-sized field (7 joints, ResMLP 5 × 128) for N "
         "configurations at once.", "",
         md_table(["N", "torch float32 µs", "torch float64 µs (the descent's path before)",
-                  "numpy float64 µs", "compiled float64 µs (the descent's path now)",
+                  "numpy float64 µs", "compiled float64 µs (Field's path at N ≤ 2: the descent's)",
                   "compiled speed-up over torch float64", "max |compiled − torch float64|"],
                  call_rows),
         *(["", "A sequential certified query (`NeuralPlanner.plan`: descent + proof), median ms "
