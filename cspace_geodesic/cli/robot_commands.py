@@ -229,6 +229,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
               f"{f', {len(r.escapes)} plateau escapes' if r.escapes else ''}) in "
               f"{run.seconds['train']:.0f} s -> {out}")
         print(fit.summary())
+        print(stage_times(run.seconds))
         if metrics:
             print(f"against FMM: max |Δd| {metrics.metrics.e_distance:.4f} "
                   f"({100 * metrics.e_distance_relative:.2f}% of {metrics.max_distance:.3f}), "
@@ -353,6 +354,14 @@ def command_compare(args: argparse.Namespace) -> int:
     print(f"-> {js}, {md}; OMPL benchmark log and database (Planner Arena): "
           f"{js.with_name('compare.log')}, {js.with_name('compare.db')}")
     return 0
+
+
+def stage_times(seconds: dict[str, float]) -> str:
+    """One line of wall time per stage ('bank', 'data', 'train', 'refine' where run) and in all,
+    e.g. 'time per stage: bank 6 s, data 51 s, train 286 s; 5.7 min in all'."""
+    parts = [f"{k} {v:.0f} s" for k, v in seconds.items()]
+    total = sum(seconds.values())
+    return f"time per stage: {', '.join(parts)}; {total / 60:.1f} min in all"
 
 
 def _training_seconds(directory: Path) -> dict[str, float]:

@@ -399,3 +399,13 @@ def test_plan_writes_a_trajectory_on_the_panda(tmp_path, capsys):
     assert np.all(np.abs(np.diff(q, axis=0) / np.diff(t)[:, None]) <= 1.01 * np.array(vmax))
     assert np.all(np.abs(np.diff(qd, axis=0) / np.diff(t)[:, None]) <= 1.01 * np.array(amax))
     assert first_invalid_segment(domain, q, 4, prove=True) is None
+
+
+def test_stage_times_line():
+    """train's last line: the wall time of each stage it ran, and the sum."""
+    from cspace_geodesic.cli.robot_commands import stage_times
+
+    assert stage_times({"bank": 6.2, "data": 51.4, "train": 286.0}) == (
+        "time per stage: bank 6 s, data 51 s, train 286 s; 5.7 min in all")
+    assert stage_times({"bank": 1.0, "data": 2.0, "train": 3.0, "refine": 54.0}).endswith(
+        "refine 54 s; 1.0 min in all")
