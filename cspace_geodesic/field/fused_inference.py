@@ -10,11 +10,12 @@ so both symmetric rows f([x̂, ŷ]) and f([ŷ, x̂]) start from one product x @ 
   VJP and d = ‖x − y‖(1 + τ), ∇d in one C function (fused_kernel.c, float64, one point after
   another in a fixed order: a point's answer does not depend on the points beside it; no
   -march, no FMA contraction, so its own arithmetic does not depend on the instruction set,
-  though the C library's erf and exp may pick other code on another CPU). It is compiled on first use with the
-  system's C compiler (``$CC``, else ``cc``; a fraction of a second, once per machine) into
-  the package's cache folder (core/cache.py), and loaded with ctypes in a fraction of a
-  millisecond per process, so the first query of a process pays nothing. Without a working
-  compiler it returns None (one warning says so) and the caller keeps torch.
+  though the C library's erf and exp may pick other code on another CPU). It is compiled on
+  first use with the system's C compiler (``$CC``, else ``cc``; a fraction of a second, once
+  per machine) into the package's cache folder (core/cache.py), and loaded with ctypes in a
+  fraction of a millisecond per process, so the first query of a process pays nothing.
+  Without a working compiler it returns None (one warning says so) and the caller keeps
+  torch.
 - ``numpy_goal_evaluator``: the same expression in plain numpy, line for line: the readable
   reference the compiled one is tested against.
 
