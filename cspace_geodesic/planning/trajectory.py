@@ -5,8 +5,10 @@ into a trajectory sampled at ``rate`` Hz that respects per-joint velocity and ac
 limits:
 
 1. a cubic spline through the waypoints (parameterised by arc length), time-optimally
-   parameterised by TOPP-RA (``toppra``) under the limits, where it is not slower than 2.
-   and its samples, joined by straight segments, pass the same certification as the path
+   parameterised by TOPP-RA (``toppra``) under the limits (which it keeps at its gridpoints
+   only: a profile whose samples or their finite differences exceed a limit is made again
+   under tightened limits, ``SPLINE_TRIES``), where it is not slower than 2. and its samples,
+   joined by straight segments, pass the same certification as the path
    (``first_invalid_segment(..., prove=True)``), else
 2. the piecewise-linear path itself, stopping at every corner: each segment a rest-to-rest
    trapezoidal profile under the limits (joints synchronised), which stays on the certified
@@ -246,9 +248,48 @@ def stop_at_corners(path: np.ndarray, limits: TrajectoryLimits, rate: float
     return ts, q, qd, qdd
 
 
+def limit_excess(ts: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                 limits: TrajectoryLimits) -> float:
+    """The largest ratio of a sampled motion to its limit: the velocities and accelerations at
+    the samples, and their finite differences between samples (what a controller replaying the
+    samples sees), over each joint's limit. ≤ 1 where the trajectory keeps its limits."""
+    v, a = np.asarray(limits.velocity), np.asarray(limits.acceleration)
+    ratios = [np.abs(qd) / v, np.abs(qdd) / a]
+    if len(ts) > 1:
+        dt = np.diff(ts)[:, None]
+        ratios += [np.abs(np.diff(q, axis=0)) / dt / v, np.abs(np.diff(qd, axis=0)) / dt / a]
+    return float(max(r.max() for r in ratios))
+
+
+SPLINE_TRIES = 4
+"""TOPP-RA keeps the limits at its gridpoints only; between them the spline's motion can
+exceed them by a few per cent. A profile whose samples exceed a limit (``limit_excess`` > 1 +
+``LIMIT_SLACK``) is made again under the limits divided by the excess, at most this many times
+in all; then the spline is given up (stops at the corners)."""
+LIMIT_SLACK = 1e-3
+
+
 def _spline(path: np.ndarray, limits: TrajectoryLimits, rate: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """TOPP-RA on a cubic spline through the waypoints, or None when it finds no profile."""
+    """TOPP-RA on a cubic spline through the waypoints whose samples keep ``limits``
+    (``SPLINE_TRIES``), or None when it finds no such profile."""
+    scale = 1.0
+    for _ in range(SPLINE_TRIES):
+        sampled = _toppra(path, np.asarray(limits.velocity) / scale,
+                          np.asarray(limits.acceleration) / scale, rate)
+        if sampled is None:
+            return None
+        excess = limit_excess(*sampled, limits)
+        if excess <= 1.0 + LIMIT_SLACK:
+            return sampled
+        scale *= excess * (1.0 + LIMIT_SLACK)
+    return None
+
+
+def _toppra(path: np.ndarray, v: np.ndarray, a: np.ndarray, rate: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """TOPP-RA on a cubic spline through the waypoints under velocity ``v`` and acceleration
+    ``a`` [dof], sampled at ``rate``; None when it finds no profile."""
     import toppra
     import toppra.algorithm
     import toppra.constraint
@@ -260,8 +301,7 @@ def _spline(path: np.ndarray, limits: TrajectoryLimits, rate: float
     if len(way) < 2:
         return None
     curve = toppra.SplineInterpolator(s / s[-1], way)
-    v = np.asarray(limits.velocity)
-    a = np.asarray(limits.acceleration)
+    v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)
     problem = toppra.algorithm.TOPPRA(
         [toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
          toppra.constraint.JointAccelerationConstraint(np.column_stack([-a, a]))],

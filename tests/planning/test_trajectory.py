@@ -13,8 +13,12 @@ from robot_fixtures import robot_domain
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.planning.trajectory import (
+    LIMIT_SLACK,
     SPLINE,
     TrajectoryLimits,
+    _spline,
+    _toppra,
+    limit_excess,
     stop_at_corners,
     time_parameterise,
 )
@@ -51,6 +55,24 @@ def test_trajectories_keep_their_limits_and_their_certificate(name):
         assert traj.duration <= stop_at_corners(path, limits, 100.0)[0][-1] + 1e-9
     if name != "panda":
         assert SPLINE in methods, methods
+
+
+def test_a_spline_that_overshoots_between_gridpoints_is_made_again():
+    """TOPP-RA keeps the limits at its gridpoints; on these random 2-joint paths its raw
+    profile overshoots them between samples (by up to ~2 %). The spline the planner uses keeps
+    them (``limit_excess`` within the slack) and costs at most a few per cent of duration."""
+    limits = TrajectoryLimits(("a", "b"), (1.0, 1.0), (2.0, 2.0))
+    rng = np.random.default_rng(0)
+    raw_excess = []
+    for _ in range(8):
+        path = np.cumsum(rng.normal(scale=0.3, size=(8, 2)), axis=0)
+        raw = _toppra(path, np.array(limits.velocity), np.array(limits.acceleration), 100.0)
+        kept = _spline(path, limits, 100.0)
+        raw_excess.append(limit_excess(*raw, limits))
+        assert kept is not None
+        assert limit_excess(*kept, limits) <= 1.0 + LIMIT_SLACK
+        assert kept[0][-1] <= 1.05 * raw[0][-1]
+    assert max(raw_excess) > 1.0 + LIMIT_SLACK, raw_excess  # the case this guards against
 
 
 def test_bad_limits_name_the_joint():

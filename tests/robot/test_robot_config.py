@@ -50,7 +50,7 @@ BAD = [
      "expected a list of 2 numbers"),
     (lambda t: t.replace('goal = "reach_left"', 'goal = "nowhere"'), "not a named configuration"),
     (lambda t: t.replace('type = "box"', 'type = "cone"'), "expected one of"),
-    (lambda t: t.replace("[configurations]", "colour = 3\n[configurations]"),
+    (lambda t: t.replace('goal = "reach_left"\n', 'goal = "reach_left"\ncolour = 3\n'),
      "unknown field(s) ['colour']"),
 ]
 
@@ -160,6 +160,7 @@ def test_a_mimic_of_an_active_joint_is_refused(tmp_path):
         "[configurations]", "[fixed]\njoint2 = 0.0\n\n[configurations]").replace(
         "reach_left = [2.4, -0.6]", "reach_left = [2.4]").replace(
         "straight_right = [0.0, 0.0]", "straight_right = [0.0]").replace(
-        "folded_down = [-1.5, 2.0]", "folded_down = [-1.5]")
+        "folded_down = [-1.5, 2.0]", "folded_down = [-1.5]").replace(
+        "acceleration = [2.0, 2.0]", "acceleration = [2.0]")
     (tmp_path / "held.toml").write_text(held)
     assert CSpaceDomain.from_toml(tmp_path / "held.toml").dim == 1

@@ -156,7 +156,9 @@ def test_hash_ignores_paths_names_and_goal_but_not_geometry(tmp_path):
         domain_hash(base)
     limited = tmp_path / "limited"
     checkout(limited)
-    (limited / "robots" / "planar2.toml").write_text(text + "\n[limits]\njoint1 = [-3.0, 3.0]\n")
+    assert "[limits]\n" in text  # the shipped TOML has a [limits] table: a joint range joins it
+    (limited / "robots" / "planar2.toml").write_text(
+        text.replace("[limits]\n", "[limits]\njoint1 = [-3.0, 3.0]\n", 1))
     assert domain_hash(CSpaceDomain.from_toml(limited / "robots" / "planar2.toml")) != \
         domain_hash(base)
 
