@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tool import run_command
 
-from cspace_geodesic.cli.app import main
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, stamped
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
@@ -36,8 +36,7 @@ def run(out: Path, paths: int, iterations: int) -> dict:
     argv = ["train", str(ROOT / "robots" / "planar2.toml"), "--all-pairs", "--paths", str(paths),
             "--max-iterations", str(iterations), "--out", str(out), "--quiet"]
     t0 = time.perf_counter()
-    if main(argv) != 0:
-        raise SystemExit("training failed")
+    run_command(argv)
     seconds = time.perf_counter() - t0
     field = load_robot_field(out)
     train = json.loads((out / "train.json").read_text())

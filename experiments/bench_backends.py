@@ -46,8 +46,8 @@ from collision_reference import (
 )
 from tqdm import tqdm
 
-from cspace_geodesic.cli.app import main as cli_main
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.robot.moveit_import import import_moveit
 from cspace_geodesic.robot.segment_proof import (
     CYLINDER_MARGIN,
     DISTANCE_MARGIN,
@@ -68,9 +68,8 @@ def robot_toml(name: str, work: Path) -> Path:
     scenario, k = name.rsplit("-", 1)
     folder = MBM / f"{scenario}_panda"
     out = work / f"{name}.toml"
-    cli_main(["import-moveit", str(folder / f"scene{k}.yaml"), "--request",
-              str(folder / f"request{k}.yaml"), "--robot", str(ROOT / "robots" / "panda_mbm.toml"),
-              "--out", str(out)])
+    print(import_moveit(folder / f"scene{k}.yaml", folder / f"request{k}.yaml",
+                        ROOT / "robots" / "panda_mbm.toml", out))
     return out
 
 

@@ -35,16 +35,14 @@ import io
 import json
 import re
 import time
-from contextlib import redirect_stderr
 from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 import torch
+from tool import run_command
 from tqdm import tqdm
 
-from cspace_geodesic.cli.app import main as cli
-from cspace_geodesic.cli.robot_commands import refined_run
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
@@ -63,10 +61,11 @@ from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.evaluation.path_metrics import path_metrics
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.planning.refine import RefineConfig
+from cspace_geodesic.planning.refine import RefineConfig, refined_run
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.planning.trajectory import robot_limits
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
+from cspace_geodesic.robot.moveit_import import import_moveit
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
@@ -236,11 +235,12 @@ def import_problem(args: argparse.Namespace, problem: dict) -> tuple[Path | None
     work = args.work / problem["name"]
     work.mkdir(parents=True, exist_ok=True)
     toml = work / "robot.toml"
-    err = io.StringIO()
-    with redirect_stderr(err):
-        rc = cli(["import-moveit", str(problem["scene"]), "--request", str(problem["request"]),
-                  "--robot", str(args.robot), "--out", str(toml), "--name", problem["name"]])
-    return (toml, "") if rc == 0 else (None, err.getvalue().strip())
+    try:
+        print(import_moveit(problem["scene"], problem["request"], args.robot, toml,
+                            problem["name"]), flush=True)
+    except InputError as e:
+        return None, f"error: {e}"
+    return toml, ""
 
 
 def mplib_records(args: argparse.Namespace, domain: CSpaceDomain, starts: np.ndarray,
@@ -630,9 +630,8 @@ def screenshot(field: Path, png: Path) -> None:
     from PIL import Image
 
     html = field / "replay.html"
-    if cli(["view", str(field), "--start", "start", "--hybrid", "--compare-ompl",
-            "--html", str(html)]) != 0:
-        raise RuntimeError(f"view failed for {field}")
+    run_command(["view", str(field), "--start", "start", "--hybrid", "--compare-ompl",
+                 "--html", str(html)])
     shot = capture(html.resolve().as_uri(), width=900, height=600, seek=3.0)
     if shot.errors:
         raise RuntimeError(f"{html}: the page logged errors: {shot.errors}")

@@ -22,23 +22,22 @@ Writes experiments/results/mbm_ompl.json and .md.
 from __future__ import annotations
 
 import argparse
-import io
 import sys
 import tempfile
 import time
-from contextlib import redirect_stderr
 from pathlib import Path
 
 import numpy as np
 from bench_common import machine, md_table, median, save_results
 from tqdm import tqdm
 
-from cspace_geodesic.cli.app import main as cli
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
+from cspace_geodesic.robot.moveit_import import import_moveit
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT.parent / "shared" / "mbm" / "panda"
@@ -88,10 +87,9 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name, scene, request in tqdm(found, desc="problems"):
             toml = Path(tmp) / f"{name}.toml"
-            with redirect_stderr(io.StringIO()):
-                rc = cli(["import-moveit", str(scene), "--request", str(request), "--robot",
-                          str(ROOT / "robots" / "panda_mbm.toml"), "--out", str(toml)])
-            if rc != 0:
+            try:
+                import_moveit(scene, request, ROOT / "robots" / "panda_mbm.toml", toml)
+            except InputError:
                 rows.append({"problem": name, "status": "infeasible"})
                 continue
             domain = CountingDomain.from_toml(toml)

@@ -58,7 +58,6 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from cspace_geodesic.cli.robot_commands import refined_run
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_graph import GoalGraphConfig
@@ -68,7 +67,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.planning.refine import RefineConfig
+from cspace_geodesic.planning.refine import RefineConfig, refined_run
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.samples.descent_bank import DescentBankConfig

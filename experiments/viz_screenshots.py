@@ -20,8 +20,7 @@ from pathlib import Path
 
 from cspace_geodesic.viz.browser import capture
 from PIL import Image
-
-from cspace_geodesic.cli.app import main as cli
+from tool import run_command
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,14 +44,12 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     panda_html = args.panda / "replay.html"
-    if cli(["view", str(args.panda), "--start", "ready", "--compare-ompl", "--ompl-budget", "15",
-            "--html", str(panda_html)]) != 0:
-        sys.exit("view failed for the Panda")
+    run_command(["view", str(args.panda), "--start", "ready", "--compare-ompl", "--ompl-budget",
+                 "15", "--html", str(panda_html)])
     shoot(panda_html, args.out / "panda_replay.png", args.seek, 960, 620)
     planar_html = args.planar2 / "replay.html"
-    if cli(["view", str(args.planar2), "--start", "straight_right", "--compare-ompl",
-            "--html", str(planar_html), "--figure", str(args.out / "planar2_field.png")]) != 0:
-        sys.exit("view failed for planar2")
+    run_command(["view", str(args.planar2), "--start", "straight_right", "--compare-ompl",
+                 "--html", str(planar_html), "--figure", str(args.out / "planar2_field.png")])
     figure = args.out / "planar2_field.png"
     with Image.open(figure) as im:  # a 256-colour palette: the same picture at a third the size
         im.convert("RGB").quantize(256).save(figure, optimize=True)

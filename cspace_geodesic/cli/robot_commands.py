@@ -138,7 +138,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-    from cspace_geodesic.planning.refine import RefineConfig
+    from cspace_geodesic.planning.refine import RefineConfig, refined_run
     from cspace_geodesic.training.robot import (
         RobotDataConfig,
         default_convergence,
@@ -238,25 +238,6 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
 
 REFINE_ROUNDS = 0
 """``train ROBOT.toml``'s rounds of refinement from failures without --refine-rounds."""
-
-
-def refined_run(run, train: TrainConfig, config, descent=None, progress: bool = True):
-    """``run`` (a RobotRun) after ``refine_field`` (planning/refine.py; ``descent``: its
-    planner's DescentConfig, default the planner's): the refined field, its data with the new
-    paths' points, the rounds and their time."""
-    import time
-
-    from cspace_geodesic.data.dataset import Dataset
-    from cspace_geodesic.planning.refine import refine_field
-
-    t0 = time.perf_counter()
-    trained_on = run.trained_on  # the paths' tuples and the goal graph's labels
-    field, dataset, rounds = refine_field(run.field, run.training_domain, trained_on, train,
-                                          config, descent, progress=progress)
-    new = dataset.subset(np.arange(len(trained_on), len(dataset)))  # the rounds' points
-    paths = Dataset.concatenate([run.data.dataset, new], field.dim)
-    return replace(run, field=field, data=replace(run.data, dataset=paths), refine=rounds,
-                   seconds={**run.seconds, "refine": time.perf_counter() - t0})
 
 
 def command_plan(args: argparse.Namespace) -> int:

@@ -19,7 +19,8 @@ iterations.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,6 +35,7 @@ from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig, PlanResult
 from cspace_geodesic.samples.banked_domain import BankedDomain
 from cspace_geodesic.samples.descent_bank import DescentBankConfig, descent_bank, merge_banks
+from cspace_geodesic.training.robot import RobotRun
 from cspace_geodesic.training.trainer import train_field
 
 
@@ -156,3 +158,18 @@ def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: 
     data = Dataset.concatenate([data, labelled], field.dim)
     return fine_tune(field, training_domain, data, train, iterations, progress), data, \
         len(labelled)
+
+
+def refined_run(run: RobotRun, train: TrainConfig, config: RefineConfig,
+                descent: DescentConfig | None = None, progress: bool = True) -> RobotRun:
+    """``run`` after ``refine_field`` (``descent``: its planner's DescentConfig, default the
+    planner's): the refined field, its data with the new paths' points, the rounds and their
+    time (``seconds['refine']``). What ``train --refine-rounds`` and the benchmarks run."""
+    t0 = time.perf_counter()
+    trained_on = run.trained_on  # the paths' tuples and the goal graph's labels
+    field, dataset, rounds = refine_field(run.field, run.training_domain, trained_on, train,
+                                          config, descent, progress=progress)
+    new = dataset.subset(np.arange(len(trained_on), len(dataset)))  # the rounds' points
+    paths = Dataset.concatenate([run.data.dataset, new], field.dim)
+    return replace(run, field=field, data=replace(run.data, dataset=paths), refine=rounds,
+                   seconds={**run.seconds, "refine": time.perf_counter() - t0})
