@@ -104,3 +104,22 @@ def test_the_mbm_database_says_what_the_summary_says(tmp_path):
         n, solved, certified, median, *_ = got[mbm_benchmark.log_planner_name(method, row)]
         assert (n, solved, certified) == (c["queries"], c["found"], c["certified"]), method
         assert median == pytest.approx(c["median_seconds"]), method
+
+
+def test_the_committed_mbm_database_says_what_the_committed_summary_says():
+    """experiments/results/mbm/ompl/benchmark.db (made by ompl_benchmark_statistics from the
+    committed logs) against experiments/results/mbm/summary.json: per planner the same number
+    of runs, solved and certified counts, and median time."""
+    import mbm_benchmark
+
+    results = ROOT / "experiments/results/mbm"
+    summary = json.loads((results / "summary.json").read_text())
+    counts = summary["scenarios"][-1]["planners"]
+    row = json.loads((results / "problems" / "box-0001.json").read_text())
+    got = per_planner(results / "ompl" / "benchmark.db")
+    assert set(got) == {mbm_benchmark.log_planner_name(m, row) for m in counts}
+    assert len(list((results / "ompl").glob("*.log"))) == len(summary["sources"])
+    for method, c in counts.items():
+        n, solved, certified, median, *_ = got[mbm_benchmark.log_planner_name(method, row)]
+        assert (n, solved, certified) == (c["queries"], c["found"], c["certified"]), method
+        assert median == pytest.approx(c["median_seconds"]), method
