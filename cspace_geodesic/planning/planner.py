@@ -9,8 +9,10 @@ is then certified (domains/certification.py, at the Domain's resolution /
 ``certify_subdivision`` and, with ``certify_proof``, proven) and cut at its first invalid
 segment (a collision). Hybrid: when descent fails, the last certified configuration is joined
 to the goal through a lazy roadmap rooted there (planning/roadmap_repair.py, built on the first
-repair and reused), else by OMPL, and the joined path passes the same certification;
-``PlanResult.repaired`` says so. Starts and goals are checked by domains/endpoints.py.
+repair and reused), else by OMPL, and the joined path passes the same certification; when no
+repair finds one, OMPL plans from the start itself with ``fallback_budget`` (what a plain OMPL
+query would do, so the hybrid plans what that query plans). ``PlanResult.repaired`` and
+``repaired_by`` say so. Starts and goals are checked by domains/endpoints.py.
 """
 
 from __future__ import annotations
@@ -118,6 +120,16 @@ class NeuralPlanner:
                 spent = time.perf_counter() - t0
                 return PlanResult(True, path, path_length(path), raw.seconds + spent, None,
                                   raw.steps, True, raw.failure, spent, "ompl")
+        if c.fallback_budget > 0:  # as a plain OMPL query from the start would
+            fallback = self._ompl.plan(raw.path[0], goal, OmplConfig(
+                planner=c.repair_planner, budget=c.fallback_budget, simplify=c.repair_simplify,
+                seed=c.seed + c.repair_attempts))
+            if fallback.exact and first_invalid_segment(
+                    self.domain, fallback.path, c.certify_subdivision, c.certify_proof) is None:
+                spent = time.perf_counter() - t0
+                return PlanResult(True, fallback.path, path_length(fallback.path),
+                                  raw.seconds + spent, None, raw.steps, True, raw.failure, spent,
+                                  "ompl-from-start")
         spent = time.perf_counter() - t0
         return PlanResult(False, raw.path, raw.length, raw.seconds + spent,
                           Failure.REPAIR_FAILED, raw.steps, True, raw.failure, spent)

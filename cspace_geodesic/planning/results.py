@@ -74,6 +74,11 @@ class DescentConfig:
     """Seed of the repair's OMPL random numbers (attempt k uses seed + k)."""
     repair_attempts: int = 3
     """OMPL repairs tried in turn while the found path fails the certification."""
+    fallback_budget: float = 5.0
+    """When no repair from the descent's last certified configuration finds a certified path,
+    the hybrid plans from the start itself with ``repair_planner`` and this budget (s), as a
+    plain OMPL query would (the MotionBenchMaker benchmark gives RRTConnect 5 s), so it plans
+    whatever that query plans; 0: never."""
     certify_subdivision: int = 4
     """Reported paths are certified at the Domain's resolution divided by this
     (domains/certification.py); 1 certifies at the Domain's own resolution."""
@@ -86,6 +91,9 @@ class DescentConfig:
                      "repair_budget"):
             if not getattr(self, name) > 0:
                 raise InputError(f"planner field {name!r} must be > 0, got {getattr(self, name)}")
+        if not self.fallback_budget >= 0:
+            raise InputError(f"planner field 'fallback_budget' must be >= 0 s (0: no fallback), "
+                             f"got {self.fallback_budget}")
         if self.min_step > self.step:
             raise InputError(f"planner: min_step {self.min_step} is above step {self.step}")
         if not 0 <= self.straight_angle < 90:
@@ -119,7 +127,9 @@ class PlanResult:
     repair_seconds: float = 0.0
     """Time spent in the repair, its certification and any further attempts."""
     repaired_by: str | None = None
-    """What made the repaired part: 'roadmap' or 'ompl' (None: not repaired)."""
+    """What made the repaired part: 'roadmap' or 'ompl' (from the descent's last certified
+    configuration), or 'ompl-from-start' (the fallback: the whole path is OMPL's); None: not
+    repaired."""
 
     def trajectory(self, domain: Domain, limits: TrajectoryLimits | None = None,
                    rate: float = 100.0) -> Trajectory:

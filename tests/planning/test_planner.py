@@ -117,6 +117,8 @@ def test_bad_planner_config():
         DescentConfig(straight_angle=90)
     with pytest.raises(InputError, match="straight_step"):
         DescentConfig(straight_step=0)
+    with pytest.raises(InputError, match="fallback_budget"):
+        DescentConfig(fallback_budget=-1.0)
 
 
 def test_hybrid_repairs_through_the_goal_roadmap_before_ompl(run):
@@ -132,7 +134,23 @@ def test_hybrid_repairs_through_the_goal_roadmap_before_ompl(run):
         np.testing.assert_allclose(hybrid.path[-1], run.field.goal)
     assert len(planner._roadmaps) == 1  # one roadmap toward the goal, reused
     ompl_only = NeuralPlanner(run.field, DescentConfig(max_steps=3, repair_budget=1e-6,
-                                                       repair_attempts=1,
-                                                       repair_roadmap=False))
+                                                       repair_attempts=1, repair_roadmap=False,
+                                                       fallback_budget=0.0))
     failed = ompl_only.plan_hybrid(starts[0])
     assert not failed.success and failed.failure == Failure.REPAIR_FAILED
+
+
+def test_hybrid_falls_back_to_ompl_from_the_start(run):
+    """No repair from the cut finds a path (no roadmap, no time for OMPL): the fallback plans
+    from the start itself, as a plain OMPL query would, and its path is certified."""
+    start = np.array([0.0, 0.0])
+    planner = NeuralPlanner(run.field, DescentConfig(max_steps=3, repair_budget=1e-6,
+                                                     repair_attempts=1, repair_roadmap=False,
+                                                     fallback_budget=5.0))
+    hybrid = planner.plan_hybrid(start)
+    assert hybrid.success and hybrid.repaired and hybrid.repaired_by == "ompl-from-start"
+    assert hybrid.descent_failure is not None and hybrid.to_json()["repaired_by"] == (
+        "ompl-from-start")
+    np.testing.assert_allclose(hybrid.path[0], start)
+    np.testing.assert_allclose(hybrid.path[-1], run.field.goal)
+    assert first_invalid_segment(run.field.domain, hybrid.path, 4, prove=True) is None
