@@ -322,6 +322,7 @@ def run_problem(args: argparse.Namespace, problem: dict, command: str) -> dict:
                     else float(np.linalg.norm(r.path[-1] - goal)), **metrics(r)},
             "hybrid": None if hybrid is None else {
                 "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
+                "repaired_by": hybrid[k].repaired_by,
                 "length": hybrid[k].length if hybrid[k].success else None,
                 "seconds": hybrid[k].seconds, **metrics(hybrid[k])},
             "rrtconnect": connect[k], "ao": ao[k],
