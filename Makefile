@@ -36,8 +36,8 @@ demo: $(STAMP)
 # below DEFAULT), so a result that holds on one instruction set only fails here (issue 39;
 # tests/conftest.py refuses a capability torch does not take). Then the README's
 # headline tables: fails while a result one quotes is not current for the code and its table
-# does not say so (experiments/check_results.py --headline, a few seconds; --stamp writes the
-# stale notice, experiments/rerun_headline.py re-runs them, --headline --fresh is the check of
+# does not say so (cspace-geodesic results check --headline, a few seconds; --stamp writes the
+# stale notice, cspace-geodesic results rerun re-runs them, --headline --fresh is the check of
 # a round's final code; docs/reproducibility.md).
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 -rs --durations=25
@@ -49,7 +49,7 @@ test: $(STAMP)
 		echo "reproduction tests again under ATEN_CPU_CAPABILITY=$$other"; \
 		ATEN_CPU_CAPABILITY=$$other $(PY) -m pytest -q -n 2 -rs -m reproduction; \
 	fi
-	$(PY) experiments/check_results.py --headline
+	$(VENV)/bin/cspace-geodesic results check --headline
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

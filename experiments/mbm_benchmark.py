@@ -33,7 +33,6 @@ import argparse
 import hashlib
 import io
 import json
-import re
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -65,7 +64,7 @@ from cspace_geodesic.planning.refine import RefineConfig, refined_run
 from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.planning.trajectory import robot_limits
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
-from cspace_geodesic.robot.moveit_import import import_moveit
+from cspace_geodesic.robot.moveit_import import find_problems, import_moveit
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
@@ -137,33 +136,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.queries < 0:
         p.error(f"--queries must be >= 0, got {args.queries}")
     return args
-
-
-def find_problems(folder: Path, scenarios: list[str] | None, limit: int | None
-                  ) -> list[dict]:
-    """Every sceneK.yaml with its requestK.yaml under ``folder``: [{name, scenario, scene,
-    request}], sorted; a scene without its request is an InputError naming both files."""
-    wanted = None if scenarios is None else {s.removesuffix("_panda") for s in scenarios}
-    problems, per = [], {}
-    for scene in sorted(folder.rglob("scene*.yaml")):
-        m = re.fullmatch(r"scene(\d+)\.yaml", scene.name)
-        if not m:
-            continue
-        request = scene.with_name(f"request{m.group(1)}.yaml")
-        if not request.is_file():
-            raise InputError(f"{scene}: no request file {request.name} beside it")
-        scenario = scene.parent.name.removesuffix("_panda")
-        if wanted is not None and scenario not in wanted:
-            continue
-        per[scenario] = per.get(scenario, 0) + 1
-        if limit is not None and per[scenario] > limit:
-            continue
-        problems.append({"name": f"{scenario}-{m.group(1)}", "scenario": scenario,
-                         "scene": scene, "request": request})
-    if not problems:
-        raise InputError(f"{folder}: no sceneK.yaml / requestK.yaml pairs"
-                         + ("" if wanted is None else f" for scenarios {sorted(wanted)}"))
-    return problems
 
 
 def data_config(args: argparse.Namespace, domain: CSpaceDomain) -> RobotDataConfig:
@@ -723,7 +695,7 @@ def main(argv: list[str] | None = None) -> None:
                                   + [r["mplib_command"] for r in rows if "mplib_command" in r]))
     write_atomic(args.out / "summary.md",
                  lambda tmp: tmp.write_text(markdown(summary, commands, args.queries)))
-    # the rows it sums, so experiments/check_results.py judges the summary by them too
+    # the rows it sums, so cspace-geodesic results check judges the summary by them too
     sources = [_checkout_relative(f) for f in files]
     write_json(args.out / "summary.json", stamped({"scenarios": summary, "sources": sources},
                                                   {"problems": len(rows)}))

@@ -1,6 +1,6 @@
-"""experiments/check_results.py: every committed result is listed (CI runs the report mode),
-and a result is stale exactly when code it depends on changed, when it ran on uncommitted
-changes to it, or when its configuration differs."""
+"""evaluation/results_check.py (`cspace-geodesic results check`): every committed result is
+listed (CI runs the report mode), and a result is stale exactly when code it depends on
+changed, when it ran on uncommitted changes to it, or when its configuration differs."""
 
 from __future__ import annotations
 
@@ -11,8 +11,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-import check_results  # noqa: E402
+from cspace_geodesic.evaluation import results_check as check_results
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -127,7 +126,8 @@ def test_quotes_count_unless_they_name_the_commit() -> None:
 
 
 def test_report_mode_lists_every_committed_result() -> None:
-    done = subprocess.run([sys.executable, "experiments/check_results.py"], cwd=REPO,
+    done = subprocess.run([str(Path(sys.executable).with_name("cspace-geodesic")), "results",
+                           "check"], cwd=REPO,
                           capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
     listed = done.stdout.strip().splitlines()

@@ -1,17 +1,16 @@
-"""experiments/rerun_headline.py: its jobs re-run every result the README's headline tables
-quote, with the commands the README writes next to them."""
+"""evaluation/headline_rerun.py (`cspace-geodesic results rerun`): its jobs re-run every result
+the README's headline tables quote, with the commands the README writes next to them."""
 
 from __future__ import annotations
 
 import fnmatch
 import shlex
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-import check_results  # noqa: E402
-import rerun_headline  # noqa: E402
 from mbm_problems import MBM_PROBLEMS  # noqa: E402
+
+from cspace_geodesic.evaluation import headline_rerun as rerun_headline
+from cspace_geodesic.evaluation import results_check as check_results
 
 ROOT = Path(__file__).resolve().parents[1]
 

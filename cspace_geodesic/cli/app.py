@@ -1,7 +1,8 @@
 """The ``cspace-geodesic`` command line: train and query fields, sample and check robots, plan,
-compare with OMPL, refine from failures, view plans, and import MoveIt scenes. One module per
-command group (field_commands.py, robot_commands.py, learn_commands.py, view_commands.py,
-moveit_commands.py); what they share is in common.py."""
+compare with OMPL, refine from failures, view plans, import MoveIt scenes, and check the
+committed results. One module per command group (field_commands.py, robot_commands.py,
+learn_commands.py, view_commands.py, moveit_commands.py, results_commands.py); what they share
+is in common.py."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from cspace_geodesic.cli import (
     field_commands,
     learn_commands,
     moveit_commands,
+    results_commands,
     robot_commands,
     view_commands,
 )
@@ -26,6 +28,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int | None]] = {
     "plan": robot_commands.command_plan, "compare": robot_commands.command_compare,
     "refine": learn_commands.command_refine,
     "view": view_commands.command_view, "import-moveit": moveit_commands.command_import_moveit,
+    "results": results_commands.command_results,
 }
 """Subcommand -> the function that runs it (its exit status; None means 0)."""
 
@@ -43,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     robot_commands.add_check_parser(sub)
     view_commands.add_view_parser(sub)
     moveit_commands.add_import_moveit_parser(sub)
+    results_commands.add_results_parser(sub)
     return parser
 
 

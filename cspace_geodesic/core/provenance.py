@@ -2,7 +2,7 @@
 the command line and a hash of the configuration.
 
 Every results JSON of ``experiments/`` and every ablation trial carries ``provenance(config)``
-under the key ``"provenance"``; ``experiments/check_results.py`` reads it back to tell whether
+under the key ``"provenance"``; ``cspace-geodesic results check`` reads it back to tell whether
 the current code would reproduce the result. The git state is read once per process (at the
 first call, or at ``capture()``, which a script calls when it starts so that files edited while
 it runs do not count).

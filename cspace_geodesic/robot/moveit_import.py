@@ -1,10 +1,12 @@
 """A MoveIt planning scene (and motion-plan request) as a robot TOML that ``train`` reads:
 ``import_moveit`` (the ``import-moveit`` command's work, cli/moveit_commands.py, and what the
-MotionBenchMaker benchmark calls per problem)."""
+MotionBenchMaker benchmark calls per problem); ``find_problems``: the sceneK.yaml /
+requestK.yaml pairs of a problem set laid out as MotionBenchMaker's (benchmarks/mbm)."""
 
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -132,3 +134,30 @@ def _write(out: Path, text: str, copies: dict[str, Path]) -> None:
         for path in made:
             path.unlink(missing_ok=True)
         raise
+
+
+def find_problems(folder: Path, scenarios: list[str] | None, limit: int | None
+                  ) -> list[dict]:
+    """Every sceneK.yaml with its requestK.yaml under ``folder``: [{name, scenario, scene,
+    request}], sorted; a scene without its request is an InputError naming both files."""
+    wanted = None if scenarios is None else {s.removesuffix("_panda") for s in scenarios}
+    problems, per = [], {}
+    for scene in sorted(folder.rglob("scene*.yaml")):
+        m = re.fullmatch(r"scene(\d+)\.yaml", scene.name)
+        if not m:
+            continue
+        request = scene.with_name(f"request{m.group(1)}.yaml")
+        if not request.is_file():
+            raise InputError(f"{scene}: no request file {request.name} beside it")
+        scenario = scene.parent.name.removesuffix("_panda")
+        if wanted is not None and scenario not in wanted:
+            continue
+        per[scenario] = per.get(scenario, 0) + 1
+        if limit is not None and per[scenario] > limit:
+            continue
+        problems.append({"name": f"{scenario}-{m.group(1)}", "scenario": scenario,
+                         "scene": scene, "request": request})
+    if not problems:
+        raise InputError(f"{folder}: no sceneK.yaml / requestK.yaml pairs"
+                         + ("" if wanted is None else f" for scenarios {sorted(wanted)}"))
+    return problems

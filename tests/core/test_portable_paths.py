@@ -67,7 +67,7 @@ def test_results_written_into_the_results_folder_hold_no_absolute_path(tmp_path,
 
 def test_no_committed_result_holds_an_absolute_path():
     """Every tracked text file under experiments/results is already portable (else
-    `experiments/check_results.py --portable` rewrites it)."""
+    `cspace-geodesic results check --portable` rewrites it)."""
     files = subprocess.run(["git", "ls-files", "experiments/results"], cwd=REPO, check=True,
                            capture_output=True, text=True).stdout.split()
     leaks = [f for f in files if Path(f).suffix in TEXT_SUFFIXES

@@ -1,5 +1,6 @@
 """List every committed result under experiments/results/ and say whether the current code
-would reproduce it.
+would reproduce it (``cspace-geodesic results check``; it works in a checkout of the
+repository, whose package this module is, as ``make install`` makes it).
 
 A result is **current** when its provenance (core/provenance.py) names a commit, no code it
 depends on has changed since that commit (the modules its script imports, followed through
@@ -14,19 +15,19 @@ such JSON files (``"provenance": {"git_commit": ..., "recorded_after_the_fact": 
 A .md or .png result takes the provenance of the .json beside it (same stem, else the
 folder's train.json). "quoted" names the READMEs that cite the result's file.
 
-Report (CI; always exit 0):  .venv/bin/python experiments/check_results.py
+Report (CI; always exit 0):  .venv/bin/cspace-geodesic results check
 Strict (exit 1 when a result is not current; ``--quoted`` only those the READMEs quote):
-                             .venv/bin/python experiments/check_results.py --strict
+                             .venv/bin/cspace-geodesic results check --strict
 Headline (exit 1 when a result a README's headline table quotes is not current and the table
 does not say so; a table is marked headline by ``<!-- headline: experiments/results/PATH ...
 -->`` just above it, and says so by a stale notice between the mark and the table, naming the
 commits its numbers come from, written by ``--stamp``; ``--fresh``: no notice excuses a stale
 result, every headline result must be current, the check of a round's final code):
-                             .venv/bin/python experiments/check_results.py --headline [--fresh]
+                             .venv/bin/cspace-geodesic results check --headline [--fresh]
 Stamp (write, refresh or remove the headline tables' stale notices):
-                             .venv/bin/python experiments/check_results.py --stamp
+                             .venv/bin/cspace-geodesic results check --stamp
 Portable (rewrite absolute machine paths in the results relative to the checkout):
-                             .venv/bin/python experiments/check_results.py --portable
+                             .venv/bin/cspace-geodesic results check --portable
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.portable_paths import TEXT_SUFFIXES, portable_text
 from cspace_geodesic.core.provenance import config_hash
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
+"""The checkout this module lives in (an editable install: ``make install``)."""
 RESULTS = "experiments/results"
 READMES = ("README.md", "docs/results.md", "experiments/README.md")
 """The files whose result citations and headline tables are judged."""
@@ -596,7 +598,7 @@ def notice_line(stale: list[Report]) -> str:
     reasons = "; ".join(f"{r.path[len(RESULTS) + 1:]}: {r.reason}" for r in stale)
     return (f"{NOTICE_START}{', '.join(commits)}; the code it depends on has changed since** "
             f"({reasons}). These numbers are those commits'; re-run at this code with "
-            "`.venv/bin/python experiments/rerun_headline.py --workers 2`.")
+            "`.venv/bin/cspace-geodesic results rerun --workers 2`.")
 
 
 def headline_failures(reports: dict[str, Report], readme_text: dict[str, str],
@@ -669,7 +671,8 @@ def make_portable(files: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="cspace-geodesic results check",
+                                description=__doc__.splitlines()[0])
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a result is not current (default: report, exit 0)")
     p.add_argument("--quoted", action="store_true",
@@ -692,10 +695,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", default=None, metavar="GLOB",
                    help="only results matching GLOB (relative to experiments/results)")
     args = p.parse_args(argv)
+    if not (ROOT / RESULTS).is_dir():
+        print(f"error: {ROOT} has no {RESULTS}/: results check works in a checkout of the "
+              f"repository (installed with make install)", file=sys.stderr)
+        return 2
     try:
         tracked = set(git("ls-files", RESULTS).split())
     except (RuntimeError, OSError) as exc:
-        print(f"check_results: no git checkout here ({exc}); nothing to check")
+        print(f"results check: no git checkout here ({exc}); nothing to check")
         return 0
     readme_text = {name: (ROOT / name).read_text() for name in READMES if (ROOT / name).is_file()}
     if (args.headline or args.stamp) and not (args.strict or args.mark or args.portable

@@ -1,20 +1,20 @@
 """Re-run the headline tables (README.md, docs/results.md: robots against OMPL, raw success,
 MotionBenchMaker) at the checked-out code, on two cores, resuming where an earlier call stopped.
 
-Run: .venv/bin/python experiments/rerun_headline.py [--workers 2] [--only NAME ...] [--list]
+Run: .venv/bin/cspace-geodesic results rerun [--workers 2] [--only NAME ...] [--list]
 
 Each job is one command the README writes next to its table (the MotionBenchMaker sweep split
 by scenario); the jobs run longest first on ``--workers`` processes, each with
 ``OMP_NUM_THREADS=1``, logs in runs/headline/NAME.log. A job is skipped while every result it
 writes is there (MotionBenchMaker: a row per problem of its scenario, so a run cut off part
-way resumes) and current (experiments/check_results.py's rule); otherwise its results that are
+way resumes) and current (evaluation/results_check.py's rule); otherwise its results that are
 not current are removed first (the scripts keep a row whose configuration is unchanged,
 whatever code made it) and the command runs. The data caches (banks, OMPL paths) are a fresh
 folder per commit, runs/headline/cache-COMMIT, so no data made by earlier code is reused. At
-the end the MotionBenchMaker summary is written over every problem row and ``check_results.py
---headline`` says what is still not current. The tree must be clean (a result made on
-uncommitted code is stale by the rule). About 3 h of both cores in all (the minutes per job
-below are those of the last re-run; the MotionBenchMaker problems are the shipped
+the end the MotionBenchMaker summary is written over every problem row and ``cspace-geodesic
+results check --headline`` says what is still not current. The tree must be clean (a result
+made on uncommitted code is stale by the rule). About 3 h of both cores in all (the minutes
+per job below are those of the last re-run; the MotionBenchMaker problems are the shipped
 benchmarks/mbm/panda).
 """
 
@@ -31,9 +31,10 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-import check_results
+from cspace_geodesic.evaluation import results_check
+from cspace_geodesic.robot.moveit_import import find_problems
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = results_check.ROOT
 PY = ".venv/bin/python"
 RESULTS = "experiments/results"
 MBM_SCENARIOS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage",
@@ -63,8 +64,6 @@ class Job:
 def _mbm_rows(scenario: str) -> list[str]:
     """The rows the MotionBenchMaker job of ``scenario`` writes: one per problem shipped in
     benchmarks/mbm/panda."""
-    from mbm_benchmark import find_problems
-
     return [f"{RESULTS}/mbm/problems/{p['name']}.json"
             for p in find_problems(ROOT / MBM_PROBLEMS, [scenario], None)]
 
@@ -121,8 +120,8 @@ def not_current(job: Job) -> list[str] | None:
     files = _files(job)
     if not files:
         return None
-    check_results.reset(ROOT)
-    return [f for f in files if check_results.judge(f, set()).status != "current"]
+    results_check.reset(ROOT)
+    return [f for f in files if results_check.judge(f, set()).status != "current"]
 
 
 def state(job: Job, stale: list[str] | None, gone: list[str]) -> str:
@@ -159,7 +158,8 @@ def dirty_code() -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="cspace-geodesic results rerun",
+                                description=__doc__.split("\n\n")[0])
     p.add_argument("--workers", type=int, default=2, help="jobs at once (one core each)")
     p.add_argument("--only", nargs="+", default=None, choices=[j.name for j in JOBS],
                    help="only these jobs")
@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     if any(j.name.startswith("mbm-") for j in jobs):  # the summary over every scenario's rows
         subprocess.run([PY, *MBM[:3], "--summary-only"], cwd=ROOT, check=False,
                        env={**os.environ, "OMP_NUM_THREADS": "1"})
-    return subprocess.run([PY, "experiments/check_results.py", "--headline"], cwd=ROOT,
+    return subprocess.run([str(Path(PY).with_name("cspace-geodesic")), "results", "check",
+                           "--headline"], cwd=ROOT,
                           check=False).returncode
 
 
