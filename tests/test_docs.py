@@ -32,6 +32,8 @@ SUBPACKAGES = ("core", "robot", "domains", "samples", "reference", "data", "fiel
 # One interpreter answers every `--help` of the CLI and the experiment scripts (they import
 # torch): argv is [driver, JSON list of (key, script or None, subcommand or None)]. The CLI is
 # cspace_geodesic.cli.app.main, the parser and dispatch behind the console script.
+NESTED = {"results"}
+"""cspace-geodesic subcommands whose first argument is an action with options of its own."""
 DRIVER = """
 import contextlib, importlib, io, json, runpy, sys
 out = {}
@@ -47,7 +49,7 @@ for key, script, sub in json.loads(sys.argv[1]):
                 runpy.run_path(script, run_name="__main__")
             else:
                 cli = importlib.import_module("cspace_geodesic.cli.app")
-                code = cli.main([sub, "--help"] if sub else ["--help"])
+                code = cli.main([*sub.split(), "--help"] if sub else ["--help"])
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else 1
     except BaseException as e:
@@ -106,6 +108,8 @@ def parse(command: str, md: Path) -> tuple[list[str], tuple | None]:
         if not (BIN / head).exists():
             return problems + [f"{command!r}: no {head} in {BIN}"], None
     sub = rest[0] if rest and re.fullmatch(r"[a-z][a-z-]*", rest[0]) else None
+    if head.endswith("cspace-geodesic") and sub in NESTED and len(rest) > 1:
+        sub = f"{sub} {rest[1]}"  # `results check`: the action's own options
     if head == "make":
         targets = re.findall(r"^([\w-]+):", (REPO / "Makefile").read_text(), re.M)
         if sub not in targets:

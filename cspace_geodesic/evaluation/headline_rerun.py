@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cspace_geodesic.evaluation import results_check
-from cspace_geodesic.robot.moveit_import import find_problems
 
 ROOT = results_check.ROOT
 PY = ".venv/bin/python"
@@ -64,6 +63,8 @@ class Job:
 def _mbm_rows(scenario: str) -> list[str]:
     """The rows the MotionBenchMaker job of ``scenario`` writes: one per problem shipped in
     benchmarks/mbm/panda."""
+    from cspace_geodesic.robot.moveit_import import find_problems
+
     return [f"{RESULTS}/mbm/problems/{p['name']}.json"
             for p in find_problems(ROOT / MBM_PROBLEMS, [scenario], None)]
 
@@ -157,13 +158,19 @@ def dirty_code() -> list[str]:
     return [line[3:] for line in out.splitlines()]
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The options of ``cspace-geodesic results rerun``."""
     p = argparse.ArgumentParser(prog="cspace-geodesic results rerun",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--workers", type=int, default=2, help="jobs at once (one core each)")
     p.add_argument("--only", nargs="+", default=None, choices=[j.name for j in JOBS],
                    help="only these jobs")
     p.add_argument("--list", action="store_true", help="list the jobs and their state")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = build_parser()
     args = p.parse_args(argv)
     if args.workers < 1:
         p.error(f"--workers {args.workers}: expected at least 1")

@@ -670,7 +670,8 @@ def make_portable(files: list[str]) -> int:
     return n
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The options of ``cspace-geodesic results check``."""
     p = argparse.ArgumentParser(prog="cspace-geodesic results check",
                                 description=__doc__.splitlines()[0])
     p.add_argument("--strict", action="store_true",
@@ -694,6 +695,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
     p.add_argument("--only", default=None, metavar="GLOB",
                    help="only results matching GLOB (relative to experiments/results)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = build_parser()
     args = p.parse_args(argv)
     if not (ROOT / RESULTS).is_dir():
         print(f"error: {ROOT} has no {RESULTS}/: results check works in a checkout of the "
