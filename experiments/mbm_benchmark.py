@@ -368,6 +368,21 @@ def _found(q: dict, method: str) -> bool:
     return bool(rec["ok"])
 
 
+def repair_counts(qs: list[dict]) -> dict[str, int]:
+    """How the hybrid planned the queries whose rows record ``repaired_by`` (rows made before
+    it are left out): none needed, roadmap, ompl (from the cut), ompl-from-start, failed."""
+    out = dict.fromkeys(("queries", "none", "roadmap", "ompl", "ompl-from-start", "failed"), 0)
+    for q in qs:
+        h = q.get("hybrid")
+        if not h or "repaired_by" not in h:
+            continue
+        out["queries"] += 1
+        key = ("failed" if not h["ok"] else "none" if h["repaired_by"] is None
+               else h["repaired_by"])
+        out[key] = out.get(key, 0) + 1
+    return out
+
+
 def planner_counts(qs: list[dict]) -> dict[str, dict]:
     """Per planner over the queries that recorded it: queries, found, certified, refused (found
     but not certified), median and 90th-percentile seconds per query (all its queries)."""
@@ -501,7 +516,8 @@ def summarise(rows: list[dict]) -> list[dict]:
             "rrtconnect_seconds": _median([q["rrtconnect"]["seconds"] for q in rand + request]),
             "minutes": _median([_minutes(r) for r in ok if not _cached(r)]),
             "max_minutes": max([_minutes(r) for r in ok if not _cached(r)], default=None),
-            "cached": [r["problem"] for r in ok if _cached(r)]})
+            "cached": [r["problem"] for r in ok if _cached(r)],
+            "hybrid_repairs": repair_counts(rand + request)})
     return out
 
 
@@ -558,6 +574,13 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
                          f"{_num(c['median_duration'])} | {_num(c['duration_per_rad'], 3)} | "
                          f"{_num(c['duration_vs_best_ompl'], 3)} | {_pct(c['spline_share'])} | "
                          f"{_num(c['parameterise_seconds'], 3)} |")
+    repairs = summary[-1]["hybrid_repairs"]
+    if repairs["queries"]:
+        lines += ["", f"The hybrid's repairs, over the {repairs['queries']} queries whose rows "
+                  f"record them: {repairs['none']} needed none (raw success), "
+                  f"{repairs['roadmap']} through the goal roadmap, {repairs['ompl']} by OMPL "
+                  f"from the descent's cut, {repairs['ompl-from-start']} by the fallback "
+                  f"(RRTConnect from the start), {repairs['failed']} not planned."]
     if summary[-1]["mplib"] is not None:
         lines += ["", "mplib RRTConnect (C++ OMPL + FCL, its trajectories certified by the same "
                   "proof; only the problems whose rows have its records): " + "; ".join(
