@@ -2,8 +2,8 @@
 
 A descent asks the field about 60 times a query, one configuration at a time, and torch spends
 most of each such call on its own per-operator overhead (experiments/bench_inference.py). Here
-the weights are read once and folded (``fold``): the goal and the bound normalisation go into
-the first layer exactly as ``frozen_goal_distance_and_gradient`` (field/closed_form.py) does,
+the weights are read once and folded (``fold``, by closed_form.py's own ``_goal_fold``): the goal
+and the bound normalisation go into the first layer as ``frozen_goal_distance_and_gradient`` does,
 so both symmetric rows f([x̂, ŷ]) and f([ŷ, x̂]) start from one product x @ first. Then:
 
 - ``fused_goal_evaluator``: the forward pass (residual GELU blocks, SoftPlus head), its input
@@ -34,14 +34,17 @@ import platform
 import shutil
 import subprocess
 import warnings
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 from scipy.special import erf
 
 from cspace_geodesic.core.cache import default_cache_dir
+from cspace_geodesic.field.closed_form import _goal_fold
 from cspace_geodesic.field.model import GeodesicModel
 
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -67,30 +70,36 @@ class FoldedField:
     goal: np.ndarray  # [dim]
 
 
+_FOLDED: weakref.WeakKeyDictionary[GeodesicModel, tuple[tuple, FoldedField]] = (
+    weakref.WeakKeyDictionary())
+
+
 def fold(model: GeodesicModel, goal: np.ndarray) -> FoldedField | None:
     """The weights of ``model`` as they are now, for d(·, ``goal`` [dim]); None for a model
-    this module does not cover (module docstring)."""
+    this module does not cover (module docstring). The folding is closed_form.py's
+    ``_goal_fold`` (float64, cached there while the weights and the goal stay the same); its
+    numpy copy is cached beside it."""
     if type(model) is not GeodesicModel or model.encoding is not None:
         return None
+    folded = _goal_fold(model, torch.as_tensor(np.asarray(goal, dtype=np.float64)),
+                        torch.float64)
+    hit = _FOLDED.get(model)
+    if hit is not None and hit[0] is folded:
+        return hit[1]
 
-    def array(t) -> np.ndarray:
-        return np.ascontiguousarray(t.detach().cpu().double().numpy())
+    def array(t: torch.Tensor) -> np.ndarray:
+        return np.ascontiguousarray(t.detach().cpu().numpy())
 
-    mlp = model.f
-    w0, b0 = array(mlp.input.weight), array(mlp.input.bias)
-    center, half = array(model.center), array(model.half_extent)
-    dim = model.dim
-    y = np.ascontiguousarray(goal, dtype=np.float64)
-    w_a, w_b = w0[:, :dim], w0[:, dim:]
-    y_hat, c_hat = (y - center) / half, center / half
-    hidden = np.stack([array(layer.weight) for layer in mlp.hidden])
-    return FoldedField(
-        first=np.ascontiguousarray(np.concatenate([w_a / half, w_b / half], 0).T),
-        bias=np.concatenate([b0 + w_b @ y_hat - w_a @ c_hat, b0 + w_a @ y_hat - w_b @ c_hat]),
-        hidden=hidden, hidden_t=np.ascontiguousarray(hidden.transpose(0, 2, 1)),
-        hidden_bias=np.stack([array(layer.bias) for layer in mlp.hidden]),
-        head=array(mlp.head.weight)[0].copy(), head_bias=float(array(mlp.head.bias)[0]),
-        back=np.ascontiguousarray(0.5 * np.concatenate([w_a, w_b], 0) / half), goal=y)
+    first, bias, back, *params = folded  # params: W₀, b₀, W₁, b₁, …, w_head, b_head
+    hidden = np.stack([array(w) for w in params[2:-2:2]])
+    out = FoldedField(
+        first=array(first), bias=array(bias), hidden=hidden,
+        hidden_t=np.ascontiguousarray(hidden.transpose(0, 2, 1)),
+        hidden_bias=np.stack([array(b) for b in params[3:-2:2]]),
+        head=array(params[-2]).reshape(-1).copy(), head_bias=float(params[-1].reshape(-1)[0]),
+        back=array(back), goal=np.ascontiguousarray(goal, dtype=np.float64))
+    _FOLDED[model] = (folded, out)
+    return out
 
 
 @functools.cache

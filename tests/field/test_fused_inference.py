@@ -116,3 +116,20 @@ def test_without_a_compiler_it_declines_with_a_warning(monkeypatch, tmp_path):
         assert fused_goal_evaluator(model, np.zeros(2)) is None
     finally:
         kernel_library.cache_clear()
+
+
+@needs_compiler
+def test_a_new_evaluator_sees_changed_weights():
+    """The fold is cached while the weights stay the same; an optimiser-like in-place change
+    makes the next evaluator answer with the new weights, as autograd does."""
+    model, bounds = _model(3)
+    goal = np.zeros(3)
+    x = np.random.default_rng(3).uniform(bounds[0], bounds[1], size=(4, 3))
+    before = fused_goal_evaluator(model, goal)(x)[0]
+    with torch.no_grad():
+        model.f.head.bias.add_(0.5)
+    after = fused_goal_evaluator(model, goal)(x)[0]
+    xt = torch.tensor(x)
+    dt, _ = model.distance_and_gradient(xt, torch.tensor(goal).expand_as(xt))
+    assert not np.allclose(before, after)
+    np.testing.assert_allclose(after, dt.detach().numpy(), rtol=1e-10, atol=1e-12)
