@@ -1,8 +1,8 @@
 """The ``cspace-geodesic`` command line: train and query fields, sample and check robots, plan,
-compare with OMPL, refine from failures, view plans, import MoveIt scenes, and check the
-committed results. One module per command group (field_commands.py, robot_commands.py,
-learn_commands.py, view_commands.py, moveit_commands.py, results_commands.py); what they share
-is in common.py."""
+compare with OMPL, refine from failures, view plans, import MoveIt scenes, check the
+committed results and run study files. One module per command group (field_commands.py,
+robot_commands.py, learn_commands.py, view_commands.py, moveit_commands.py,
+results_commands.py, study_commands.py); what they share is in common.py."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from cspace_geodesic.cli import (
     moveit_commands,
     results_commands,
     robot_commands,
+    study_commands,
     view_commands,
 )
 from cspace_geodesic.cli.common import join_point_options, protect_negative_positionals
@@ -28,7 +29,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int | None]] = {
     "plan": robot_commands.command_plan, "compare": robot_commands.command_compare,
     "refine": learn_commands.command_refine,
     "view": view_commands.command_view, "import-moveit": moveit_commands.command_import_moveit,
-    "results": results_commands.command_results,
+    "results": results_commands.command_results, "study": study_commands.command_study,
 }
 """Subcommand -> the function that runs it (its exit status; None means 0)."""
 
@@ -47,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     view_commands.add_view_parser(sub)
     moveit_commands.add_import_moveit_parser(sub)
     results_commands.add_results_parser(sub)
+    study_commands.add_study_parser(sub)
     return parser
 
 

@@ -1,0 +1,10 @@
+"""The study runners: a study is a small TOML file (``runner = "NAME"``, an ``out`` folder and
+the runner's configuration) that ``cspace-geodesic study FILE`` runs. One runner per kind of
+question; each is a module here with a frozen ``Config`` dataclass and ``run(config, out,
+workers, ray_address) -> int`` (study_file.py reads the file, RUNNERS names the modules)."""
+
+RUNNERS: dict[str, str] = {
+    "robot-queries": "robot_queries",
+    "sweep-2d": "sweep_2d",
+}
+"""Runner name (the study file's ``runner``) -> its module in this package."""
