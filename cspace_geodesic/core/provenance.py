@@ -103,6 +103,16 @@ def rerun_command(script: str | Path, argv: list[str] | None = None) -> str:
     return f"OMP_NUM_THREADS=1 .venv/bin/python {name} " + " ".join(shlex.quote(a) for a in args)
 
 
+def cli_rerun_command() -> str:
+    """The shell command that re-runs this ``cspace-geodesic`` invocation (a study file run by
+    ``cspace-geodesic study``), as the results tables print it; from Python (a test), the
+    process's own command line."""
+    args = [shlex.quote(a) for a in sys.argv[1:]]
+    if sys.argv and Path(sys.argv[0]).name == "cspace-geodesic":
+        return "OMP_NUM_THREADS=1 .venv/bin/cspace-geodesic " + " ".join(args)
+    return " ".join([Path(sys.argv[0]).name if sys.argv else "python", *args])
+
+
 @functools.lru_cache(maxsize=1)
 def _cpuinfo() -> dict[str, str]:
     """The first processor's fields of Linux ``/proc/cpuinfo``, keys lower-cased ({} where

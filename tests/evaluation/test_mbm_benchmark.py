@@ -1,4 +1,5 @@
-"""A one-problem smoke run of experiments/mbm_benchmark.py, and an infeasible problem reported."""
+"""A one-problem smoke run of the robot-queries runner (experiments/mbm/benchmark.toml), and an
+infeasible problem reported."""
 
 from __future__ import annotations
 
@@ -10,16 +11,24 @@ import pytest
 from mbm_problems import MBM_PROBLEMS
 
 from cspace_geodesic.evaluation.mplib_baseline import mplib_python
+from cspace_geodesic.evaluation.problem_queries import QueryConfig
+from cspace_geodesic.evaluation.query_summary import query_ok
+from cspace_geodesic.evaluation.studies import robot_queries as rq
+from cspace_geodesic.evaluation.studies.robot_queries import Config
+from cspace_geodesic.robot.moveit_import import find_problems
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED = MBM_PROBLEMS / "box_panda"
 
 
 
-def _benchmark():
-    import mbm_benchmark  # experiments/ is on the tests' path (pyproject.toml)
-
-    return mbm_benchmark
+def _config(problems: Path, tmp_path: Path, **plan) -> Config:
+    """The smoke run's study configuration (tiny banks, data and training)."""
+    return Config(problems=str(problems), work=str(tmp_path / "work"),
+                  cache_dir=str(tmp_path / "cache"), plan=QueryConfig(**{
+                      "queries": 2, "iterations": 30, "free": 500, "boundary": 300, "paths": 2,
+                      "roadmap_nodes": 300, "region_free": 200, "connect_budget": 1.0,
+                      "ao_budget": 0.5, "no_hybrid": True, **plan}))
 
 
 def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
@@ -34,12 +43,8 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     (problems / "request0002.yaml").write_text(
         text.replace("position: 0.4534448383669427", "position: 3.5"))
     out = tmp_path / "out"
-    argv = ["--problems", str(tmp_path / "problems"), "--queries", "2", "--iterations", "30",
-            "--free", "500", "--boundary", "300", "--paths", "2", "--roadmap-nodes", "300",
-            "--region-free", "200", "--connect-budget", "1", "--ao-budget", "0.5",
-            "--no-hybrid", "--out", str(out), "--work", str(tmp_path / "work"),
-            "--cache-dir", str(tmp_path / "cache")]
-    _benchmark().main(argv)
+    config = _config(tmp_path / "problems", tmp_path)
+    rq.run(config, out)
     ok = json.loads((out / "problems" / "box-0001.json").read_text())
     assert ok["status"] == "ok" and len(ok["queries"]) == 3 and ok["queries"][0]["request"]
     for q in ok["queries"]:
@@ -53,7 +58,7 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     assert "| box | 2 (1) |" in table and "box-0002 (infeasible)" in table
     assert (out / "success.png").stat().st_size > 0
     # the summary's rates are the rows' outcomes, counted here independently (shown to fail,
-    # 2026-12-23, with mbm_benchmark._rate patched to count one success more: 0.33 != 0 / 2)
+    # 2026-12-23, with the summary's rate patched to count one success more: 0.33 != 0 / 2)
     box = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())["scenarios"]
            }["box"]
     random = ok["queries"][1:]
@@ -64,19 +69,19 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     assert box["request_raw"] == int(ok["queries"][0]["raw"]["ok"])
     # resumable: a second run reuses both rows (same keys), nothing is trained again
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
-    _benchmark().main(argv)
+    rq.run(config, out)
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
     # the per-planner table counts found / certified / refused from the rows
     counts = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())[
         "scenarios"]}["all"]["planners"]
     for method in ("raw", "rrtconnect", "ao"):
-        assert counts[method]["certified"] == sum(_benchmark()._ok(q, method)
+        assert counts[method]["certified"] == sum(query_ok(q, method)
                                                   for q in ok["queries"])
     assert counts["rrtconnect"]["found"] == sum(q["rrtconnect"]["exact"] for q in ok["queries"])
     if mplib_python() is None:  # as tests/evaluation/test_mplib_baseline.py
         pytest.skip("mplib's environment (.venv-mplib, made by `make install`) is not here")
     # --mplib adds mplib's records to the stored row on its own starts; nothing is trained again
-    _benchmark().main([*argv, "--mplib"])
+    rq.run(_config(tmp_path / "problems", tmp_path, mplib=True), out)
     row = json.loads((out / "problems" / "box-0001.json").read_text())
     assert row["key"] == ok["key"] and row["seconds"] == ok["seconds"]
     assert [q["raw"] for q in row["queries"]] == [q["raw"] for q in ok["queries"]]
@@ -84,7 +89,7 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
         assert set(q["mplib"]) == {"ok", "found", "refused", "seconds"}
         assert q["mplib"]["refused"] == (q["mplib"]["found"] and not q["mplib"]["ok"])
     assert "mplib RRTConnect |" in (out / "summary.md").read_text()
-    assert "--mplib" in row["mplib_command"]
+    assert row["mplib_command"]
 
 
 def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
@@ -92,23 +97,19 @@ def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
     the graph off, or under another default node count, is trained again."""
     from dataclasses import replace
 
-    mb = _benchmark()
-    problem = mb.find_problems(SHARED.parent, ["box"], 1)[0]
-    default = mb.problem_key(mb.parse_args(["--queries", "10"]), problem)
-    assert default != mb.problem_key(mb.parse_args(["--queries", "10", "--goal-graph", "0"]),
-                                     problem)
-    assert default == mb.problem_key(mb.parse_args(["--queries", "10", "--workers", "2"]),
-                                     problem)
+    problem = find_problems(SHARED.parent, ["box"], 1)[0]
+    default = rq.problem_key(QueryConfig(queries=10), problem)
+    assert default != rq.problem_key(QueryConfig(queries=10, goal_graph=0), problem)
+    assert default == rq.problem_key(QueryConfig(queries=10, mplib=True), problem)
     # the default stopping rule is named too: rows made under the paper's default are stale
-    assert default != mb.problem_key(mb.parse_args(["--queries", "10", "--convergence",
-                                                    "paper"]), problem)
-    monkeypatch.setattr(mb, "DEFAULT_CONVERGENCE_TAG", "default:paper")
-    assert mb.problem_key(mb.parse_args(["--queries", "10"]), problem) != default
+    assert default != rq.problem_key(QueryConfig(queries=10, convergence="paper"), problem)
+    monkeypatch.setattr(rq, "DEFAULT_CONVERGENCE_TAG", "default:paper")
+    assert rq.problem_key(QueryConfig(queries=10), problem) != default
     monkeypatch.undo()
-    original = mb.GoalGraphConfig
-    monkeypatch.setattr(mb, "GoalGraphConfig",
+    original = rq.GoalGraphConfig
+    monkeypatch.setattr(rq, "GoalGraphConfig",
                         lambda **kw: replace(original(**kw), nodes=original().nodes + 1))
-    assert mb.problem_key(mb.parse_args(["--queries", "10"]), problem) != default
+    assert rq.problem_key(QueryConfig(queries=10), problem) != default
 
 
 def test_a_row_key_does_not_depend_on_where_the_checkout_lies(monkeypatch, tmp_path):
@@ -116,15 +117,52 @@ def test_a_row_key_does_not_depend_on_where_the_checkout_lies(monkeypatch, tmp_p
     (a worktree or a clean clone reuses the committed rows); another robot file does not."""
     import shutil
 
-    mb = _benchmark()
-    problem = mb.find_problems(SHARED.parent, ["box"], 1)[0]
-    here = mb.problem_key(mb.parse_args(["--queries", "10"]), problem)
+    problem = find_problems(SHARED.parent, ["box"], 1)[0]
+    here = rq.problem_key(QueryConfig(queries=10, robot=str(REPO / "robots/panda_mbm.toml")),
+                          problem)
     other = tmp_path / "checkout"
     (other / "robots").mkdir(parents=True)
-    shutil.copy(mb.ROOT / "robots" / "panda_mbm.toml", other / "robots" / "panda_mbm.toml")
-    monkeypatch.setattr(mb, "ROOT", other)
-    moved = mb.parse_args(["--queries", "10", "--robot", str(other / "robots" / "panda_mbm.toml")])
-    assert mb.problem_key(moved, problem) == here
-    elsewhere = mb.parse_args(["--queries", "10", "--robot", str(tmp_path / "panda_mbm.toml")])
-    shutil.copy(mb.ROOT / "robots" / "panda_mbm.toml", tmp_path / "panda_mbm.toml")
-    assert mb.problem_key(elsewhere, problem) != here
+    shutil.copy(rq.ROOT / "robots" / "panda_mbm.toml", other / "robots" / "panda_mbm.toml")
+    monkeypatch.setattr(rq, "ROOT", other)
+    moved = QueryConfig(queries=10, robot=str(other / "robots" / "panda_mbm.toml"))
+    assert rq.problem_key(moved, problem) == here
+    elsewhere = QueryConfig(queries=10, robot=str(tmp_path / "panda_mbm.toml"))
+    shutil.copy(rq.ROOT / "robots" / "panda_mbm.toml", tmp_path / "panda_mbm.toml")
+    assert rq.problem_key(elsewhere, problem) != here
+
+
+def test_the_study_file_keys_every_committed_row_as_it_was_made():
+    """experiments/mbm/benchmark.toml gives each of the 21 committed problem rows the key it
+    was stored under (so the study resumes them instead of training again); a changed setting
+    does not."""
+    import json
+
+    from cspace_geodesic.evaluation.studies.study_file import read_study
+
+    study = read_study(REPO / "experiments/mbm/benchmark.toml")
+    problems = find_problems(REPO / study.config.problems, None, None)
+    assert len(problems) == 21
+    for p in problems:
+        row = json.loads((REPO / "experiments/results/mbm/problems" / f"{p['name']}.json")
+                         .read_text())
+        assert rq.problem_key(study.config.plan, p) == row["key"], p["name"]
+    other = read_study(REPO / "experiments/mbm/benchmark.toml", ["plan.queries=11"])
+    assert rq.problem_key(other.config.plan, problems[0]) != rq.problem_key(
+        study.config.plan, problems[0])
+
+
+def test_a_bad_study_value_names_the_file_and_field(tmp_path):
+    from cspace_geodesic.core.errors import InputError
+    from cspace_geodesic.evaluation.studies.study_file import read_study
+
+    with pytest.raises(InputError, match=r"benchmark.toml \[config\].plan: field 'queries'"):
+        read_study(REPO / "experiments/mbm/benchmark.toml", ["plan.queries='ten'"])
+    with pytest.raises(InputError, match="queries must be >= 0"):
+        read_study(REPO / "experiments/mbm/benchmark.toml", ["plan.queries=-1"])
+    bad = tmp_path / "s.toml"
+    bad.write_text('runner = "nope"\nout = "x"\n')
+    with pytest.raises(InputError, match=r"s.toml: field 'runner': unknown runner 'nope'"):
+        read_study(bad)
+    bad.write_text('runner = "robot-queries"\nout = "x"\n[config]\nproblem = "y"\n')
+    with pytest.raises(InputError, match=r"unknown field\(s\) \['problem'\]"):
+        read_study(bad)

@@ -1,16 +1,21 @@
-"""experiments/mbm_compare.py on the committed MotionBenchMaker rows."""
+"""The paired-runs runner (experiments/mbm/compare_paper_rule.toml) on the committed
+MotionBenchMaker rows."""
 
 from pathlib import Path
 
-import mbm_compare
 import pytest
 
-RESULTS = Path(__file__).resolve().parents[2] / "experiments" / "results" / "mbm"
+from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.evaluation.studies import paired_runs
+from cspace_geodesic.evaluation.studies.study_file import read_study, run_study
+
+REPO = Path(__file__).resolve().parents[2]
+RESULTS = REPO / "experiments" / "results" / "mbm"
 
 
 def test_a_run_against_itself_changes_nothing():
-    rows = mbm_compare.load_rows(RESULTS)
-    summary, table = mbm_compare.compare(rows, rows)
+    rows = paired_runs.load_rows(RESULTS)
+    summary, table = paired_runs.compare(rows, rows)
     assert summary["problems"] == len(rows) > 0
     assert summary["before"] == summary["after"]
     raw = 100 * summary["before"]["random_raw"]
@@ -18,14 +23,22 @@ def test_a_run_against_itself_changes_nothing():
 
 
 def test_only_the_problems_of_both_runs_are_compared():
-    rows = mbm_compare.load_rows(RESULTS)
+    rows = paired_runs.load_rows(RESULTS)
     first = dict(list(rows.items())[:2])
-    summary, table = mbm_compare.compare(rows, first)
+    summary, table = paired_runs.compare(rows, first)
     assert summary["problems"] == 2 and table.count("\n") == 2 + 2 + 1
 
 
-def test_bad_folders_are_named(tmp_path, capsys):
-    with pytest.raises(SystemExit, match="no problems/\\*.json"):
-        mbm_compare.main([str(tmp_path), str(RESULTS)])
-    with pytest.raises(mbm_compare.InputError, match="no ok problem in common"):
-        mbm_compare.compare({}, mbm_compare.load_rows(RESULTS))
+def test_the_study_writes_the_committed_table(tmp_path):
+    study = read_study(REPO / "experiments/mbm/compare_paper_rule.toml")
+    assert run_study(study, tmp_path / "c.md") == 0
+    mine = (tmp_path / "c.md").read_text().split("\n", 3)[3]
+    committed = (REPO / study.out).read_text().split("\n", 3)[3]
+    assert mine == committed
+
+
+def test_bad_folders_are_named(tmp_path):
+    with pytest.raises(InputError, match="no problems/\\*.json"):
+        paired_runs.load_rows(tmp_path)
+    with pytest.raises(InputError, match="no ok problem in common"):
+        paired_runs.compare({}, paired_runs.load_rows(RESULTS))

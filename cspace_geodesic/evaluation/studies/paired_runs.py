@@ -1,37 +1,45 @@
-"""Two MotionBenchMaker benchmark runs side by side, problem by problem (the same problems, seeds
-and starts; e.g. the paper's stopping rule against the fit rule).
-
-Run: .venv/bin/python experiments/mbm_compare.py BEFORE_DIR AFTER_DIR [--out FILE.md]
-(each DIR is an ``mbm_benchmark.py --out`` folder; only problems present in both are compared).
-"""
+"""The ``paired-runs`` runner: two robot-queries runs side by side, problem by problem (the
+same problems, seeds and starts; e.g. the paper's stopping rule against the fit rule); only
+the problems present in both are compared. Its ``out`` is the markdown file it writes."""
 
 from __future__ import annotations
 
-import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mbm_benchmark import _rate
 
 from cspace_geodesic.core.atomic_io import write_atomic
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.core.provenance import cli_rerun_command
+from cspace_geodesic.evaluation.query_summary import rate
+
+
+@dataclass(frozen=True)
+class Config:
+    """The two runs (robot-queries ``out`` folders)."""
+
+    before: str
+    """The first run's folder."""
+    after: str
+    """The second run's folder."""
 
 
 def load_rows(folder: Path) -> dict[str, dict]:
     """The ok rows of one run, by problem name."""
     files = sorted((folder / "problems").glob("*.json"))
     if not files:
-        raise InputError(f"{folder}: no problems/*.json (expected an mbm_benchmark.py --out "
-                         f"folder)")
+        raise InputError(f"{folder}: no problems/*.json (expected a robot-queries "
+                         f"study's out folder)")
     rows = {f.stem: json.loads(f.read_text()) for f in files}
     return {name: row for name, row in rows.items() if row.get("status") == "ok"}
 
 
 def _pct(queries: list[dict], method: str) -> str:
     """``method``'s success share over ``queries`` in %, '–' where it did not run."""
-    rate = _rate(queries, method)
-    return "–" if rate is None else f"{100 * rate:.0f}"
+    share = rate(queries, method)
+    return "–" if share is None else f"{100 * share:.0f}"
 
 
 def _minutes(row: dict) -> float:
@@ -59,9 +67,9 @@ def compare(before: dict[str, dict], after: dict[str, dict]) -> tuple[dict, str]
         rs = [rows[n] for n in names]
         random = [q for r in rs for q in r["queries"][1:]]
         summary[side] = {
-            "random_raw": _rate(random, "raw"),
+            "random_raw": rate(random, "raw"),
             "request_raw": int(sum(r["queries"][0]["raw"]["ok"] for r in rs)),
-            "random_hybrid": _rate(random, "hybrid"),
+            "random_hybrid": rate(random, "hybrid"),
             "median_minutes": float(np.median([_minutes(r) for r in rs])),
             "max_minutes": float(max(_minutes(r) for r in rs))}
     b, a = summary["before"], summary["after"]
@@ -74,27 +82,15 @@ def compare(before: dict[str, dict], after: dict[str, dict]) -> tuple[dict, str]
     return summary, "\n".join(lines) + "\n"
 
 
-def _share(rate: float | None) -> str:
-    return "–" if rate is None else f"{100 * rate:.1f}"
+def _share(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:.1f}"
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("before", type=Path)
-    p.add_argument("after", type=Path)
-    p.add_argument("--out", type=Path, default=None, help="write the table here too (.md)")
-    args = p.parse_args(argv)
-    try:
-        _, table = compare(load_rows(args.before), load_rows(args.after))
-    except InputError as exc:
-        raise SystemExit(f"mbm_compare: {exc}") from None
-    if args.out is not None:
-        text = (f"# {args.before} → {args.after}\n\nRe-run: `.venv/bin/python "
-                f"experiments/mbm_compare.py {args.before} {args.after} --out {args.out}`\n\n"
-                + table)
-        write_atomic(args.out, lambda tmp: tmp.write_text(text))
+def run(config: Config, out: Path, workers: int = 1, ray_address: str | None = None) -> int:
+    """Write the comparison table to ``out`` (a .md file) and print it; exit status 0."""
+    _, table = compare(load_rows(Path(config.before)), load_rows(Path(config.after)))
+    text = (f"# {config.before} → {config.after}\n\nRe-run: `{cli_rerun_command()}`\n\n"
+            + table)
+    write_atomic(out, lambda tmp: tmp.write_text(text))
     print(table)
-
-
-if __name__ == "__main__":
-    main()
+    return 0
