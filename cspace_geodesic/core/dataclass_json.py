@@ -43,6 +43,9 @@ def dataclass_from_json(cls: type[T], values: Any, source: str) -> T:
             want = " or ".join("null" if k is type(None) else getattr(k, "__name__", str(k))
                                for k in kinds)
             raise InputError(f"{source}: field {name!r} must be {want}, got {value!r}")
+        elif (float in kinds and int not in kinds and isinstance(value, int)
+              and not isinstance(value, bool)):
+            value = float(value)  # 100 in a TOML file is the float field's 100.0
         kwargs[name] = value
     try:
         return cls(**kwargs)

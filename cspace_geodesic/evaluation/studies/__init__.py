@@ -6,6 +6,7 @@ workers, ray_address) -> int`` (study_file.py reads the file, RUNNERS names the 
 RUNNERS: dict[str, str] = {
     "robot-queries": "robot_queries",
     "paired-runs": "paired_runs",
+    "levers": "lever_queries",
     "sweep-2d": "sweep_2d",
 }
 """Runner name (the study file's ``runner``) -> its module in this package."""

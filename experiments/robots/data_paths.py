@@ -29,7 +29,7 @@ from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig, ompl_path_d
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 METHODS = {
     "roadmap": {"planner": ROADMAP},
     "RRTstar 2 s": {"planner": "RRTstar", "budget": 2.0, "simplify": 0.5},

@@ -20,9 +20,10 @@ from pathlib import Path
 
 from cspace_geodesic.viz.browser import capture
 from PIL import Image
-from tool import run_command
 
-ROOT = Path(__file__).resolve().parents[1]
+from cspace_geodesic.evaluation.installed_command import run_command
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def shoot(html: Path, png: Path, seek: float, width: int, height: int) -> None:

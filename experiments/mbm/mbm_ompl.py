@@ -39,7 +39,7 @@ from cspace_geodesic.planning.results import DescentConfig
 from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner
 from cspace_geodesic.robot.moveit_import import import_moveit
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS = ROOT.parent / "shared" / "mbm" / "panda"
 OUT = ROOT / "experiments" / "results" / "mbm_ompl.json"
 VALIDATORS = ("proof", "points", "mplib")

@@ -1,7 +1,7 @@
 """How much room the final approach leaves, and how accurate the field is there (issue 15).
 
 The question: why do pure descents on the arms collide in the last radian before the goal, and
-what accuracy would a field need? For each held-out query (the starts of raw_success.py, same
+what accuracy would a field need? For each held-out query (the starts of the levers study, same
 seed) a certified reference path to the goal is planned (AORRTC + simplify, 5 s: near-shortest;
 RRT-Connect's simplified paths were up to 5 times longer near the goal), then resampled every
 ``--spacing`` rad of arc length. At every sample q, with r the path length still to go:
@@ -32,8 +32,8 @@ enough where it has to be. planar2, where the descent succeeds, is the control.
     OMP_NUM_THREADS=1 .venv/bin/python experiments/approach_accuracy.py robots/planar2.toml
 
 Besides ``--lever``, ``--spacing``, ``--directions``, ``--near``, ``--save``, ``--tag`` and
-``--results``, the options are raw_success.py's (the same cached banks and data; the field is
-trained again, seeded, as that lever's row was; raw_success's ``--levers`` is ignored). Writes
+``--results``, the options are the lever settings of the levers study (the same cached banks
+and data; the field is trained again, seeded, as that lever's row was). Writes
 experiments/results/approach_accuracy/<robot>[-<tag>].{json,md,png}.
 """
 
@@ -45,15 +45,22 @@ import time
 from pathlib import Path
 
 import numpy as np
-import raw_success
 import torch
-from raw_success import held_out_queries, lever_configs
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.domains.certification import first_invalid_segment
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.levers import (
+    add_lever_arguments,
+    held_out_queries,
+    lever_configs,
+    lever_parts,
+    lever_settings,
+)
+from cspace_geodesic.evaluation.path_probe import resample, room
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig
@@ -61,7 +68,7 @@ from cspace_geodesic.reference.ompl import OmplConfig, OmplPlanner, path_length
 from cspace_geodesic.samples.goal_region import sample_around
 from cspace_geodesic.training.robot import train_robot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BINS = (0.0, 0.25, 0.5, 1.0, 1.5, 3.0, np.inf)
 """Edges of the remaining-path-length bins (rad)."""
 SHELLS = ((0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0))
@@ -69,10 +76,14 @@ SHELLS = ((0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0))
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    """This script's options and raw_success.py's (one parser, so --help lists both)."""
+    """This script's options and the lever settings (one parser, so --help lists both)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    raw_success.add_arguments(p)
-    p.add_argument("--lever", default="region+shell", help="raw_success.py lever of the field")
+    p.add_argument("robot", type=Path, help="robot config, e.g. robots/panda.toml")
+    p.add_argument("--queries", type=int, default=100, help="held-out random starts")
+    p.add_argument("--workers", type=int, default=1, help="processes for the OMPL data")
+    add_lever_arguments(p)
+    p.add_argument("--lever", default="region+shell", help="the lever of the field "
+                   "(evaluation/levers.py)")
     p.add_argument("--spacing", type=float, default=0.1, help="arc length between samples (rad)")
     p.add_argument("--directions", type=int, default=32, help="random directions for the room")
     p.add_argument("--near", type=int, default=50, help="random starts per shell near the goal")
@@ -84,8 +95,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.spacing <= 0 or args.directions < 1 or args.near < 1:
         p.error(f"--spacing {args.spacing} must be > 0, --directions {args.directions} and "
                 f"--near {args.near} >= 1")
-    args.levers = [args.lever]
-    return raw_success.finish_args(p, args)
+    try:
+        lever_parts(args.lever)
+        args.settings = lever_settings(args)
+    except InputError as exc:
+        p.error(str(exc))
+    return args
 
 
 def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, seed: int,
@@ -110,44 +125,6 @@ def reference_paths(domain: CSpaceDomain, starts: np.ndarray, goal: np.ndarray, 
                                                descent.certify_proof) is None
         out.append(r.path if ok else None)
     return out, straight
-
-
-def resample(path: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points every ``spacing`` of arc length along ``path`` [K, dim] (the goal, its last
-    vertex, left out): points [S, dim], unit tangents toward the goal [S, dim], remaining
-    length [S]."""
-    seg = np.diff(path, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    keep = length > 1e-12
-    seg, length, base = seg[keep], length[keep], path[:-1][keep]
-    ends = np.concatenate([[0.0], np.cumsum(length)])
-    total = ends[-1]
-    s = np.arange(0.0, total - 1e-9, spacing)
-    k = np.clip(np.searchsorted(ends, s, side="right") - 1, 0, len(seg) - 1)
-    t = (s - ends[k]) / length[k]
-    points = base[k] + t[:, None] * seg[k]
-    return points, seg[k] / length[k][:, None], total - s
-
-
-def room(domain: CSpaceDomain, q: np.ndarray, directions: int, rng: np.random.Generator,
-         first: float = 0.005, growth: float = 1.25, largest: float = 2.0
-         ) -> tuple[np.ndarray, np.ndarray]:
-    """Per point q [N, dim] the median and the minimum over random unit directions of the
-    first grid step at which q + ε·u is not free (``largest`` when none is), [N] rad each."""
-    grid = first * growth ** np.arange(int(np.ceil(np.log(largest / first) / np.log(growth))))
-    u = rng.standard_normal((len(q), directions, q.shape[1]))
-    u /= np.linalg.norm(u, axis=2, keepdims=True)
-    hit = np.full((len(q), directions), largest)
-    open_ = np.ones((len(q), directions), dtype=bool)
-    for eps in tqdm(grid, desc="room", leave=False):
-        rows, cols = np.nonzero(open_)
-        if not len(rows):
-            break
-        x = q[rows] + eps * u[rows, cols]
-        free = domain.contains(x)
-        hit[rows[~free], cols[~free]] = eps
-        open_[rows[~free], cols[~free]] = False
-    return np.median(hit, axis=1), hit.min(axis=1)
 
 
 def measure(field: Field, paths: list[np.ndarray | None], spacing: float, directions: int,
@@ -296,7 +273,7 @@ def main(argv: list[str] | None = None) -> None:
     goal = domain.robot.goal
     t0 = time.perf_counter()
     paths, _ = reference_paths(domain, starts, goal, args.seed)
-    config, train, descent = lever_configs(args, args.lever)
+    config, train, descent = lever_configs(args.settings, args.lever)
     run = train_robot(domain, config, train, workers=args.workers, progress=True)
     raw = float(np.mean([r.success for r in NeuralPlanner(run.field, descent).plan_batch(starts)]))
     if args.save is not None:

@@ -10,7 +10,7 @@ One field trained as ``train ROBOT.toml`` trains it (its default levers and road
 fixed ``--iterations``; banks and data from the cache), then, each from that same field:
 
 - **before**: raw certified success of the pure descent on ``--queries`` held-out random free
-  starts (the seed stream of experiments/raw_success.py's queries);
+  starts (the seed stream of the levers study's queries);
 - **learn**: the ``--starts`` fresh starts of refinement's first round (its seed stream, never
   the held-out queries) planned one at a time by the hybrid; each start whose descent failed
   and whose repair succeeded is learned before the next is planned (``learn_from_path`` on
@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from raw_success import held_out_queries
 from tqdm import tqdm
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
@@ -43,6 +42,7 @@ from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.shortcut import shortcut_paths
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.levers import held_out_queries
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import (
@@ -60,7 +60,7 @@ from cspace_geodesic.training.robot import (
     with_default_levers,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 LABELS = {"repair": "the repaired part", "whole": "the whole hybrid path",
           "shortcut": "the whole hybrid path, shortcut"}
 
