@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 # The robot pipeline on planar2, end to end (sample -> OMPL data -> train -> plan -> compare):
 # a few minutes on 2 cores; results and figure in runs/demo-planar2/.
 demo: $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) experiments/robot_pipeline.py robots/planar2.toml --quick
+	OMP_NUM_THREADS=1 $(VENV)/bin/cspace-geodesic study experiments/robots/pipeline_planar2_quick.toml --workers 2
 
 # Two pytest workers (pytest-xdist): the suite is CPU-bound and CI has 2 cores; -rs lists
 # every skip with its reason. Then the tests marked `reproduction` (they train a field and

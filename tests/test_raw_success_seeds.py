@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.evaluation.studies import lever_queries as lq
-from cspace_geodesic.evaluation.studies.study_file import read_study
+from cspace_geodesic.studies import lever_queries as lq
+from cspace_geodesic.studies.study_file import read_study
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -27,12 +27,16 @@ def test_every_headline_result_has_a_job_that_writes_it() -> None:
 
 
 def test_each_job_runs_a_command_the_readme_or_docs_write() -> None:
-    """The robots-against-OMPL jobs are the README's commands word for word (bar the
-    OMPL parallelism); every job's script exists."""
+    """The robots-against-OMPL jobs are the README's commands word for word; every job runs a
+    study file that reads with its overrides."""
+    from cspace_geodesic.studies.study_file import read_study
+
     readme = "\n".join((ROOT / name).read_text() for name in check_results.READMES
                        if (ROOT / name).is_file())
     for job in rerun_headline.JOBS:
-        assert (ROOT / job.command[0]).is_file(), job.name
+        assert job.command[:2] == [rerun_headline.CLI, "study"], job.name
+        overrides = [job.command[k + 1] for k, w in enumerate(job.command) if w == "--set"]
+        read_study(ROOT / job.command[2], overrides)
         if job.name.startswith("compare-"):
             words = " ".join(shlex.quote(w) for w in job.command)
             assert words in readme, f"{job.name}: {words!r} is not the README's command"
@@ -44,7 +48,7 @@ def test_a_job_missing_a_result_it_must_leave_is_not_current() -> None:
     current and is skipped, as table_under_pick was on 2026-12-23)."""
     kept = "experiments/results/planar2/compare.json"
     gone = "experiments/results/planar2/gone.json"
-    job = rerun_headline.Job("x", 1.0, ["experiments/robot_pipeline.py"], (kept,),
+    job = rerun_headline.Job("x", 1.0, [rerun_headline.CLI, "study", "x.toml"], (kept,),
                              lambda: [kept, gone])
     assert rerun_headline.missing(job) == [gone]
     assert "1 missing" in rerun_headline.state(job, rerun_headline.not_current(job),

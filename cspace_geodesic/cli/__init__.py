@@ -1,5 +1,6 @@
-"""Stage 10, the ``cspace-geodesic`` command: one module per command group and the argument
-helpers they share. May import everything, including ``cspace_geodesic.viz`` (stage 9)."""
+"""Stage 11, the ``cspace-geodesic`` command: one module per command group and the argument
+helpers they share. May import everything, including ``cspace_geodesic.viz`` (stage 9) and the
+study runners (stage 10)."""
 
 
 def main(argv: list[str] | None = None) -> int:

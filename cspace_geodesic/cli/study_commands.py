@@ -1,4 +1,4 @@
-"""``study FILE``: run a study file (a runner and its configuration, evaluation/studies/), as
+"""``study FILE``: run a study file (a runner and its configuration, studies/), as
 OMPL's benchmark executable runs one configuration per experiment."""
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def add_study_parser(sub: argparse._SubParsersAction) -> None:
 def command_study(args: argparse.Namespace) -> int:
     """Read the study file and run it; its runner's exit status."""
     from cspace_geodesic.core.errors import InputError
-    from cspace_geodesic.evaluation.studies.study_file import read_study, run_study
+    from cspace_geodesic.studies.study_file import read_study, run_study
 
     if args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")

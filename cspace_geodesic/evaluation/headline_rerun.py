@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import shlex
 import subprocess
 import sys
 import time
@@ -34,17 +35,19 @@ from pathlib import Path
 from cspace_geodesic.evaluation import results_check
 
 ROOT = results_check.ROOT
-PY = ".venv/bin/python"
 RESULTS = "experiments/results"
 MBM_SCENARIOS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage",
                  "table_pick", "table_under_pick")
 MBM_PROBLEMS = "benchmarks/mbm/panda"
 """The MotionBenchMaker problems shipped with the repository (benchmarks/mbm/README.md)."""
-MBM = ["experiments/mbm_benchmark.py", "--problems", MBM_PROBLEMS, "--queries", "10",
-       "--workers", "1", "--screenshots"]
-RAW = ["experiments/raw_success.py", "--path-planner", "roadmap", "--shell-planner", "roadmap",
-       "--levers", "region+shell+graph", "--no-hybrid", "--convergence", "fit",
-       "--iterations", "10000"]
+CLI = ".venv/bin/cspace-geodesic"
+MBM = [CLI, "study", "experiments/mbm/benchmark.toml"]
+RAW_SETTINGS = ["--set", "levers=['region+shell+graph']", "--set", "no_hybrid=true",
+                "--set", "settings.path_planner=roadmap", "--set", "settings.shell_planner=roadmap",
+                "--set", "settings.path_budget=2.0", "--set", "settings.convergence=fit",
+                "--set", "settings.iterations=10000"]
+"""The levers study of the headline raw rows (region+shell+graph, the fit rule, 10 000
+iterations, roadmap data; the panda's and UR5's study files otherwise plan RRTConnect data)."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ class Job:
     minutes: float
     """Expected minutes on one core (the order: longest first)."""
     command: list[str]
-    """After ``.venv/bin/python``."""
+    """The command line (``.venv/bin/...`` from the checkout's root)."""
     results: tuple[str, ...]
     """Globs (from the checkout's root) of the results it writes."""
     expected: Callable[[], list[str]] | None = None
@@ -69,10 +72,9 @@ def _mbm_rows(scenario: str) -> list[str]:
             for p in find_problems(ROOT / MBM_PROBLEMS, [scenario], None)]
 
 
-def _compare(robot: str, minutes: float, *options: str) -> Job:
+def _compare(robot: str, minutes: float) -> Job:
     return Job(f"compare-{robot}", minutes,
-               ["experiments/robot_pipeline.py", f"robots/{robot}.toml", "--no-levers",
-                *options, "--workers", "1"],
+               [CLI, "study", f"experiments/robots/pipeline_{robot}.toml"],
                (f"{RESULTS}/{robot}/compare.json", f"{RESULTS}/{robot}/compare.md"))
 
 
@@ -80,25 +82,22 @@ def _raw(robot: str, seed: int, minutes: float) -> Job:
     out = f"{RESULTS}/raw_success/{robot}/goal-graph-fit-10000"
     row = "region+shell+graph" + ("" if seed == 0 else f"@seed{seed}")
     return Job(f"raw-{robot}-seed{seed}", minutes,
-               [RAW[0], f"robots/{robot}.toml", *RAW[1:], "--train-seed", str(seed),
-                "--out", out], (f"{out}/{row}.json",))
+               [CLI, "study", f"experiments/robots/levers_{robot}.toml", *RAW_SETTINGS,
+                "--set", f"train_seeds=[{seed}]", "--out", out], (f"{out}/{row}.json",))
 
 
 JOBS: tuple[Job, ...] = (
-    *(Job(f"mbm-{s}", 35.0, [*MBM, "--scenarios", s],
+    *(Job(f"mbm-{s}", 35.0, [*MBM, "--set", f"scenarios=['{s}']"],
           (f"{RESULTS}/mbm/problems/{s}-*.json",), functools.partial(_mbm_rows, s))
       for s in MBM_SCENARIOS),
-    _compare("ur5", 23.0, "--path-planner", "RRTstar", "--paths", "20", "--path-budget", "5",
-             "--max-failures", "40", "--iterations", "4000", "--queries", "100"),
-    _compare("panda", 17.0, "--paths", "10", "--path-planner", "RRTConnect", "--path-budget",
-             "20", "--max-failures", "20", "--iterations", "4000", "--queries", "100"),
-    _compare("planar2", 12.0, "--path-planner", "RRTstar", "--iterations", "2000",
-             "--weight-soner", "100"),
+    _compare("ur5", 23.0),
+    _compare("panda", 17.0),
+    _compare("planar2", 12.0),
     _raw("panda", 0, 19.0),
     _raw("panda", 1, 19.0),
     _raw("ur5", 0, 15.0),
-    Job("raw-planar2-seed0", 5.0, ["experiments/raw_success.py", "robots/planar2.toml",
-                                   "--levers", "shell"],
+    Job("raw-planar2-seed0", 5.0, [CLI, "study", "experiments/robots/levers_planar2.toml",
+                                   "--set", "levers=['shell']"],
         (f"{RESULTS}/raw_success/planar2/shell.json",)),
 )
 """The README's headline commands (its headline marks name the results)."""
@@ -144,7 +143,7 @@ def run(job: Job, cache: Path, logs: Path) -> str:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "CSPACE_GEODESIC_CACHE": str(cache)}
     start = time.monotonic()
     with open(logs / f"{job.name}.log", "w") as log:
-        rc = subprocess.run([PY, *job.command], cwd=ROOT, env=env, stdout=log,
+        rc = subprocess.run(job.command, cwd=ROOT, env=env, stdout=log,
                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL).returncode
     minutes = (time.monotonic() - start) / 60
     return (f"{job.name}: {'done' if rc == 0 else f'FAILED (exit {rc})'} in {minutes:.0f} min"
@@ -153,7 +152,7 @@ def run(job: Job, cache: Path, logs: Path) -> str:
 
 def dirty_code() -> list[str]:
     out = subprocess.run(["git", "status", "--porcelain", "--", "cspace_geodesic",
-                          "experiments/*.py", "robots"], cwd=ROOT, capture_output=True,
+                          "experiments", "viz", "robots"], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout
     return [line[3:] for line in out.splitlines()]
 
@@ -179,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         for j in jobs:
             now = state(j, not_current(j), missing(j))
-            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {now}:  {PY} {' '.join(j.command)}")
+            print(f"{j.name:24s} ~{j.minutes:3.0f} min  {now}:  {shlex.join(j.command)}")
         return 0
     dirty = dirty_code()
     if dirty:
@@ -195,9 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         for done in as_completed([pool.submit(run, j, cache, logs) for j in jobs]):
             print(done.result(), flush=True)
     if any(j.name.startswith("mbm-") for j in jobs):  # the summary over every scenario's rows
-        subprocess.run([PY, *MBM[:3], "--summary-only"], cwd=ROOT, check=False,
+        subprocess.run([*MBM, "--set", "summary_only=true"], cwd=ROOT, check=False,
                        env={**os.environ, "OMP_NUM_THREADS": "1"})
-    return subprocess.run([str(Path(PY).with_name("cspace-geodesic")), "results", "check",
+    return subprocess.run([CLI, "results", "check",
                            "--headline"], cwd=ROOT,
                           check=False).returncode
 

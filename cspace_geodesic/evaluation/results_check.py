@@ -40,6 +40,7 @@ import json
 import re
 import subprocess
 import sys
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,6 +80,21 @@ PRODUCERS: list[tuple[str, str]] = [
 ]
 """Result (relative to experiments/results, first match wins) -> the script that writes it,
 for results without provenance."""
+MOVED: dict[str, str] = {
+    "experiments/mbm_benchmark.py": "cspace_geodesic/studies/robot_queries.py",
+    "experiments/mbm_compare.py": "cspace_geodesic/studies/paired_runs.py",
+    "experiments/raw_success.py": "cspace_geodesic/studies/lever_queries.py",
+    "experiments/raw_success_seeds.py": "cspace_geodesic/studies/lever_queries.py",
+    "experiments/robot_pipeline.py": "cspace_geodesic/studies/pipeline.py",
+    "experiments/approach_accuracy.py": "experiments/robots/approach_accuracy.py",
+    "experiments/learn_from_repairs.py": "experiments/robots/learn_from_repairs.py",
+    "experiments/data_paths.py": "experiments/robots/data_paths.py",
+    "experiments/viz_screenshots.py": "experiments/robots/viz_screenshots.py",
+    "experiments/mbm_ompl.py": "experiments/mbm/mbm_ompl.py",
+}
+"""A script that recorded results before experiments/ became study files and folders (issue
+40) -> what writes those results now (a study runner or the moved script): a result recorded
+by the old path is judged by the new producer's code."""
 DATA_FILES = {
     "cspace_geodesic/domains/builtin.py": ["cspace_geodesic/domains/geojson"],
     "cspace_geodesic/robot/description.py": ["robots"],
@@ -100,8 +116,9 @@ def git(*args: str) -> str:
 
 
 # --- what a script depends on -----------------------------------------------------------
-def module_file(name: str, experiments: bool) -> Path | None:
-    """The file of module ``name`` in this checkout (package or experiments/), or None."""
+def module_file(name: str, experiments: Path | None) -> Path | None:
+    """The file of module ``name`` in this checkout (package, or beside a script of
+    experiments/: ``experiments`` is that script's folder), or None."""
     parts = name.split(".")
     if parts[0] == "cspace_geodesic":
         base = ROOT.joinpath(*parts)
@@ -109,15 +126,17 @@ def module_file(name: str, experiments: bool) -> Path | None:
             if cand.is_file():
                 return cand
         if parts[:2] == ["cspace_geodesic", "viz"]:
-            return module_file(".".join(["viz", *parts[2:]]), False)
+            return module_file(".".join(["viz", *parts[2:]]), None)
         return None
     if parts[0] == "viz":
         base = ROOT.joinpath(*parts)
         for cand in (base.with_suffix(".py"), base / "__init__.py"):
             if cand.is_file():
                 return cand
-    if experiments and len(parts) == 1 and (ROOT / "experiments" / f"{name}.py").is_file():
-        return ROOT / "experiments" / f"{name}.py"
+    if experiments is not None and len(parts) == 1:  # a sibling, else experiments/NAME.py
+        for folder in (experiments, ROOT / "experiments"):
+            if (folder / f"{name}.py").is_file():
+                return folder / f"{name}.py"
     return None
 
 
@@ -143,7 +162,8 @@ def imports_of(path: Path) -> set[Path]:
     """Files the module at ``path`` imports (anywhere in it, function bodies included),
     with the lazily exported modules of the names it takes from a package."""
     tree = ast.parse(path.read_text())
-    experiments = path.parent.name == "experiments"
+    experiments = (path.parent if path.resolve().is_relative_to((ROOT / "experiments").resolve())
+                   else None)
     found: set[Path] = set()
     aliases: dict[str, Path] = {}
 
@@ -183,9 +203,37 @@ def imports_of(path: Path) -> set[Path]:
     return found
 
 
+def study_producer(command: list[str]) -> tuple[str, str] | None:
+    """(the runner's module, the study file) of a ``cspace-geodesic study FILE ...`` command
+    line, or None for another command (or a study file that no longer reads)."""
+    if "study" not in command[1:2] or len(command) < 3:
+        return None
+    from cspace_geodesic.studies import RUNNERS
+
+    study = command[2]
+    try:
+        runner = tomllib.loads((ROOT / study).read_text()).get("runner")
+    except (OSError, ValueError):
+        return None
+    if runner not in RUNNERS:
+        return None
+    return f"cspace_geodesic/studies/{RUNNERS[runner]}.py", study
+
+
+def script_of(command: list[str] | None) -> str | None:
+    """The file whose code produced a result recorded by ``command`` (a study file's runner,
+    a moved script's new home, the script itself), when it is in this checkout."""
+    if not command:
+        return None
+    study = study_producer(command)
+    script = study[0] if study else MOVED.get(command[0], command[0])
+    return script if (ROOT / script).is_file() else None
+
+
 @functools.cache
-def dependencies(script: str) -> frozenset[str]:
-    """Repository paths (files and data folders) the script depends on, itself included."""
+def dependencies(script: str, study: str | None = None) -> frozenset[str]:
+    """Repository paths (files and data folders) the script depends on, itself included (and
+    the study file that configured it)."""
     todo, seen = [ROOT / script], set()
     while todo:
         f = todo.pop()
@@ -194,6 +242,8 @@ def dependencies(script: str) -> frozenset[str]:
         seen.add(f)
         todo.extend(imports_of(f) - seen)
     paths = {str(f.relative_to(ROOT)) for f in seen} - RECORDS_ONLY
+    if study:
+        paths.add(study)
     for module, folders in DATA_FILES.items():
         if module in paths:
             paths.update(folders)
@@ -315,9 +365,12 @@ class Report:
 
 
 def producer(rel: str) -> str | None:
+    """The script that writes the result ``rel`` (PRODUCERS, through MOVED), when it is in this
+    checkout."""
     for pattern, script in PRODUCERS:
         if fnmatch.fnmatch(rel, pattern):
-            return script
+            script = MOVED.get(script, script)
+            return script if (ROOT / script).is_file() else None
     return None
 
 
@@ -389,14 +442,13 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     rel = path[len(RESULTS) + 1:]
     quoted: list[str] = []
     prov, source = provenance_of(path, tracked)
-    script = None
-    if prov and prov.get("command"):
-        script = prov["command"][0]
-    script = script if script and (ROOT / script).is_file() else producer(rel)
+    command = prov.get("command") if prov else None
+    script = script_of(command) or producer(rel)
     if script is None:
         return Report(path, "no producer", last_commit(path), "no script is known to write it",
                       quoted, [])
-    deps = dependencies(script)
+    study = study_producer(command) if command else None
+    deps = dependencies(script, study[1] if study else None)
     if rel.startswith("trials/"):  # run_trial writes it; the sweep only picks the Trial
         script = "cspace_geodesic/evaluation/ablation.py"
         deps = dependencies(script)

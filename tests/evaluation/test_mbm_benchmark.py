@@ -13,8 +13,8 @@ from mbm_problems import MBM_PROBLEMS
 from cspace_geodesic.evaluation.mplib_baseline import mplib_python
 from cspace_geodesic.evaluation.problem_queries import QueryConfig
 from cspace_geodesic.evaluation.query_summary import query_ok
-from cspace_geodesic.evaluation.studies import robot_queries as rq
-from cspace_geodesic.evaluation.studies.robot_queries import Config
+from cspace_geodesic.studies import robot_queries as rq
+from cspace_geodesic.studies.robot_queries import Config
 from cspace_geodesic.robot.moveit_import import find_problems
 
 REPO = Path(__file__).resolve().parents[2]
@@ -137,7 +137,7 @@ def test_the_study_file_keys_every_committed_row_as_it_was_made():
     does not."""
     import json
 
-    from cspace_geodesic.evaluation.studies.study_file import read_study
+    from cspace_geodesic.studies.study_file import read_study
 
     study = read_study(REPO / "experiments/mbm/benchmark.toml")
     problems = find_problems(REPO / study.config.problems, None, None)
@@ -153,7 +153,7 @@ def test_the_study_file_keys_every_committed_row_as_it_was_made():
 
 def test_a_bad_study_value_names_the_file_and_field(tmp_path):
     from cspace_geodesic.core.errors import InputError
-    from cspace_geodesic.evaluation.studies.study_file import read_study
+    from cspace_geodesic.studies.study_file import read_study
 
     with pytest.raises(InputError, match=r"benchmark.toml \[config\].plan: field 'queries'"):
         read_study(REPO / "experiments/mbm/benchmark.toml", ["plan.queries='ten'"])

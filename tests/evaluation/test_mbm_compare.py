@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from cspace_geodesic.core.errors import InputError
-from cspace_geodesic.evaluation.studies import paired_runs
-from cspace_geodesic.evaluation.studies.study_file import read_study, run_study
+from cspace_geodesic.studies import paired_runs
+from cspace_geodesic.studies.study_file import read_study, run_study
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "experiments" / "results" / "mbm"

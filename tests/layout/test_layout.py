@@ -15,7 +15,8 @@ import cspace_geodesic
 REPO = Path(__file__).resolve().parents[2]
 PACKAGE = REPO / "cspace_geodesic"
 STAGES = {"core": 0, "robot": 1, "domains": 2, "reference": 3, "samples": 3, "data": 4,
-          "field": 5, "training": 6, "planning": 7, "evaluation": 8, "viz": 9, "cli": 10}
+          "field": 5, "training": 6, "planning": 7, "evaluation": 8, "viz": 9, "studies": 10,
+          "cli": 11}
 """Pipeline order: a module may import its own stage and any stage with a lower number."""
 HEAVY = ("torch", "ompl", "fcl", "pinocchio", "coal", "pytorch_kinematics", "matplotlib", "meshcat",
          "shapely")

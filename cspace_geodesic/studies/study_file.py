@@ -15,7 +15,7 @@ from typing import Any
 from cspace_geodesic.core.dataclass_json import dataclass_from_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.toml_fields import check_keys, get_str, get_table, read_toml
-from cspace_geodesic.evaluation.studies import RUNNERS
+from cspace_geodesic.studies import RUNNERS
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ def runner_module(name: str, where: str) -> ModuleType:
     """The module of runner ``name``, or an InputError naming ``where`` and the runners."""
     if name not in RUNNERS:
         raise InputError(f"{where}: unknown runner {name!r}; expected one of {sorted(RUNNERS)}")
-    return importlib.import_module(f"cspace_geodesic.evaluation.studies.{RUNNERS[name]}")
+    return importlib.import_module(f"cspace_geodesic.studies.{RUNNERS[name]}")
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
