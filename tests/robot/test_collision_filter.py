@@ -1,12 +1,16 @@
 """The bounding-sphere broad phase: bounds contain their shapes; coal's answers (pinocchio
 placements) equal an independent FCL check (pytorch-kinematics placements)."""
 
-import fcl
 import numpy as np
 import pytest
-from collision_reference import fcl_broadphase_in_collision, placed, referee
 from robot_fixtures import ROBOT_NAMES, robot_domain
 
+from cspace_geodesic.evaluation.fcl_reference import (
+    fcl_broadphase_in_collision,
+    fcl_module,
+    placed,
+    referee,
+)
 from cspace_geodesic.robot.broad_phase import MARGIN, SphereFilter, bounding_box, bounding_sphere
 
 
@@ -79,6 +83,7 @@ def test_skipped_pairs_do_not_collide():
     poses = col.object_poses(q)
     cand = col._filter.candidates(poses)
     skipped = 0
+    fcl = fcl_module()
     for n in range(len(q)):
         g = placed(col, q[n])
         for p, (i, j) in enumerate(col.self_pairs):

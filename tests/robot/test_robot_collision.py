@@ -2,19 +2,20 @@ import json
 
 import numpy as np
 import pytest
-from collision_reference import (
+from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
+
+from cspace_geodesic.evaluation.fcl_reference import (
     brute_force_distance,
     brute_force_pairs,
     naive_in_collision,
     referee,
 )
-from robot_fixtures import ROBOT_NAMES, ROBOTS_DIR, robot_domain
 
 
 @pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_batched_matches_brute_force_per_pair(name):
     """The coal backend (placed by pinocchio) against python-fcl placed by pytorch-kinematics
-    (experiments/collision_reference.py), pair by pair: they differ only where a shape lies
+    (evaluation/fcl_reference.py), pair by pair: they differ only where a shape lies
     inside a closed mesh, which python-fcl misses. Shown to fail (2026-12-23) with the backend
     placing the robot 0.01 rad off in every joint (``PinocchioScene.collides`` patched):
     planar2 and the panda fail, the UR5's 60 samples do not catch that offset."""
