@@ -4,7 +4,7 @@ clearance with witness points.
 One configuration at a time in C++ (robot/pinocchio_scene.py): pinocchio's forward kinematics
 and coal's checks of the project's pair list behind an AABB broad phase, a few microseconds of
 Python per configuration; ``in_collision`` uses it for every batch (it beat the batched torch
-broad phase + per-pair loop at every batch size, experiments/bench_backends.py). Object poses
+broad phase + per-pair loop at every batch size, experiments/trust/bench_backends.py). Object poses
 for the bounds of the segment proof come from pinocchio too, whatever the batch (as fast as one
 batched pytorch-kinematics call from 64 configurations on, 30x faster for one, and the same
 numbers however a query is cut into batches); pytorch-kinematics stays for the Jacobians of the
@@ -184,7 +184,7 @@ class RobotCollision:
         """bool [P] (``checked_pairs`` order): a triangle hierarchy (a mesh that is not its own
         convex hull) is in the pair, whose exact distances (about 70–100 µs) cost enough for the
         covering spheres to pay; primitives and convex meshes (5–10 µs) go straight to coal
-        (experiments/bench_backends.py)."""
+        (experiments/trust/bench_backends.py)."""
         self.two_level = True
         """Certification's first level is ``spheres`` (False: the single bounding spheres of
         ``_filter`` only, the code before issue 16; the answers are coal's either way)."""

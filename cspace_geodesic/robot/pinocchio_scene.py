@@ -9,7 +9,7 @@ order, passed in explicitly (never pinocchio's all-pairs default), so pair ``p``
 ``p`` of the segment proof. ``collides`` runs the pair list in C++ behind coal's AABB broad
 phase and stops at the first hit; a Python call per configuration costs a few microseconds on
 top
-(experiments/bench_backends.py).
+(experiments/trust/bench_backends.py).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ GJK_TOLERANCE = 1e-9
 
 def configure_request(request: coal.CollisionRequest | coal.DistanceRequest) -> None:
     """Set a coal request as every query of the project asks (pinocchio's, and
-    experiments/distance_margins.py's measurement of coal's distance error)."""
+    experiments/trust/distance_margins.py's measurement of coal's distance error)."""
     with warnings.catch_warnings():  # enable_cached_gjk_guess is deprecated, still read
         warnings.simplefilter("ignore", DeprecationWarning)
         # pinocchio's requests warm-start GJK from the last query's direction; with that guess
@@ -137,7 +137,7 @@ class PinocchioScene:
             self.model, self.geometry, self.geometry_data)
         """coal's naive manager: every object's world AABB against the others', then the exact
         test of the checked pairs among those that overlap (it keeps to the pair list; the
-        fastest of coal's managers here, experiments/bench_backends.py)."""
+        fastest of coal's managers here, experiments/trust/bench_backends.py)."""
 
     @property
     def n_pairs(self) -> int:

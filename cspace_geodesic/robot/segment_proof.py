@@ -14,7 +14,7 @@ points were as far from the obstacle as its nearer end, so a segment near an obs
 few rounds rather than one per halving. Unlike checking points ``resolution`` apart, this
 cannot miss a contact between two checks: what it accepts is free, up to coal's distance
 accuracy, which the margins cover (``DISTANCE_MARGIN``, ``CYLINDER_MARGIN``: ten times the worst
-overstatement experiments/distance_margins.py measures on every pair of shape kinds against an
+overstatement experiments/trust/distance_margins.py measures on every pair of shape kinds against an
 independent bracket of the true distance, at least 1 µm). The motion bound uses the configured joint
 ranges (robot/motion_bound.py); that the segment stays within them is not this proof's business
 (the box of limits is convex: the check of the endpoints covers it). A segment with an end at

@@ -33,7 +33,7 @@ from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, 
 REPO = Path(__file__).resolve().parents[2]
 MARGIN = max(DISTANCE_MARGIN, CYLINDER_MARGIN)
 """The measured distance margin (m, 1 µm): 10x the worst overstatement of coal's distances found
-by experiments/distance_margins.py, floored at 1 µm (test_distance_margins.py pins it)."""
+by experiments/trust/distance_margins.py, floored at 1 µm (test_distance_margins.py pins it)."""
 DATA = RobotDataConfig(n_free=2000, n_boundary=1000, data=PathDataConfig(
     paths=3, planner="RRTConnect", budget=30.0, simplify=0.0, first_solution=True))
 STARTS = 2
