@@ -9,9 +9,10 @@ clip(clearance, d_min, d_max) from the workspace clearance of the whole arm. The
 length, the clearance along certified paths, and for 2 joints the error against fast marching.
 
 Run (committed results, seed 0):
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/speed_vs_soner_robots.py robots/planar2.toml
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/speed_vs_soner_robots.py robots/panda.toml \
-        --free 5000 --boundary 2500 --d-min 0.02 --d-max 0.1 --queries 30 \
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robots/speed_vs_soner_robots.py \
+        robots/planar2.toml --workers 1
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robots/speed_vs_soner_robots.py \
+        robots/panda.toml --free 5000 --boundary 2500 --d-min 0.02 --d-max 0.1 --queries 30 \
         --path-planner RRTConnect --path-budget 20 --max-failures 20
 Writes experiments/results/<robot>/speed_vs_soner.{json,md}.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +42,7 @@ from cspace_geodesic.samples.banked_domain import BankedDomain
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG
 from cspace_geodesic.training.trainer import train_field
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -111,8 +113,7 @@ def main(argv: list[str] | None = None) -> None:
         clearances = [path_clearance(domain, p.path) for p in ok]
         row = {"train_seconds": seconds, "train": result.to_json(),
                "success_rate": len(ok) / len(plans),
-               "failures": {f: sum(p.failure is not None and p.failure.value == f for p in plans)
-                            for f in {p.failure.value for p in plans if p.failure is not None}},
+               "failures": dict(Counter(p.failure.value for p in plans if p.failure)),
                "median_length": float(np.median([p.length for p in ok])) if ok else None,
                "median_min_clearance": float(np.median(clearances)) if ok else None,
                "min_clearance": float(np.min(clearances)) if ok else None,

@@ -7,26 +7,29 @@ configurations; the goal-conditioned figure is read from experiments/results/pla
 metrics.json (the robot pipeline's run). Writes experiments/results/planar2/all_pairs.json and
 .md.
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/all_pairs_planar2.py [--out DIR]
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/robots/all_pairs_planar2.py [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from tool import run_command
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
-from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
-from cspace_geodesic.training.robot import load_robot_field
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/: tool.py
+from tool import run_command  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+from cspace_geodesic.core.atomic_io import write_atomic, write_json  # noqa: E402
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped  # noqa: E402
+from cspace_geodesic.evaluation.robot_metrics import fmm_metrics  # noqa: E402
+from cspace_geodesic.training.robot import load_robot_field  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "experiments" / "results" / "planar2"
 GOALS = {"reach_left (default)": [2.4, -0.6], "folded_down": [-1.5, 2.0],
          "straight_right": [0.0, 0.0]}
@@ -50,7 +53,7 @@ def run(out: Path, paths: int, iterations: int) -> dict:
     reference = json.loads((RESULTS / "metrics.json").read_text())
     return {"command": "cspace-geodesic " + " ".join(argv[:1] + ["robots/planar2.toml"]
                                                       + argv[2:-3]),
-            "script": "OMP_NUM_THREADS=1 .venv/bin/python experiments/all_pairs_planar2.py",
+            "script": rerun_command(__file__).strip(),
             "iterations": train["train_result"]["iterations"],
             "data": train["data"], "seconds": seconds, "all_pairs": rows,
             "goal_conditioned": {"goal": "reach_left", "command": reference.get("command"),
@@ -66,13 +69,10 @@ def markdown(result: dict) -> str:
              f"{result['seconds']:.0f} s)", "",
              "| field | goal | max \\|Δd\\| (rad) | mean \\|Δd\\| (rad) | max / d_max | "
              "mean / d_max |", "|---|---|---|---|---|---|"]
-    for r in result["all_pairs"]:
-        lines.append(f"| all-pairs | {r['goal']} | {r['max_error']:.3f} | {r['mean_error']:.3f}"
-                     f" | {100 * r['max_relative']:.1f}% | {100 * r['mean_relative']:.1f}% |")
-    g = result["goal_conditioned"]
-    lines.append(f"| goal-conditioned | {g['goal']} | {g['max_error']:.3f} | "
-                 f"{g['mean_error']:.3f} | {100 * g['max_relative']:.1f}% | "
-                 f"{100 * g['mean_relative']:.1f}% |")
+    rows = [("all-pairs", r) for r in result["all_pairs"]]
+    lines += [f"| {kind} | {r['goal']} | {r['max_error']:.3f} | {r['mean_error']:.3f} | "
+              f"{100 * r['max_relative']:.1f}% | {100 * r['mean_relative']:.1f}% |"
+              for kind, r in [*rows, ("goal-conditioned", result["goal_conditioned"])]]
     return "\n".join(lines) + "\n"
 
 
