@@ -10,6 +10,7 @@ RUNNERS: dict[str, str] = {
     "paired-runs": "paired_runs",
     "levers": "lever_queries",
     "pipeline": "pipeline",
+    "soak": "soak",
     "sweep-2d": "sweep_2d",
 }
 """Runner name (the study file's ``runner``) -> its module in this package."""
