@@ -118,6 +118,8 @@ def parse(command: str, md: Path) -> tuple[list[str], tuple | None]:
     if head == "cspace-geodesic":
         if not (BIN / head).exists():
             problems.append(f"{command!r}: the console script is not installed in {BIN}")
+        if sub == "study":
+            problems += study_problems(command, rest)
         return problems, ("cli", sub)
     if head.startswith("python"):
         if not rest:
@@ -135,6 +137,22 @@ def parse(command: str, md: Path) -> tuple[list[str], tuple | None]:
     if (BIN / head).exists():
         return problems, ("tool", head, sub)
     return problems + [f"{command!r}: not a command these docs may show"], None
+
+
+def study_problems(command: str, rest: list[str]) -> list[str]:
+    """A ``cspace-geodesic study FILE [--set F=V ...]`` command whose study file is missing or
+    does not read with its overrides (a placeholder such as ROBOT is not checked)."""
+    from cspace_geodesic.core.errors import InputError
+    from cspace_geodesic.studies.study_file import read_study
+
+    if len(rest) < 2 or not rest[1].endswith(".toml") or re.search(r"[A-Z]{3,}", rest[1]):
+        return []
+    overrides = [rest[k + 1] for k in range(len(rest) - 1) if rest[k] == "--set"]
+    try:
+        read_study(REPO / rest[1], overrides)
+    except InputError as exc:
+        return [f"{command!r}: {exc}"]
+    return []
 
 
 def help_texts(keys: set[tuple]) -> dict[tuple, tuple[int, str]]:
@@ -206,11 +224,15 @@ def test_the_command_check_can_fail() -> None:
         (md, "cspace-geodesic train non_convex --goal 0,0 --no-such-flag 1"),
         (md, "cspace-geodesic no-such-command --quiet"),
         (md, "OMP_NUM_THREADS=1 .venv/bin/python experiments/no_such_script.py --quick"),
-        (md, ".venv/bin/python experiments/robot_pipeline.py robots/none.toml --no-such-flag"),
+        (md, ".venv/bin/python experiments/trust/distance_margins.py robots/none.toml "
+             "--no-such-flag"),
         (md, "make no-such-target"),
+        (md, ".venv/bin/cspace-geodesic study experiments/mbm/no_such_study.toml"),
+        (md, "cspace-geodesic study experiments/mbm/benchmark.toml --set plan.no_such_field=1"),
     ])
     for needle in ("--no-such-flag is not", "no-such-command", "no script", "robots/none.toml",
-                   "no make target"):
+                   "no make target", "no_such_study.toml: file not found",
+                   "unknown field(s) ['no_such_field']"):
         assert any(needle in p for p in problems), (needle, problems)
     assert sum("--no-such-flag is not" in p for p in problems) == 2
 

@@ -91,6 +91,12 @@ MOVED: dict[str, str] = {
     "experiments/data_paths.py": "experiments/robots/data_paths.py",
     "experiments/viz_screenshots.py": "experiments/robots/viz_screenshots.py",
     "experiments/mbm_ompl.py": "experiments/mbm/mbm_ompl.py",
+    "experiments/distance_margins.py": "experiments/trust/distance_margins.py",
+    "experiments/bench_backends.py": "experiments/trust/bench_backends.py",
+    "experiments/soak_panda.py": "cspace_geodesic/studies/soak.py",
+    "experiments/soner_weight_planar2.py": "experiments/robots/soner_weight_planar2.py",
+    "experiments/all_pairs_planar2.py": "experiments/robots/all_pairs_planar2.py",
+    "experiments/speed_vs_soner_robots.py": "experiments/robots/speed_vs_soner_robots.py",
 }
 """A script that recorded results before experiments/ became study files and folders (issue
 40) -> what writes those results now (a study runner or the moved script): a result recorded

@@ -148,20 +148,37 @@ def test_viz_is_installed_inside_the_package():
 
 
 def test_every_experiment_script_imports():
-    """Each script of experiments/ imports (without running) against the current layout;
-    the package's mplib runner in mplib's own environment, where that is installed."""
-    scripts = sorted(p.stem for p in (REPO / "experiments").glob("*.py"))
+    """Each script of experiments/ (its folders included) imports (without running) against the
+    current layout, from its own folder as ``python experiments/F/S.py`` runs it; the
+    package's mplib runner in mplib's own environment, where that is installed."""
+    scripts = sorted(str(p.relative_to(REPO)) for p in (REPO / "experiments").rglob("*.py")
+                     if "results" not in p.parts)
+    assert len(scripts) > 10
     from cspace_geodesic.evaluation.mplib_baseline import RUNNER, mplib_python
 
     mplib = mplib_python()
     if mplib is not None:
         subprocess.run([str(mplib), "-c", f"import sys; sys.path.insert(0, {str(RUNNER.parent)!r})"
                         "; import mplib_runner"], check=True, cwd=REPO)
-    code = ("import importlib, sys; sys.path.insert(0, 'experiments'); bad = []\n"
-            f"for name in {scripts!r}:\n"
-            "    try:\n        importlib.import_module(name)\n"
-            "    except Exception as exc:\n        bad.append(f'{name}: {exc!r}')\n"
+    code = ("import importlib.util, sys; bad = []\n"
+            f"for path in {scripts!r}:\n"
+            "    sys.path.insert(0, path.rsplit('/', 1)[0])\n"
+            "    spec = importlib.util.spec_from_file_location(path.replace('/', '_')[:-3], path)\n"
+            "    try:\n        spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"
+            "    except Exception as exc:\n        bad.append(f'{path}: {exc!r}')\n"
+            "    sys.path.pop(0)\n"
             "print('\\n'.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=REPO).stdout.strip()
     assert out == "", out
+
+
+def test_every_study_file_reads():
+    """Each study file of experiments/ names a runner and fields its Config takes."""
+    from cspace_geodesic.studies.study_file import read_study
+
+    studies = sorted((REPO / "experiments").rglob("*.toml"))
+    assert len(studies) >= 10
+    for path in studies:
+        study = read_study(path)
+        assert study.out.parts[0] in ("experiments", "runs"), path
