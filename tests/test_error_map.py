@@ -1,14 +1,10 @@
-"""experiments/error_map.py: the error by exact-distance band and the worst points."""
+"""evaluation/error_map.py: the error by exact-distance band and the worst points."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-import error_map  # noqa: E402
+from cspace_geodesic.evaluation import error_map
 
 
 def test_bands_split_by_exact_distance() -> None:

@@ -105,7 +105,7 @@ def test_space_nodes_label_the_whole_domain_beyond_the_ball():
 
 
 def test_a_field_trained_on_the_labels_follows_the_detour():
-    """The lever's mechanism, on the maze (experiments/domains/): the same short training
+    """The lever's mechanism, on the maze (experiments/paper/domains/): the same short training
     with the graph's distance-only labels added puts the field nearer the geodesic at nodes
     whose straight way to the goal is blocked than without them (measured: median error 0.59
     against 0.98). Fails if the labels are dropped (ratio 1), if their NaN gradients poison
@@ -118,7 +118,8 @@ def test_a_field_trained_on_the_labels_follows_the_detour():
     from cspace_geodesic.training.trainer import train_field
 
     goal = np.array([-0.75, -0.75])
-    maze = Path(__file__).resolve().parents[2] / "experiments" / "domains" / "maze.geojson"
+    maze = (Path(__file__).resolve().parents[2] / "experiments" / "paper" / "domains"
+            / "maze.geojson")
     domain = load_domain(maze)
     graph = goal_graph(domain, goal, GoalGraphConfig(nodes=800, radius=4.0, neighbours=8))
     reference = ExactPolygonReference(domain, goal)

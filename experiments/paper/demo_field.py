@@ -4,7 +4,7 @@ The same training as ``cspace-geodesic train non_convex --goal -0.5,0.5 --data 1
 (default TrainConfig, to convergence) and the same figure as its ``field.png``.
 
 Run (about a minute on one thread):
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/demo_field.py
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/paper/demo_field.py
 Writes experiments/results/demo_field.png and demo_field.json (metrics, provenance).
 """
 
@@ -22,7 +22,7 @@ from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.training.polygon import train_polygon
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = Path(__file__).parents[1] / "results"
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ d* − ‖x − g‖), the backup's bias on d* (mean t − d*), and the term's l
 short steps of length ρ in random directions and long steps toward other anchors
 (``bellman_reach``), ρ and the reach as fractions of the bounds' diagonal.
 
-    .venv/bin/python experiments/bellman_backup.py
+    .venv/bin/python experiments/paper/bellman_backup.py
 
 Writes experiments/results/bellman/backup.{md,json}. Seeded (pool seed 0), deterministic.
 """
@@ -35,7 +35,7 @@ from cspace_geodesic.reference.fixed_field import FixedField
 from cspace_geodesic.training.bellman import StepPool, bellman_loss, bellman_targets
 
 HERE = Path(__file__).parent
-OUT = HERE / "results" / "bellman"
+OUT = HERE.parent / "results" / "bellman"
 DOMAINS = {"non_simply_connected": ("non_simply_connected", (-0.5, 0.5)),
            "maze": (str(HERE / "domains" / "maze.geojson"), (-0.75, -0.75))}
 SETTINGS = [("short", f, 0.0, k) for f in (0.02, 0.05, 0.1, 0.2) for k in (16, 64)] + [

@@ -1,6 +1,6 @@
 """The foundation's headline numbers: seed 0, goal (-0.5, 0.5), trained to convergence.
 
-Run: .venv/bin/python experiments/foundation_metrics.py   (about 2 minutes on 2 cores)
+Run: .venv/bin/python experiments/paper/foundation_metrics.py   (about 2 minutes on 2 cores)
 Writes experiments/results/foundation_metrics.json.
 """
 
@@ -33,7 +33,7 @@ def main() -> None:
         print(f"{name:>22} data={size:<3} it={row['iterations']:<5} "
               f"{row['iterations_per_second']:.1f} it/s  e_distance={row['e_distance']:.4f} "
               f"e_gradient={row['e_gradient']:.4f} e_boundary={row['e_boundary']:.4f}")
-    out = Path(__file__).parent / "results" / "foundation_metrics.json"
+    out = Path(__file__).parents[1] / "results" / "foundation_metrics.json"
     write_json(out, stamped({"seed": 0, "goal": [-0.5, 0.5], "rows": rows,
                              "machine": {"cpu": platform.processor() or platform.machine(),
                                          "threads": torch.get_num_threads(),

@@ -1,7 +1,8 @@
 """Write the robustness sweep's narrow-passage polygons (maze, comb, spiral) as GeoJSON.
 
-Run: .venv/bin/python experiments/domains/make_domains.py (shapely; deterministic). Each is
-the square [-1, 1]² minus walls; the sweep's goals are in experiments/robustness_sweep.py.
+Run: .venv/bin/python experiments/paper/domains/make_domains.py (shapely; deterministic). Each
+is the square [-1, 1]² minus walls; the sweep's goals are in cspace_geodesic/evaluation/
+robustness.py (GOALS).
 """
 
 from __future__ import annotations

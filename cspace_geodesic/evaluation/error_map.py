@@ -1,29 +1,21 @@
-"""Where a 2D field errs: one training run of the robustness sweep (experiments/robustness_sweep.py)
-mapped against the exact geodesic, with the error by true-distance band and the worst points.
+"""Where a 2D field errs: one run of the robustness sweep (evaluation/robustness.py) retrained
+and mapped against the exact geodesic, with the error by true-distance band and the worst
+points. Its max error is the sweep record's (the same configuration, the same evaluation set).
 
-Run: OMP_NUM_THREADS=1 .venv/bin/python experiments/error_map.py comb --seed 0 [--data 100]
-     [--variant NAME]
-Trains the sweep's configuration of (domain, data, seed) (the fit rule; ``--variant``: with
-that sweep variant's overrides), so its max error is the sweep record's. Writes
-experiments/results/error_map/DOMAIN-nDATA-sSEED[-VARIANT].{png,md,json}: the signed error
-d − d_exact on the sweep's 4 000 evaluation points (red: the field is short), the data points,
-the goal; the mean and max |error| per band of the exact distance; the 10 worst points with
-their exact, learned and Euclidean distances and their distance to the nearest data point.
+Writes OUT/DOMAIN-nDATA-sSEED[-LEVER].{png,md,json}: the signed error d − d_exact on the
+sweep's 4 000 evaluation points (red: the field is short), the data points, the goal; mean and
+max |error| per band of the exact distance; the 10 worst points with their exact, learned and
+Euclidean distances and their distance to the nearest data point.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import robustness_sweep as sweep
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, stamped
-
-HERE = Path(__file__).parent
 BAND = 0.5
 """Width of the exact-distance bands of the table."""
 
@@ -90,49 +82,38 @@ def figure(path: Path, title: str, points: np.ndarray, err: np.ndarray, data: np
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("domain", choices=list(sweep.DOMAINS))
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--data", type=int, default=100)
-    p.add_argument("--variant", choices=list(sweep.VARIANTS), default=None)
-    p.add_argument("--out", type=Path, default=HERE / "results" / "error_map")
-    args = p.parse_args(argv)
-    if args.data < 1:
-        p.error(f"--data {args.data}: expected at least 1 point")
-    capture()
+def map_errors(name: str, size: int, seed: int, lever: str | None, out: Path, command: str,
+               config: Any = None) -> dict:
+    """Train the sweep's run of (domain, size, seed[, lever]) and write its error map; the
+    summary."""
+    from cspace_geodesic.core.atomic_io import write_atomic, write_json
+    from cspace_geodesic.core.provenance import stamped
+    from cspace_geodesic.evaluation.robustness import LEVERS, problem
     from cspace_geodesic.field.config import TrainConfig
     from cspace_geodesic.training.polygon import train_polygon
 
-    domain, goal, evalset = sweep._problem(args.domain)
-    config = TrainConfig(seed=args.seed).replace(**sweep.VARIANTS.get(args.variant, {}))
+    domain, goal, evalset = problem(name)
     t0 = time.perf_counter()
-    run = train_polygon(domain, goal, args.data, 0.0, config, evalset=evalset)
+    run = train_polygon(domain, goal, size, 0.0,
+                        TrainConfig(seed=seed).replace(**LEVERS.get(lever or "", {})),
+                        evalset=evalset)
     seconds = time.perf_counter() - t0
     d, _ = run.field(evalset.interior)
     err = d - evalset.distance
     data = run.dataset.points if run.dataset is not None else np.zeros((0, 2))
-    summary = {"domain": args.domain, "data": args.data, "seed": args.seed,
-               "variant": args.variant, "max_abs": float(np.abs(err).max()),
-               "mean_abs": float(np.abs(err).mean()), "iterations": run.result.iterations,
-               "seconds": seconds, "data_mean_relative": run.fit.train.mean_relative,
+    summary = {"domain": name, "data": size, "seed": seed, "variant": lever,
+               "max_abs": float(np.abs(err).max()), "mean_abs": float(np.abs(err).mean()),
+               "iterations": run.result.iterations, "seconds": seconds,
+               "data_mean_relative": run.fit.train.mean_relative,
                "data_max_distance": run.fit.train.max_distance,
                "bands": bands(evalset.distance, err),
                "worst": worst(evalset.interior, evalset.distance, err, goal, data)}
-    stem = f"{args.domain}-n{args.data}-s{args.seed}" + (f"-{args.variant}" if args.variant
-                                                          else "")
-    title = (f"{args.domain}, {args.data} exact points, seed {args.seed}"
-             + (f", {args.variant}" if args.variant else "") + ": d − d_exact")
-    command = ("OMP_NUM_THREADS=1 .venv/bin/python experiments/error_map.py "
-               f"{args.domain} --seed {args.seed} --data {args.data}"
-               + (f" --variant {args.variant}" if args.variant else ""))
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_json(args.out / f"{stem}.json", stamped({**summary, "command": command}, vars(args)))
+    stem = f"{name}-n{size}-s{seed}" + (f"-{lever}" if lever else "")
+    title = (f"{name}, {size} exact points, seed {seed}" + (f", {lever}" if lever else "")
+             + ": d − d_exact")
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / f"{stem}.json", stamped({**summary, "command": command}, config))
     text = markdown(title, command, summary)
-    write_atomic(args.out / f"{stem}.md", lambda tmp: tmp.write_text(text))
-    figure(args.out / f"{stem}.png", title, evalset.interior, err, data, goal)
-    print(text)
-
-
-if __name__ == "__main__":
-    main()
+    write_atomic(out / f"{stem}.md", lambda tmp: tmp.write_text(text))
+    figure(out / f"{stem}.png", title, evalset.interior, err, data, goal)
+    return summary
