@@ -1,6 +1,6 @@
 """A known field as a torch model d(x, y): the exact polygon geodesic or the Euclidean
 distance, for measuring what a loss says about a field whose answer is known
-(experiments/bellman_backup.py, the Bellman term's tests)."""
+(experiments/paper/bellman_backup.py, the Bellman term's tests)."""
 
 from __future__ import annotations
 

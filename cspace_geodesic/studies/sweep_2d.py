@@ -373,10 +373,13 @@ def _options(config: Config, out: Path, workers: int, ray: str | None, paper: di
     jobs = [(config.domains[0], config.data[0], lever, s) for lever in config.levers
             for s in config.seeds]
     runs, failed = [], 0
-    if config.report_only:
-        runs = json.loads(path.read_text()).get("runs", []) if path.exists() else []
-    for o in tqdm(run_parallel(option_run, jobs, workers, ray) if not config.report_only
-                  else [], total=len(jobs), desc="options"):
+    if config.report_only and path.exists():  # its rows, as the JSON has them
+        keys = {"option", "seed", "iterations"}
+        runs = [run_row(config.domains[0], config.data[0], 0.0, r["seed"], r["option"],
+                        {k: v for k, v in r.items() if k not in keys}, r["iterations"],
+                        r.get("seconds")) for r in json.loads(path.read_text())["rows"]]
+    outcomes = [] if config.report_only else run_parallel(option_run, jobs, workers, ray)
+    for o in tqdm(outcomes, total=len(jobs), desc="options", disable=config.report_only):
         if o.ok:
             runs.append(o.value)
         else:
@@ -425,7 +428,13 @@ def _robustness(config: Config, out: Path, workers: int, ray: str | None, paper:
                 if not robustness.record_path(out, *j, lever).exists()]
         if todo and not config.report_only:
             failed += _train_records(robustness.run_lever, todo, lever, workers, ray)
-        done = [j for j in jobs if robustness.record_path(out, *j, lever).exists()]
+        # every record of the lever there (the config's first, in its order), so runs split
+        # over domains or seeds leave the whole table
+        recorded = [json.loads(f.read_text()) for f in
+                    sorted((out / f"records-{lever}").glob("*.json"))]
+        done = list(dict.fromkeys(
+            [j for j in jobs if robustness.record_path(out, *j, lever).exists()]
+            + [(r["domain"], r["data"], r["seed"]) for r in recorded]))
         table = robustness.lever_table(out, lever, done)
         write_text(out / f"variant-{lever}.md",
                    f"# The fit rule against the fit rule with `{lever}` "
