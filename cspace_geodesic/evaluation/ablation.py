@@ -116,12 +116,17 @@ FOURIER_FIELDS = ("fourier_features", "fourier_scale")
 """TrainConfig fields that only the Fourier-feature input (field/model.py) reads."""
 
 
+def train_trial(trial: Trial):
+    """Train one trial (training/polygon.py's run: field, dataset, reference, metrics)."""
+    return train_polygon(load_domain(trial.domain), sample_goal(trial.domain, trial.seed),
+                         trial.data_size, trial.noise, variant_config(trial), progress=False)
+
+
 def run_trial(trial: Trial) -> dict[str, Any]:
     """Train and evaluate one trial; a JSON-ready record."""
     start = time.perf_counter()
     goal = sample_goal(trial.domain, trial.seed)
-    run = train_polygon(load_domain(trial.domain), goal, trial.data_size, trial.noise,
-                        variant_config(trial), progress=False)
+    run = train_trial(trial)
     return {"id": trial.id, "status": "ok", "trial": asdict(trial), "goal": goal.tolist(),
             "metrics": run.metrics.to_json(), "train": run.result.to_json(),
             "seconds": time.perf_counter() - start,

@@ -2,7 +2,7 @@
 levels, seeds, variants and training levers, run through ``run_parallel`` (process pool or Ray),
 resumed from the records already under ``out``, and tabulated (sweep_report.py).
 
-The ablation studies (quantity, noise, validation, recheck, capability, figures) are trials of
+The ablation studies (quantity, noise, validation, recheck, capability) are trials of
 evaluation/ablation.py (``out/trials/ID.json``, the id ending in the configuration's hash);
 'options', 'robustness' and 'error-map' train with the fit rule (robustness.py). Every summary
 JSON carries ``runs``: one row per training run in one format (``run_row``).
@@ -33,11 +33,10 @@ from cspace_geodesic.evaluation.ablation import (
     run_sweep,
     sample_goal,
     trial_path,
-    variant_config,
 )
 
-STUDIES = ("quantity", "noise", "validation", "recheck", "capability", "figures", "options",
-           "robustness", "error-map")
+STUDIES = ("quantity", "noise", "validation", "recheck", "capability", "options", "robustness",
+           "error-map")
 CAPABILITIES = ("default", "avx2", "avx512")
 """Values ``ATEN_CPU_CAPABILITY`` accepts (a CPU runs those it supports and the ones below)."""
 
@@ -70,14 +69,12 @@ class Config:
     paper_tables: str = ""
     """The paper's numbers (JSON, e.g. experiments/paper/paper_tables.json); "" compares none."""
     report_only: bool = False
-    """Tabulate the runs already finished under ``out``; train nothing (figures still train)."""
+    """Tabulate the runs already finished under ``out``; train nothing."""
     legacy_ids: bool = False
     """With report_only: read a trial's record saved under its id without configuration hash
     where there is one (the records of the committed quantity and noise tables)."""
     figure: bool = True
-    """Draw the study's figure ('validation': retrains one seed per domain and method)."""
-    figure_seed: int = 0
-    """'validation': the seed of its contour figure."""
+    """Draw the study's figure (quantity, noise, robustness)."""
     data: tuple[int | None, ...] = field(init=False, repr=False, compare=False)
     """``sizes`` as trial data sizes (None: infinite)."""
 
@@ -198,7 +195,8 @@ def _table(config: Config, out: Path, workers: int, ray: str | None, paper: dict
 
 
 def _validation(config: Config, out: Path, workers: int, ray: str | None, paper: dict) -> int:
-    """Soner condition against the speed model: the table and the contour figure."""
+    """Soner condition against the speed model: the table (its contour figure retrains one
+    seed: experiments/paper/figures.py)."""
     start = time.perf_counter()
     records = sweep(config, trials(config), out, workers, ray)
     text, summary = sweep_report.validation(records, sweep_report.study_command())
@@ -207,41 +205,7 @@ def _validation(config: Config, out: Path, workers: int, ray: str | None, paper:
     write_summary(out / "validation_speed_vs_soner.json", summary, config,
                   [trial_row(r) for r in sweep_report.ok(records)])
     print(text)
-    if config.figure:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        from cspace_geodesic.viz.field_figure import draw_field
-
-        fig, axes = plt.subplots(len(config.domains), len(config.variants), squeeze=False,
-                                 figsize=(4.5 * len(config.variants), 4.4 * len(config.domains)))
-        for row, domain in enumerate(config.domains):
-            for col, variant in enumerate(config.variants):
-                run_ = _train(Trial(domain, 0, 0.0, config.figure_seed, variant,
-                                    config.max_iterations, config.min_iterations))
-                draw_field(axes[row, col], run_.field, None, run_.reference)
-                label = sweep_report.VALIDATION_METHODS.get(variant, variant)
-                axes[row, col].set_title(
-                    f"{domain}: {label}\ne_distance {run_.metrics.e_distance:.3f}, "
-                    f"mean |error| {run_.metrics.mean_abs_distance:.3f}", fontsize=9)
-        fig.suptitle(f"learned contours (white), exact geodesic (dashed), seed "
-                     f"{config.figure_seed}", fontsize=10)
-        sweep_report.save_figure(fig, out / "validation_contours.png", dpi=80)
     return _failed(records)
-
-
-def _train(trial: Trial):
-    """Retrain one ablation trial in this process, on one thread (its recorded numbers)."""
-    import torch
-
-    from cspace_geodesic.domains.loading import load_domain
-    from cspace_geodesic.training.polygon import train_polygon
-
-    torch.set_num_threads(1)
-    return train_polygon(load_domain(trial.domain), sample_goal(trial.domain, trial.seed),
-                         trial.data_size, trial.noise, variant_config(trial), progress=False)
 
 
 def _recheck(config: Config, out: Path, workers: int, ray: str | None, paper: dict) -> int:
@@ -304,52 +268,6 @@ def _capability_child(cap: str, folder: str, workers: str, ray: str, config_json
     config = Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
     capture()
     run_sweep(trials(config), Path(folder), workers=int(workers), ray_address=ray or None)
-
-
-def _figures(config: Config, out: Path, workers: int, ray: str | None, paper: dict) -> int:
-    """The paper's qualitative figures from the finished trials (retrains the chosen ones):
-    one data point, best and worst of the seeds; the best and worst 10-point datasets at each
-    noise level."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from cspace_geodesic.viz.field_figure import draw_field
-
-    variant, domain = config.variants[0], config.domains[0]
-    suffix = "" if variant == "faithful" else f"_{variant}"
-
-    def finished(size: int) -> list[Trial]:
-        done = [(rec["metrics"]["e_distance"], t) for t in trials(config)
-                if t.data_size == size and t.noise == 0.0
-                and (rec := load_record(trial_path(out, t))) is not None]
-        if len(done) < 2:
-            raise InputError(f"sweep-2d figures: need finished {domain} trials of {size} "
-                             f"points at η = 0 under {out}; run the quantity study first")
-        return [t for _, t in sorted(done, key=lambda p: p[0])]
-
-    def panel(ax, trial: Trial, label: str) -> None:
-        r = _train(trial)
-        draw_field(ax, r.field, r.dataset, r.reference)
-        ax.set_title(f"{label}\nseed {trial.seed}, η={trial.noise:g}: "
-                     f"e_distance={r.metrics.e_distance:.3f}", fontsize=9)
-
-    one = finished(min(config.data))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
-    panel(axes[0], one[0], f"one well-placed point (best of {len(one)})")
-    panel(axes[1], one[-1], f"one badly placed point (worst of {len(one)})")
-    sweep_report.save_figure(fig, out / f"one_point_matters{suffix}.png", dpi=90)
-    ten = finished(max(config.data))
-    fig, axes = plt.subplots(2, len(config.noises), figsize=(5.5 * len(config.noises), 11),
-                             squeeze=False)
-    for row, (label, t) in enumerate([("dataset (a): worst at η=0", ten[-1]),
-                                      ("dataset (b): best at η=0", ten[0])]):
-        for col, eta in enumerate(config.noises):
-            panel(axes[row, col], Trial(t.domain, t.data_size, eta, t.seed, t.variant,
-                                        t.max_iterations, t.min_iterations), label)
-    sweep_report.save_figure(fig, out / f"noise_robustness{suffix}.png", dpi=90)
-    return 0
 
 
 def option_run(job: tuple[str, int, str, int]) -> dict[str, Any]:
@@ -489,7 +407,7 @@ def _error_map(config: Config, out: Path, workers: int, ray: str | None, paper: 
 
 
 STUDY_RUNNERS = {"quantity": _table, "noise": _table, "validation": _validation,
-                 "recheck": _recheck, "capability": _capability, "figures": _figures,
+                 "recheck": _recheck, "capability": _capability,
                  "options": _options, "robustness": _robustness, "error-map": _error_map}
 """study -> the function that runs it (config, out, workers, ray address, paper tables)."""
 
