@@ -3,6 +3,7 @@ table (the trials' statistics), resuming, rewriting the table from finished tria
 configuration values refused with the field named."""
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -95,3 +96,41 @@ def test_a_bad_value_is_an_input_error_naming_the_field(tmp_path, line, field):
 def test_robustness_domains_must_be_sweep_domains():
     with pytest.raises(InputError, match="'domains'"):
         Config(study="robustness", domains=("square",))
+
+
+def _table_lines(path: Path) -> list[str]:
+    return [line for line in path.read_text().splitlines() if line.startswith("|")]
+
+
+def test_the_committed_robustness_table_is_what_the_runner_writes_from_its_records(tmp_path):
+    """report_only over a copy of the committed records: the same summary table (fails if a
+    record is dropped, a statistic changed or a row mis-ordered)."""
+    committed = ROOT / "experiments" / "results" / "robustness"
+    shutil.copytree(committed / "records", tmp_path / "records")
+    shutil.copytree(committed / "records-to-max", tmp_path / "records-to-max")
+    study = read_study(ROOT / "experiments" / "paper" / "robustness.toml",
+                       ["report_only=true", "figure=false"])
+    assert run_study(study, tmp_path) == 0
+    assert _table_lines(tmp_path / "summary.md") == _table_lines(committed / "summary.md")
+    lever = read_study(ROOT / "experiments" / "paper" / "robustness_to_max.toml",
+                       ["report_only=true"])
+    assert run_study(lever, tmp_path) == 0
+    assert (_table_lines(tmp_path / "variant-to-max.md")
+            == _table_lines(committed / "variant-to-max.md"))
+
+
+def test_the_committed_recheck_is_what_the_runner_writes_from_its_trials(tmp_path):
+    """report_only over a copy of the committed non-convex 1- and 10-point trials (today's ids,
+    with the configuration hash, and the older ones without): the same comparison table."""
+    committed = ROOT / "experiments" / "results"
+    (tmp_path / "trials").mkdir()
+    for n in (1, 10):
+        for path in (committed / "trials").glob(f"non_convex-n{n}-eta0-s*-faithful-*.json"):
+            shutil.copy(path, tmp_path / "trials")
+    study = read_study(ROOT / "experiments" / "paper" / "ablation_recheck.toml",
+                       ["report_only=true"])
+    assert run_study(study, tmp_path) == 0
+    assert (_table_lines(tmp_path / "ablation_recheck.md")
+            == _table_lines(committed / "ablation_recheck.md"))
+    runs = json.loads((tmp_path / "ablation_recheck.json").read_text())["runs"]
+    assert len(runs) == 24 and {r["data"] for r in runs} == {1, 10}
