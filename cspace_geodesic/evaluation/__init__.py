@@ -1,6 +1,7 @@
 """Stage 8, measuring: robot field accuracy against fast marching, the OMPL-versus-neural
-comparison, mplib as an external baseline (in its own environment), and the paper's ablation
-sweeps. Imports ``core`` to ``planning``."""
+comparison, mplib as an external baseline (in its own environment), the paper's ablation
+sweeps and the 2D studies' tables (sweep_report, robustness, error_map; run by
+studies/sweep_2d.py). Imports ``core`` to ``planning``."""
 
 from cspace_geodesic.core.lazy import lazy_exports
 
