@@ -67,6 +67,7 @@ PRODUCERS: list[tuple[str, str]] = [
     ("bench_planning.*", "experiments/bench_planning.py"),
     ("bench_ompl.*", "experiments/bench_ompl.py"),
     ("bench_memory.*", "experiments/bench_memory.py"),
+    ("validation_contours.png", "experiments/paper/figures.py"),
     ("validation_*", "experiments/validation_square.py"),
     ("*/speed_vs_soner.*", "experiments/speed_vs_soner_robots.py"),
     ("soak/*", "experiments/soak_panda.py"),
@@ -76,6 +77,11 @@ PRODUCERS: list[tuple[str, str]] = [
     ("foundation_metrics.json", "experiments/foundation_metrics.py"),
     ("import_time.md", "experiments/import_time.py"),
     ("mbm/ompl/*", "experiments/mbm_benchmark.py"),
+    ("cross_capability.*", "cspace_geodesic/studies/sweep_2d.py"),
+    ("robustness/*", "cspace_geodesic/studies/sweep_2d.py"),
+    ("error_map/*", "cspace_geodesic/studies/sweep_2d.py"),
+    ("bellman/*", "experiments/paper/bellman_backup.py"),
+    ("demo_field.*", "experiments/paper/demo_field.py"),
     ("*/*", "experiments/robot_pipeline.py"),
 ]
 """Result (relative to experiments/results, first match wins) -> the script that writes it,
@@ -97,11 +103,25 @@ MOVED: dict[str, str] = {
     "experiments/soner_weight_planar2.py": "experiments/robots/soner_weight_planar2.py",
     "experiments/all_pairs_planar2.py": "experiments/robots/all_pairs_planar2.py",
     "experiments/speed_vs_soner_robots.py": "experiments/robots/speed_vs_soner_robots.py",
+    "experiments/ablation_quantity.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/ablation_noise.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/ablation_recheck.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/cross_capability.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/physics_only_options.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/validation_square.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/robustness_sweep.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/error_map.py": "cspace_geodesic/studies/sweep_2d.py",
+    "experiments/ablation_figures.py": "experiments/paper/figures.py",
+    "experiments/demo_field.py": "experiments/paper/demo_field.py",
+    "experiments/foundation_metrics.py": "experiments/paper/foundation_metrics.py",
+    "experiments/bellman_backup.py": "experiments/paper/bellman_backup.py",
 }
 """A script that recorded results before experiments/ became study files and folders (issue
 40) -> what writes those results now (a study runner or the moved script): a result recorded
 by the old path is judged by the new producer's code."""
 DATA_FILES = {
+    "cspace_geodesic/evaluation/robustness.py": ["experiments/paper/domains"],
+    "cspace_geodesic/studies/sweep_2d.py": ["experiments/paper/paper_tables.json"],
     "cspace_geodesic/domains/builtin.py": ["cspace_geodesic/domains/geojson"],
     "cspace_geodesic/robot/description.py": ["robots"],
 }
@@ -214,16 +234,28 @@ def study_producer(command: list[str]) -> tuple[str, str] | None:
     line, or None for another command (or a study file that no longer reads)."""
     if "study" not in command[1:2] or len(command) < 3:
         return None
-    from cspace_geodesic.studies import RUNNERS
-
     study = command[2]
     try:
         runner = tomllib.loads((ROOT / study).read_text()).get("runner")
     except (OSError, ValueError):
         return None
-    if runner not in RUNNERS:
+    runners = study_runners()
+    if runner not in runners:
         return None
-    return f"cspace_geodesic/studies/{RUNNERS[runner]}.py", study
+    return f"cspace_geodesic/studies/{runners[runner]}.py", study
+
+
+def study_runners() -> dict[str, str]:
+    """studies/__init__.py's RUNNERS (runner name -> module), read from its source: this stage
+    (evaluation) may not import the study runners (stage 10)."""
+    tree = ast.parse((ROOT / "cspace_geodesic" / "studies" / "__init__.py").read_text())
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.AnnAssign | ast.Assign) and isinstance(node.value, ast.Dict)
+                and "RUNNERS" in ast.unparse(node)):
+            return {k.value: v.value for k, v in zip(node.value.keys, node.value.values,
+                                                     strict=True)
+                    if isinstance(k, ast.Constant) and isinstance(v, ast.Constant)}
+    return {}
 
 
 def script_of(command: list[str] | None) -> str | None:

@@ -1,11 +1,10 @@
 """OMPL benchmark logs (evaluation/benchmark_log.py): the venv's own ``ompl_benchmark_statistics``
 reads what we write, and the database it makes holds the same counts and medians as our
 tables: on a hand-made experiment, and on a committed MotionBenchMaker problem row against the
-summary that experiments/mbm_benchmark.py writes of it."""
+summary that the robot-queries study (evaluation/query_summary.py) writes of it."""
 
 import json
 import sqlite3
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,6 @@ from cspace_geodesic.evaluation.benchmark_log import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "experiments"))
 
 
 def per_planner(db: Path) -> dict[str, tuple]:
@@ -93,7 +91,7 @@ def test_bad_names_and_properties_are_refused(tmp_path):
 def test_the_mbm_database_says_what_the_summary_says(tmp_path):
     """A committed MBM problem row: per planner, the database's run count, solved (found) and
     certified counts and median time equal ``planner_counts``, the summary's table."""
-    import mbm_benchmark
+    from cspace_geodesic.evaluation import query_summary as mbm_benchmark
 
     row = json.loads((ROOT / "experiments/results/mbm/problems/box-0001.json").read_text())
     log = write_log(tmp_path / "box.log", mbm_benchmark.benchmark_experiment(row))
@@ -110,7 +108,7 @@ def test_the_committed_mbm_database_says_what_the_committed_summary_says():
     """experiments/results/mbm/ompl/benchmark.db (made by ompl_benchmark_statistics from the
     committed logs) against experiments/results/mbm/summary.json: per planner the same number
     of runs, solved and certified counts, and median time."""
-    import mbm_benchmark
+    from cspace_geodesic.evaluation import query_summary as mbm_benchmark
 
     results = ROOT / "experiments/results/mbm"
     summary = json.loads((results / "summary.json").read_text())

@@ -13,9 +13,9 @@ from mbm_problems import MBM_PROBLEMS
 from cspace_geodesic.evaluation.mplib_baseline import mplib_python
 from cspace_geodesic.evaluation.problem_queries import QueryConfig
 from cspace_geodesic.evaluation.query_summary import query_ok
+from cspace_geodesic.robot.moveit_import import find_problems
 from cspace_geodesic.studies import robot_queries as rq
 from cspace_geodesic.studies.robot_queries import Config
-from cspace_geodesic.robot.moveit_import import find_problems
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED = MBM_PROBLEMS / "box_panda"

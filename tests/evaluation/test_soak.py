@@ -11,8 +11,8 @@ from robot_fixtures import ROBOTS_DIR
 
 from cspace_geodesic.core.dataclass_json import dataclass_from_json
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.studies import soak
 from cspace_geodesic.planning.results import PlanResult
+from cspace_geodesic.studies import soak
 
 REPO = Path(__file__).resolve().parents[2]
 
