@@ -21,7 +21,8 @@ import pytest
 import cspace_geodesic
 
 REPO = Path(__file__).resolve().parents[1]
-DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md")), REPO / "experiments/README.md"]
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md")), REPO / "experiments/README.md",
+        *sorted((REPO / "experiments").glob("*/README.md"))]
 BIN = Path(sys.executable).parent
 """Where the docs' `.venv/bin/...` executables are: beside the interpreter running the tests."""
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
@@ -85,7 +86,8 @@ def doc_commands(md: Path) -> list[str]:
         if (first in ("cspace-geodesic", "python") or span.startswith("make ")
                 or first.startswith(".venv/bin/")
                 or re.fullmatch(r"experiments/\w+\.py", first)
-                or (md.parent.name == "experiments" and re.fullmatch(r"\w+\.py", first))):
+                or ("experiments" in (md.parent.name, md.parent.parent.name)
+                    and re.fullmatch(r"\w+\.py", first))):
             found.append(span)
     return found
 

@@ -52,7 +52,7 @@ from cspace_geodesic.core.provenance import config_hash
 ROOT = Path(__file__).resolve().parents[2]
 """The checkout this module lives in (an editable install: ``make install``)."""
 RESULTS = "experiments/results"
-READMES = ("README.md", "docs/results.md", "experiments/README.md")
+READMES = ("README.md", "docs/results.md", "docs/paper-reproduction.md", "experiments/README.md")
 """The files whose result citations and headline tables are judged."""
 PRODUCERS: list[tuple[str, str]] = [
     ("trials/*.json", "cspace_geodesic/evaluation/ablation.py"),
