@@ -5,9 +5,10 @@ Each measurement runs in a fresh process (``--case CASE --n N``) and reports its
 difference is what the query itself needs. "whole" sets the chunk size to the batch (the
 behaviour before chunking); it is measured up to ``--whole-max`` only.
 
-Run (about 5 minutes on one thread):
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_memory.py
-Writes results/bench_memory.{json,md}. Seed 0 (uniform configurations in the joint limits).
+Not a timing (pytest-benchmark times only), so a script. Run (about 5 minutes on one thread):
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/speed/memory.py
+Writes experiments/results/bench_memory.{json,md}. Seed 0 (uniform configurations in the joint
+limits).
 """
 
 from __future__ import annotations
@@ -26,8 +27,7 @@ import numpy as np
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, provenance
 
-HERE = Path(__file__).parent
-ROOT = HERE.parent
+ROOT = Path(__file__).resolve().parents[2]
 CASES = {
     "in_collision": "planar2", "contains": "planar2", "segment_valid": "planar2",
     "clearance": "planar2", "field": "panda", "roadmap": "planar2",
@@ -148,7 +148,8 @@ def main() -> None:
                    help="largest batch measured whole (default 100000)")
     p.add_argument("--roadmap-nodes", type=int, nargs="+", default=[3000, 20_000],
                    help="planar2 roadmap sizes (12 neighbours)")
-    p.add_argument("--out", type=Path, default=HERE / "results" / "bench_memory.json")
+    p.add_argument("--out", type=Path,
+                   default=ROOT / "experiments" / "results" / "bench_memory.json")
     args = p.parse_args()
     if args.case:
         print(json.dumps(measure(args.case, args.n, args.whole)))
@@ -158,7 +159,7 @@ def main() -> None:
     for case, n, whole in plan(args):
         rows.append(run_child(case, n, whole))
         print(json.dumps(rows[-1]), flush=True)
-    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/bench_memory.py"
+    command = "OMP_NUM_THREADS=1 .venv/bin/python experiments/speed/memory.py"
     lines = ["# Peak memory against batch size", "", f"Re-run: `{command}` (seed 0)", "",
              "A fresh process per row; RSS before: robot, inputs and imports loaded; query: "
              "peak minus before. segment_valid: batch = sampled configurations (segments of "
