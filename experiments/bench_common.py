@@ -1,4 +1,6 @@
-"""What every benchmark here shares: the machine's description and interleaved timing.
+"""What the scripts that still time by hand share (bench_backends, mbm_ompl, distance_margins;
+the speed benchmarks are on pytest-benchmark, experiments/speed/): the machine's description
+and interleaved timing.
 
 Ratios are measured side by side in one run: the variants take turns, round after round, so a
 load change on this shared machine hits all of them; the figure per variant is the median over
@@ -10,8 +12,7 @@ from __future__ import annotations
 import os
 import platform
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -40,22 +41,18 @@ def machine(device: str = "cpu") -> dict:
     return out
 
 
-def sync(device: str) -> None:
-    """Wait for queued GPU work (timings on CUDA are otherwise meaningless)."""
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-
-
 def interleaved(variants: dict[str, Callable[[], object]], rounds: int, device: str = "cpu"
                 ) -> dict[str, list[float]]:
     """Seconds of each variant's call, per round, the variants taking turns every round."""
     times: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(rounds):
         for name, fn in variants.items():
-            sync(device)
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
             t0 = time.perf_counter()
             fn()
-            sync(device)
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
             times[name].append(time.perf_counter() - t0)
     return times
 
@@ -79,16 +76,3 @@ def save_results(out: Path, result: dict, text: str) -> None:
     write_atomic(out.with_suffix(".md"), lambda tmp: tmp.write_text(text))
     print(text)
     print(f"-> {out}")
-
-
-@contextmanager
-def old_certification(domain) -> Iterator[None]:
-    """The certification of a robot's ``CSpaceDomain`` as before issue 16 for a ``with``
-    block: no covering spheres (``collision.levels(False)``) and the points checked before
-    the proof (``proof_suffices`` False); today's again after it."""
-    domain.proof_suffices = False  # the instance's, over the class's True
-    try:
-        with domain.robot.collision.levels(False):
-            yield
-    finally:
-        del domain.proof_suffices

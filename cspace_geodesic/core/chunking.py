@@ -4,7 +4,7 @@ The batched queries (``contains``, ``segment_valid``, ``in_collision``, ``cleara
 field's d and ∇d) build per-row intermediates (forward-kinematics poses, broad-phase tables,
 sampled segment points, network activations) many times the size of their input; cut into
 chunks of ``chunk`` rows, their peak memory stays bounded whatever the batch
-(experiments/bench_memory.py measures it).
+(experiments/speed/memory.py measures it).
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ trains with ``"autograd"`` only — asking it for another step is an InputError)
 All three give the same losses and weight gradients up to float rounding (tests/
 field/test_fast_gradient.py); the work is the same six matrix products per hidden layer in each
 (forward, input VJP, and the VJP's adjoint), so what the closed form saves is the elementwise
-and graph overhead around them (experiments/bench_train.py measures it). Without grad mode
+and graph overhead around them (experiments/speed/bench_train.py measures it). Without grad mode
 (``Field`` queries) the same closed form runs with nothing kept for an adjoint.
 """
 

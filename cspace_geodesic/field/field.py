@@ -100,7 +100,7 @@ class Field:
         (checked by the caller): in float64 on the CPU, calls of at most ``FUSED_MAX_POINTS``
         points (a descent's) go to the compiled kernel of field/fused_inference.py where it
         covers the model, larger ones to ``_torch_answer`` (its batched matrix products win
-        there; experiments/bench_inference.py). Both agree to float64 rounding."""
+        there; experiments/speed/bench_inference.py). Both agree to float64 rounding."""
         fused = None
         if float64 and self.model.center.device.type == "cpu" and (
                 method_of(self.model).from_tau is not None):

@@ -1,7 +1,7 @@
 """A frozen field's d(x, goal) and ∇ₓd without torch: the descent's inference path (issue 42).
 
 A descent asks the field about 60 times a query, one configuration at a time, and torch spends
-most of each such call on its own per-operator overhead (experiments/bench_inference.py). Here
+most of each such call on its own per-operator overhead (experiments/speed/bench_inference.py). Here
 the weights are read once and folded (``fold``, by closed_form.py's own ``_goal_fold``): the goal
 and the bound normalisation go into the first layer as ``frozen_goal_distance_and_gradient`` does,
 so both symmetric rows f([x̂, ŷ]) and f([ŷ, x̂]) start from one product x @ first. Then:

@@ -16,7 +16,7 @@ class FreeSpaceGraph:
 
     Each undirected k-NN edge is checked once (mutual neighbours share one segment check), in
     ``domain.segment_valid``, which works in chunks of bounded memory: a 20 000-node roadmap
-    needs no more memory than its edge list (experiments/bench_memory.py)."""
+    needs no more memory than its edge list (experiments/speed/memory.py)."""
 
     def __init__(self, domain: Domain, goal: np.ndarray, rng: np.random.Generator,
                  pool_size: int = 2048, neighbours: int = 12) -> None:

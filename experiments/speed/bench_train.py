@@ -34,14 +34,12 @@ Batch = tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor, torch.Tensor,
 def make_batch(dim: int, n: int, device: str, seed: int = 0) -> Batch:
     """Points inside [-1, 1]^dim per term, unit normals, data targets and the goal."""
     g = torch.Generator().manual_seed(seed)
-    pts = lambda: torch.rand(n, dim, generator=g) * 2 - 1  # noqa: E731
-    unit = lambda: F.normalize(torch.randn(n, dim, generator=g), dim=1)  # noqa: E731
-    parts = {"eikonal": pts(), "soner": pts(), "data": pts()}
-    normals, d_gt, g_gt = unit(), torch.rand(n, generator=g) * 3, unit()
-    goal = torch.full((dim,), 0.1)
-    move = lambda t: t.to(device)  # noqa: E731
-    return ({k: move(v) for k, v in parts.items()}, move(normals), move(d_gt), move(g_gt),
-            move(goal))
+    parts = {k: (torch.rand(n, dim, generator=g) * 2 - 1).to(device)
+             for k in ("eikonal", "soner", "data")}
+    normals = F.normalize(torch.randn(n, dim, generator=g), dim=1).to(device)
+    d_gt = (torch.rand(n, generator=g) * 3).to(device)
+    g_gt = F.normalize(torch.randn(n, dim, generator=g), dim=1).to(device)
+    return parts, normals, d_gt, g_gt, torch.full((dim,), 0.1, device=device)
 
 
 def terms_from(fields: dict, normals, d_gt, g_gt) -> dict[str, torch.Tensor]:
@@ -50,7 +48,6 @@ def terms_from(fields: dict, normals, d_gt, g_gt) -> dict[str, torch.Tensor]:
             "data": data_loss(*fields["data"], d_gt, g_gt)}
 
 
-# --- the baseline, as train_field computed its terms before field/closed_form.py ---
 def baseline_terms(model: GeodesicModel, batch: Batch) -> dict[str, torch.Tensor]:
     parts, normals, d_gt, g_gt, goal = batch
     x, xb, xd = parts["eikonal"], parts["soner"], parts["data"]
@@ -69,7 +66,6 @@ def project_terms(step: str) -> Callable[[GeodesicModel, Batch], dict[str, torch
     return terms
 
 
-# --- alternatives tried -----------------------------------------------------------------------
 def forward_mode(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor):
     """d and ∇ₓd with the input Jacobian J = ∂h/∂x [2N, dim, width] carried forward through the
     layers next to the activations (GELU' analytic); training differentiates it by autograd."""
@@ -116,7 +112,6 @@ def func_grad(model: GeodesicModel, x: torch.Tensor, y: torch.Tensor):
     return d, g
 
 
-# --- measurement --------------------------------------------------------------------------------
 class Runner:
     """One variant: its own copy of the model and an Adam optimiser; ``step`` is a full step."""
 
@@ -125,19 +120,16 @@ class Runner:
         self.opt = torch.optim.Adam(self.model.parameters(), lr=1e-3)
 
     def loss_and_grads(self) -> tuple[dict[str, float], list[torch.Tensor]]:
-        self.model.zero_grad(set_to_none=True)
+        self.opt.zero_grad(set_to_none=True)
         terms = self.terms_fn(self.model, self.batch)
         sum(terms.values()).backward()
         return ({k: float(v.detach()) for k, v in terms.items()},
                 [p.grad.detach().clone() for p in self.model.parameters()])
 
-    def step(self) -> float:
+    def step(self) -> None:
         self.opt.zero_grad(set_to_none=True)
-        terms = self.terms_fn(self.model, self.batch)
-        loss = sum(terms.values())
-        loss.backward()
+        sum(self.terms_fn(self.model, self.batch).values()).backward()
         self.opt.step()
-        return float(loss.detach())
 
 
 def gemm_floor(n_rows: int, width: int, layers: int, device: str) -> Callable[[], None]:

@@ -47,11 +47,12 @@ def synced(fn, device: str):
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
-    """``field_dir``: each ``--field``, else each of the module's ``FIELDS`` that exists."""
+    """``field_dir``: each ``--field``, else each of the module's ``FIELDS`` (relative to the
+    repository root, where the commands run) that exists."""
     if "field_dir" in metafunc.fixturenames:
-        given = metafunc.config.getoption("--field")
-        dirs = given or [ROOT / f for f in getattr(metafunc.module, "FIELDS", ())]
-        dirs = [d for d in dirs if (d / "model.pt").is_file() or given]
+        dirs = metafunc.config.getoption("--field") or [
+            Path(f) for f in getattr(metafunc.module, "FIELDS", ())
+            if (ROOT / f / "model.pt").is_file()]
         metafunc.parametrize("field_dir", dirs or [pytest.param(None, marks=pytest.mark.skip(
             reason="no trained field: pass --field DIR"))], ids=str)
 
@@ -73,9 +74,8 @@ def pytest_benchmark_update_json(config: pytest.Config, benchmarks: list, output
         bench["stats"].pop("data", None)
     try:
         from cspace_geodesic.core.provenance import provenance
-        output_json["provenance"] = provenance(
-            {"args": list(config.invocation_params.args), "threads": THREADS},
-            ["python", "-m", "pytest", *config.invocation_params.args])
+        args = list(config.invocation_params.args)  # the bench file first, as README.md has it
+        output_json["provenance"] = provenance({"args": args, "threads": THREADS}, args)
     except ImportError:
         pass
     out = config.getoption("benchmark_json")

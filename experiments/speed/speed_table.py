@@ -26,7 +26,7 @@ def markdown(result: dict) -> str:
     """The tables of one run, after a line naming its machine and command."""
     m = result["machine_info"]
     prov = result.get("provenance", {})
-    lines = [f"# {' '.join(prov.get('command', ['pytest']))}", "",
+    lines = [f"# python -m pytest {' '.join(prov.get('command', []))}", "",
              f"{m.get('cpu_model', m.get('cpu', {}).get('brand_raw'))}, {m.get('cores')} cores, "
              f"load {m.get('load_average', [float('nan')])[0]:.1f}, torch {m.get('torch')} "
              f"({m.get('torch_capability')}), {m.get('torch_threads')} thread(s); commit "
