@@ -1,7 +1,8 @@
 """Import cost of ``cspace_geodesic``, each in a fresh interpreter: ``import cspace_geodesic``
 alone and the 2D start (``cg.load_domain("non_convex")``) beside the interpreter's own start
-(``pass``), with the heavy libraries each loaded. The package is the one on ``PYTHONPATH``:
-a baseline commit's is compared by saving one run and comparing the other (README.md)."""
+(``pass``), with the heavy libraries each loaded. The package is the one on ``PYTHONPATH``
+(else the installed one; ``-P``: never the working directory's): a baseline commit's is
+compared by saving one run and comparing the other (README.md)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ def bench_import(benchmark, name: str) -> None:
     benchmark.group = "a fresh interpreter"
     probe = (f"import sys; {CASES[name]}; "
              f"print(','.join(m for m in {HEAVY!r} if m in sys.modules) or '-')")
-    run = lambda: subprocess.run([sys.executable, "-c", probe], capture_output=True,  # noqa: E731
-                                 text=True, check=True).stdout.strip()
+    # -P: the package on PYTHONPATH (or installed), never the working directory's
+    run = lambda: subprocess.run([sys.executable, "-P", "-c", probe],  # noqa: E731
+                                 capture_output=True, text=True, check=True).stdout.strip()
     benchmark.extra_info["heavy modules loaded"] = benchmark.pedantic(run, rounds=5)

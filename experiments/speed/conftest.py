@@ -5,6 +5,7 @@ block."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -64,7 +65,8 @@ def pytest_benchmark_update_machine_info(config: pytest.Config, machine_info: di
         cores=os.cpu_count(), load_average=list(os.getloadavg()), torch=torch.__version__,
         torch_capability=torch.backends.cpu.get_cpu_capability(),
         torch_threads=torch.get_num_threads(),
-        gpu=torch.cuda.get_device_name() if torch.cuda.is_available() else None)
+        gpu=torch.cuda.get_device_name() if torch.cuda.is_available() else None,
+        package=str(Path(importlib.util.find_spec("cspace_geodesic").origin).parent))
 
 
 def pytest_benchmark_update_json(config: pytest.Config, benchmarks: list, output_json: dict
