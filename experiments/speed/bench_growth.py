@@ -1,11 +1,10 @@
 """Cost growth with the number of joints: planar2 (2), ur5 (6), panda (7). Per robot: a fresh
 sample bank (1000 free / 300 boundary samples, seed 12345; its rates and the time they imply for
-the pipeline's 20000 / 10000), planar2's OMPL data (the pipeline's 10 RRT* paths of 2 s),
-training (60 fixed iterations on the banked domain with the pipeline's data, ``training_step``
-autograd and closed_form), a certified query (20 starts, sequential and batched) and the field
-alone (float32 and float64) for batches of 1 to 10000 points. The robots' fields and data are
-their pipeline runs (``runs/<robot>-pipeline``; a robot without one is skipped). The pipelines'
-own recorded times are in experiments/results/<robot>/train.json and compare.json."""
+the pipeline's 20000 / 10000), planar2's data paths (``PathDataConfig(paths=10)``, today the
+roadmap), training (60 fixed iterations on the banked domain with the pipeline's data,
+``training_step`` autograd and closed_form), 20 certified queries (sequential, batched) and the
+field alone (float32, float64) at 1 to 10000 points. Fields and data: ``runs/<robot>-pipeline``
+(a robot without one is skipped); the pipelines' own times: experiments/results/<robot>/."""
 
 from __future__ import annotations
 
@@ -55,9 +54,9 @@ def bench_bank(benchmark, tmp_path: Path, name: str) -> None:
 
 
 def bench_planar2_data(benchmark, tmp_path: Path) -> None:
-    benchmark.group = "OMPL data, planar2: 10 RRT* paths of 2 s, one worker"
+    benchmark.group = "data paths, planar2: PathDataConfig(paths=10), one worker"
     data = benchmark.pedantic(lambda: ompl_path_data(
-        domain("planar2"), None, PathDataConfig(paths=10, budget=2.0), workers=1,
+        domain("planar2"), None, PathDataConfig(paths=10), workers=1,
         cache_dir=tmp_path, use_cache=False), rounds=1)
     benchmark.extra_info.update({"paths": data.n_paths, "points": data.n_points})
 
