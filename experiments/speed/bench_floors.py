@@ -1,16 +1,17 @@
 """Where a certified panda query's time goes, and the floor its components set (issue 16).
 
 The planner of bench_planning.py (``--field``, default runs/panda-pipeline; random free starts,
-seed 0) plans 50 starts one by one and 100 as one batch with the calls it is built from timed
-where they are made: the field (the descent's ``Field.evaluator`` calls), forward kinematics
-(``Kinematics.link_poses``), the covering-sphere bounds (``SphereChecker.pair_gaps``) and the
-exact distances (``RobotCollision.pair_distances``): calls, rows and ms per query in
-extra_info, the rest being numpy bookkeeping, bounding volumes and collision tests. Targets:
-sequential ≤ 20 ms; batch 100 ≤ 3.3 ms a query and ≥ 10× sequential. Then each component
-alone: one field call at one point (a fresh Panda-sized field: the cost does not depend on
-the weights) — the whole call, the network's tensor operations and their 11 matrix products,
-and compiled (``--compile``); pytorch-kinematics FK at 1, 16, 128 and 1024 configurations,
-eager and compiled."""
+seed 0) plans 50 starts one by one and 100 as one batch, the calls it is built from timed where
+they are made: the field (the descent's ``Field.evaluator`` calls), forward kinematics (the
+proof's ``PinocchioScene.object_poses``), the covering-sphere bounds
+(``SphereChecker.pair_gaps``) and the exact distances (``RobotCollision.pair_distances``):
+calls, rows and ms per query in extra_info (a component not called is absent), the rest being
+bookkeeping, bounding volumes and collision tests. Targets: sequential ≤ 20 ms; batch 100
+≤ 3.3 ms a query and ≥ 10× sequential. Then each component alone: one field call at one point
+(a fresh Panda-sized field: the cost does not depend on the weights), whole, the network's
+tensor operations, their 11 matrix products, and compiled (``--compile``); pytorch-kinematics
+FK (the kinematics of the clearance and the viewer) at 1-1024 configurations, eager and
+compiled."""
 
 from __future__ import annotations
 
@@ -32,14 +33,14 @@ from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.field.model import GeodesicModel
 from cspace_geodesic.robot.collision import RobotCollision
-from cspace_geodesic.robot.kinematics import Kinematics
+from cspace_geodesic.robot.pinocchio_scene import PinocchioScene
 from cspace_geodesic.robot.sphere_checker import SphereChecker
 
 ROOT = Path(__file__).resolve().parents[2]
 FIELDS = ("runs/panda-pipeline",)
 # (class, method, its row argument's position; None: the method returns the function timed,
 # whose first argument holds the rows)
-COMPONENTS = {"field": (Field, "evaluator", None), "FK": (Kinematics, "link_poses", 1),
+COMPONENTS = {"field": (Field, "evaluator", None), "FK": (PinocchioScene, "object_poses", 1),
               "sphere bounds": (SphereChecker, "pair_gaps", 2),
               "FCL distances": (RobotCollision, "pair_distances", 2)}
 
