@@ -99,6 +99,7 @@ MOVED: dict[str, str] = {
     "experiments/mbm_ompl.py": "experiments/mbm/mbm_ompl.py",
     "experiments/distance_margins.py": "experiments/trust/distance_margins.py",
     "experiments/bench_backends.py": "experiments/trust/bench_backends.py",
+    "experiments/bench_memory.py": "experiments/speed/memory.py",
     "experiments/soak_panda.py": "cspace_geodesic/studies/soak.py",
     "experiments/soner_weight_planar2.py": "experiments/robots/soner_weight_planar2.py",
     "experiments/all_pairs_planar2.py": "experiments/robots/all_pairs_planar2.py",
@@ -119,6 +120,15 @@ MOVED: dict[str, str] = {
 """A script that recorded results before experiments/ became study files and folders (issue
 40) -> what writes those results now (a study runner or the moved script): a result recorded
 by the old path is judged by the new producer's code."""
+RETIRED: dict[str, str] = {
+    **{f"experiments/{name}.py": "a023391" for name in (
+        "bench_inference", "bench_train", "bench_planning", "bench_ompl", "bench_containment",
+        "speed_floors", "descent_stride", "cost_growth", "import_time")},
+    "experiments/bench_collision.py": "5f5627c",
+}
+"""A script retired with its results kept (the hand-timed benchmarks that experiments/speed/'s
+pytest-benchmark files replaced in issue 40) -> the commit where it still is: its results are
+history, re-made only there, so never current."""
 DATA_FILES = {
     "cspace_geodesic/evaluation/robustness.py": ["experiments/paper/domains"],
     "cspace_geodesic/studies/sweep_2d.py": ["experiments/paper/paper_tables.json"],
@@ -273,6 +283,9 @@ def dependencies(script: str, study: str | None = None) -> frozenset[str]:
     """Repository paths (files and data folders) the script depends on, itself included (and
     the study file that configured it)."""
     todo, seen = [ROOT / script], set()
+    if (ROOT / script).parent.joinpath("conftest.py").is_file() and script.startswith(
+            "experiments/"):  # a pytest-benchmark file runs under its folder's conftest
+        todo.append((ROOT / script).parent / "conftest.py")
     while todo:
         f = todo.pop()
         if f in seen or not f.is_file():
@@ -481,6 +494,12 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     quoted: list[str] = []
     prov, source = provenance_of(path, tracked)
     command = prov.get("command") if prov else None
+    retired = RETIRED.get(command[0] if command else "") or RETIRED.get(
+        next((sc for pattern, sc in PRODUCERS if fnmatch.fnmatch(rel, pattern)), ""))
+    if retired and script_of(command) is None:
+        return Report(path, "stale", prov.get("git_commit") if prov else last_commit(path),
+                      f"its script was retired (issue 40), its result kept as history: re-made "
+                      f"only at commit {retired}, where the script is", quoted, [])
     script = script_of(command) or producer(rel)
     if script is None:
         return Report(path, "no producer", last_commit(path), "no script is known to write it",

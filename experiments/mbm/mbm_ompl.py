@@ -28,11 +28,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_common import machine, md_table, median, save_results
 from tqdm import tqdm
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.bench_report import machine, md_table, median, save_results
 from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.planning.results import DescentConfig

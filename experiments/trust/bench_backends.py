@@ -23,11 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/: bench_common
-from bench_common import interleaved, machine, md_table, median, save_results  # noqa: E402
-
 from cspace_geodesic.domains.cspace import CSpaceDomain  # noqa: E402
 from cspace_geodesic.evaluation.backend_agreement import agreement  # noqa: E402
+from cspace_geodesic.evaluation.bench_report import (
+    interleaved,
+    machine,
+    md_table,
+    median,
+    save_results,
+)
 from cspace_geodesic.evaluation.fcl_reference import (  # noqa: E402
     fcl_broadphase_in_collision,
     fcl_pair_distances,

@@ -1,6 +1,7 @@
-"""What the scripts that still time by hand share (bench_backends, mbm_ompl, distance_margins;
-the speed benchmarks are on pytest-benchmark, experiments/speed/): the machine's description
-and interleaved timing.
+"""What the studies that still time by hand share (experiments/trust/bench_backends.py,
+experiments/mbm/mbm_ompl.py; the speed benchmarks are on pytest-benchmark, experiments/speed/):
+the machine's description, interleaved timing, a markdown table, a result written with its
+provenance.
 
 Ratios are measured side by side in one run: the variants take turns, round after round, so a
 load change on this shared machine hits all of them; the figure per variant is the median over
@@ -58,6 +59,7 @@ def interleaved(variants: dict[str, Callable[[], object]], rounds: int, device: 
 
 
 def median(values: list[float]) -> float:
+    """The median, nan for none."""
     return float(np.median(values)) if values else float("nan")
 
 
