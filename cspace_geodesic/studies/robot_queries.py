@@ -32,7 +32,7 @@ from cspace_geodesic.evaluation.query_summary import (
 )
 from cspace_geodesic.robot.moveit_import import find_problems
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[2]
 """The checkout (an editable install); row keys name files inside it relative to it."""
 
 

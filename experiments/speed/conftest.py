@@ -66,7 +66,15 @@ def pytest_benchmark_update_machine_info(config: pytest.Config, machine_info: di
         torch_capability=torch.backends.cpu.get_cpu_capability(),
         torch_threads=torch.get_num_threads(),
         gpu=torch.cuda.get_device_name() if torch.cuda.is_available() else None,
-        package=str(Path(importlib.util.find_spec("cspace_geodesic").origin).parent))
+        package=measured_package())
+
+
+def measured_package() -> str:
+    """The measured package's folder: relative to this checkout when it lies in it, else
+    ``<external>/cspace_geodesic`` (a baseline commit's copy; results hold no machine paths)."""
+    folder = Path(importlib.util.find_spec("cspace_geodesic").origin).resolve().parent
+    return (str(folder.relative_to(ROOT)) if folder.is_relative_to(ROOT.resolve())
+            else "<external>/cspace_geodesic")
 
 
 def pytest_benchmark_update_json(config: pytest.Config, benchmarks: list, output_json: dict
