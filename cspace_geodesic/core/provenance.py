@@ -103,11 +103,15 @@ def rerun_command(script: str | Path, argv: list[str] | None = None) -> str:
     return f"OMP_NUM_THREADS=1 .venv/bin/python {name} " + " ".join(shlex.quote(a) for a in args)
 
 
-def cli_rerun_command() -> str:
+def cli_rerun_command(drop: tuple[str, ...] = ()) -> str:
     """The shell command that re-runs this ``cspace-geodesic`` invocation (a study file run by
-    ``cspace-geodesic study``), as the results tables print it; from Python (a test), the
-    process's own command line."""
-    args = [shlex.quote(a) for a in sys.argv[1:]]
+    ``cspace-geodesic study``), as the results tables print it, without the ``--set FIELD=...``
+    overrides of the fields in ``drop`` (say ``report_only``, which re-made no row); from
+    Python (a test), the process's own command line."""
+    args = list(sys.argv[1:])
+    gone = {k for k, a in enumerate(args) if a == "--set" and k + 1 < len(args)
+            and args[k + 1].split("=", 1)[0] in drop}
+    args = [shlex.quote(a) for k, a in enumerate(args) if k not in gone and k - 1 not in gone]
     if sys.argv and Path(sys.argv[0]).name == "cspace-geodesic":
         return "OMP_NUM_THREADS=1 .venv/bin/cspace-geodesic " + " ".join(args)
     return " ".join([Path(sys.argv[0]).name if sys.argv else "python", *args])

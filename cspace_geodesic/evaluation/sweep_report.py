@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import platform
-import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from cspace_geodesic.core.atomic_io import write_atomic
+from cspace_geodesic.core.provenance import cli_rerun_command
 from cspace_geodesic.evaluation.ablation import statistics
 
 METRICS = ("e_distance", "e_gradient", "e_boundary")
@@ -22,13 +22,9 @@ METRICS = ("e_distance", "e_gradient", "e_boundary")
 
 def study_command() -> str:
     """The command that re-runs this study, as the tables print it (``report_only`` dropped)."""
-    args = sys.argv[1:]
-    if args[:1] != ["study"]:
+    if sys.argv[1:2] != ["study"]:
         return "OMP_NUM_THREADS=1 .venv/bin/cspace-geodesic study FILE"
-    drop = {i for i, a in enumerate(args) if a == "--set" and i + 1 < len(args)
-            and args[i + 1].startswith("report_only")}
-    args = [a for i, a in enumerate(args) if i not in drop and i - 1 not in drop]
-    return "OMP_NUM_THREADS=1 .venv/bin/cspace-geodesic " + " ".join(map(shlex.quote, args))
+    return cli_rerun_command(drop=("report_only",))
 
 
 def size_key(size: int | None) -> str:
