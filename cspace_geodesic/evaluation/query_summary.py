@@ -197,6 +197,17 @@ def write_benchmark(out: Path, rows: list[dict]) -> Path | None:
     return make_database(folder / "benchmark.db", logs)
 
 
+def first_plan_seconds(row: dict) -> float:
+    """Seconds from nothing to the request's first certified neural plan: the row's data +
+    training (+ refinement), then its request query (the hybrid's time where it ran, else the
+    raw batch's time per query; in the process that trained, so without a fresh process's
+    start-up)."""
+    request = next(q for q in row["queries"] if q["request"])
+    hybrid = request.get("hybrid")
+    query = hybrid["seconds"] if hybrid and "seconds" in hybrid else row["raw_seconds_per_query"]
+    return minutes(row) * 60 + float(query)
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     """Per-scenario and overall figures of the problem rows."""
     groups: dict[str, list[dict]] = {}
@@ -231,6 +242,10 @@ def summarise(rows: list[dict]) -> list[dict]:
             "rrtconnect_seconds": median([q["rrtconnect"]["seconds"] for q in rand + request]),
             "minutes": median([minutes(r) for r in ok if not cached(r)]),
             "max_minutes": max([minutes(r) for r in ok if not cached(r)], default=None),
+            "first_plan_minutes": median([first_plan_seconds(r) / 60 for r in ok
+                                          if not cached(r)]),
+            "rrtconnect_first_plan_seconds": median([q["rrtconnect"]["seconds"] for q in request
+                                                     if query_ok(q, "rrtconnect")]),
             "cached": [r["problem"] for r in ok if cached(r)],
             "hybrid_repairs": repair_counts(rand + request)})
     return out
@@ -243,11 +258,14 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
              f"Per problem: the request's own start → goal, and {queries} random free starts "
              "→ the same goal. Every path (neural and OMPL) is certified with the same proof. "
              "Length ratio: median over raw successes of the neural length / the best "
-             "certified OMPL length of that query.", "",
+             "certified OMPL length of that query. Time to first plan: from nothing to the "
+             "request's certified plan, the field's data + training then its request query "
+             "(hybrid), against RRTConnect's certified request query (no training).", "",
              "| scenario | problems (fields) | request raw / hybrid / RRTC / AO | random raw | "
              "hybrid | RRTConnect | AO | median len / best OMPL | median cut: distance to goal "
-             "(rad) | neural s/query | RRTC s/query | data + train (min): median, max |",
-             "|---" * 12 + "|"]
+             "(rad) | neural s/query | RRTC s/query | data + train (min): median, max | "
+             "time to first plan: neural (min) / RRTC (s), medians |",
+             "|---" * 13 + "|"]
     for s in summary:
         n = s["requests"]
         lines.append(
@@ -257,7 +275,8 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
             f"{pct(s['ao'])} | {_num(s['length_ratio'], 3)} | "
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
             f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
-            f"{_num(s['max_minutes'], 1)} |")
+            f"{_num(s['max_minutes'], 1)} | {_num(s.get('first_plan_minutes'), 1)} / "
+            f"{_num(s.get('rrtconnect_first_plan_seconds'))} |")
     lines += ["", "Per planner, all queries (request and random starts), in OMPL's words where "
               "it has them: solved = the planner reports a solution (OMPL: an exact one; mplib: "
               "\"Success\"), approximate solution = OMPL returned a path that stops short of "
