@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> None:
             f"{args.validation} random starts of another stream, self = the data paths' "
             f"starts.\n\n" + text)
     write_json(args.out / "summary.json", stamped({**result, "command": command,
-                                                   "sources": [str(f.relative_to(ROOT)) for f in
+                                                   "sources": [str(f) for f in
                                                                sorted(args.out.glob("*-*.json"))]},
                                                   {"every": args.every}))
     write_atomic(args.out / "summary.md", lambda tmp: tmp.write_text(text))
