@@ -131,7 +131,8 @@ def measure(task: tuple) -> dict:
 
 def summary(rows: list[dict]) -> tuple[dict, str]:
     """Mean raw success per kept iteration over the problems, the correlation of validation
-    with test, and what stopping at the validation's first non-rising check would give."""
+    with test, what stopping at the validation's first non-rising check would give, and what keeping
+    the state with the best validation success would."""
     ok = [r for r in rows if r["status"] == "ok"]
     its = sorted({p["iteration"] for r in ok for p in r["points"] if not p.get("final")})
     table = []
@@ -151,7 +152,11 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
         stop = next((b for a, b in zip(kept, kept[1:], strict=False)
                      if b["validation"] <= a["validation"]), kept[-1])
         stopped.append(stop)
+    best = [max(r["points"], key=lambda p: (p["validation"], p["iteration"])) for r in ok]
     result = {"problems": len(ok), "per_iteration": table,
+              "best_validation_state": {  # keep the state whose validation descents did best
+                  "iterations": float(np.median([p["iteration"] for p in best])),
+                  "test": float(np.mean([p["test"] for p in best]))},
               "final": {k: float(np.mean([p[k] for p in final])) for k in
                         ("test", "validation", "self")},
               "validation_test_correlation": corr,
@@ -170,7 +175,10 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
     text = ("\n".join(lines) + f"\n\nValidation against test, all kept states of all problems: "
             f"correlation {corr:.2f}. Stopping each problem at its first check whose "
             f"validation success does not rise: median {s['iterations']:.0f} iterations, test "
-            f"raw {100 * s['test']:.1f}%.\n")
+            f"raw {100 * s['test']:.1f}%. Keeping each problem's state (kept or final) whose "
+            f"validation success is highest: median "
+            f"{result['best_validation_state']['iterations']:.0f} iterations, test raw "
+            f"{100 * result['best_validation_state']['test']:.1f}%.\n")
     return result, text
 
 
@@ -198,8 +206,10 @@ def main(argv: list[str] | None = None) -> None:
     rows = [json.loads(f.read_text()) for f in sorted(args.out.glob("*.json"))
             if f.name != "summary.json"]
     result, text = summary(rows)
+    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
     text = (f"# Raw success against training iterations ({result['problems']} MBM problems)\n\n"
-            f"Re-run: `{command}`\n\nMean raw certified success over the problems: test = the "
+            f"Re-run (the rows came from): `{'`, `'.join(made)}`\n\n"
+            f"Mean raw certified success over the problems: test = the "
             f"benchmark's 11 queries and {args.test} more random starts, validation = "
             f"{args.validation} random starts of another stream, self = the data paths' "
             f"starts.\n\n" + text)
