@@ -415,14 +415,20 @@ class Report:
     """READMEs that quote it as of its commit."""
 
 
+def listed_producer(rel: str) -> str | None:
+    """The script PRODUCERS names for the result ``rel`` (first match), as it was named."""
+    return next((script for pattern, script in PRODUCERS if fnmatch.fnmatch(rel, pattern)),
+                None)
+
+
 def producer(rel: str) -> str | None:
     """The script that writes the result ``rel`` (PRODUCERS, through MOVED), when it is in this
     checkout."""
-    for pattern, script in PRODUCERS:
-        if fnmatch.fnmatch(rel, pattern):
-            script = MOVED.get(script, script)
-            return script if (ROOT / script).is_file() else None
-    return None
+    script = listed_producer(rel)
+    if script is None:
+        return None
+    script = MOVED.get(script, script)
+    return script if (ROOT / script).is_file() else None
 
 
 def read_json(path: str) -> dict[str, Any] | None:
@@ -494,13 +500,14 @@ def judge(path: str, tracked: set[str], seen: frozenset[str] = frozenset()) -> R
     quoted: list[str] = []
     prov, source = provenance_of(path, tracked)
     command = prov.get("command") if prov else None
+    recorded = script_of(command)
     retired = RETIRED.get(command[0] if command else "") or RETIRED.get(
-        next((sc for pattern, sc in PRODUCERS if fnmatch.fnmatch(rel, pattern)), ""))
-    if retired and script_of(command) is None:
+        listed_producer(rel) or "")
+    if retired and recorded is None:
         return Report(path, "stale", prov.get("git_commit") if prov else last_commit(path),
                       f"its script was retired (issue 40), its result kept as history: re-made "
                       f"only at commit {retired}, where the script is", quoted, [])
-    script = script_of(command) or producer(rel)
+    script = recorded or producer(rel)
     if script is None:
         return Report(path, "no producer", last_commit(path), "no script is known to write it",
                       quoted, [])
