@@ -37,6 +37,7 @@ from cspace_geodesic.evaluation.levers import (
     refine_config,
     row_key,
 )
+from cspace_geodesic.evaluation.query_summary import median
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import refined_run
@@ -131,10 +132,10 @@ def evaluate(settings: LeverConfig, lever: str, domain: CSpaceDomain, starts: np
            "hybrid_success": None if hybrid is None else float(np.mean([r.success
                                                                          for r in hybrid])),
            "slide_success": float(np.mean([r.success for r in slid])),
-           "failures": failures, "failure_goal_distance_median": _median(cut),
+           "failures": failures, "failure_goal_distance_median": median(cut),
            "failure_goal_distances": cut,
            "self_consistency": float(np.mean(self_ok)), "self_consistency_of": len(self_ok),
-           "median_length_ratio": _median(ratios),
+           "median_length_ratio": median(ratios),
            "data_paths": run.data.n_paths, "data_points": run.data.n_points,
            "seconds": seconds, "plan_seconds_per_query": plan_seconds / len(starts),
            "iterations": run.result.iterations, "refine_rounds": refined}
@@ -146,10 +147,6 @@ def evaluate(settings: LeverConfig, lever: str, domain: CSpaceDomain, starts: np
 
 def _percent(value: float | None) -> str:
     return "–" if value is None else f"{100 * value:.0f}%"
-
-
-def _median(values: list[float]) -> float | None:
-    return float(np.median(values)) if values else None
 
 
 def markdown(robot: str, rows: list[dict], queries: int) -> str:
@@ -206,12 +203,14 @@ def all_rows(out: Path) -> list[dict]:
     return sorted(rows, key=lambda r: (order.get(r["lever"], len(LEVERS)), r["lever"]))
 
 
-def seeds_summary(out: Path, lever: str, seeds: list[int], rules: tuple[str, ...]) -> dict:
-    """Per rule: the raw success of every seed whose row exists, and its spread."""
+def seeds_summary(out: Path, lever: str, seeds: list[int], rules: tuple[str, ...],
+                  queries_seed: int = 0) -> dict:
+    """Per rule: the raw success of every seed whose row exists, and its spread
+    (``queries_seed``: the held-out queries' seed, whose row is LEVER.json)."""
     result: dict = {"lever": lever, "rules": {}}
     for rule in rules:
-        rows = {s: json.loads(row_file(out / rule, lever, s, 0).read_text()) for s in seeds
-                if row_file(out / rule, lever, s, 0).is_file()}
+        files = {s: row_file(out / rule, lever, s, queries_seed) for s in seeds}
+        rows = {s: json.loads(f.read_text()) for s, f in files.items() if f.is_file()}
         raw = [rows[s]["raw_success"] for s in sorted(rows)]
         result["rules"][rule] = {
             "seeds": sorted(rows), "raw_success": raw,
@@ -340,13 +339,12 @@ def run(config: Config, out: Path, workers: int = 1, ray_address: str | None = N
                 lever_rows(config, replace(settings, train_seed=seed), folder, command, workers)
         if any(folder.glob("*.json")):
             print(write_tables(folder, robot, config.queries))
-    if config.rules:
-        for lever in config.levers:
-            result = seeds_summary(out, lever, list(seeds), config.rules)
-            write_json(out / "seeds.json", stamped({**result, "command": command},
-                                                   {"robot": robot, "seeds": list(seeds)}))
-            text = seeds_markdown(robot, result, command)
-            write_atomic(out / "seeds.md", lambda tmp, text=text: tmp.write_text(text))
-            seeds_figure(out / "seeds.png", robot, result)
-            print(text)
+    if config.rules:  # one lever (Config checks it)
+        result = seeds_summary(out, config.levers[0], list(seeds), config.rules, base.seed)
+        write_json(out / "seeds.json", stamped({**result, "command": command},
+                                               {"robot": robot, "seeds": list(seeds)}))
+        text = seeds_markdown(robot, result, command)
+        write_atomic(out / "seeds.md", lambda tmp: tmp.write_text(text))
+        seeds_figure(out / "seeds.png", robot, result)
+        print(text)
     return 0
