@@ -151,9 +151,11 @@ def run(job: Job, cache: Path, logs: Path) -> str:
 
 
 def dirty_code() -> list[str]:
-    out = subprocess.run(["git", "status", "--porcelain", "--", "cspace_geodesic",
-                          "experiments", "viz", "robots"], cwd=ROOT, capture_output=True,
-                         text=True, check=True).stdout
+    """Uncommitted changes to what the jobs run (the package, the study files and scripts, the
+    robots); the results an earlier, cut-off call wrote do not count."""
+    out = subprocess.run(["git", "status", "--porcelain", "--", "cspace_geodesic", "viz",
+                          "experiments", ":!experiments/results", "robots"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
     return [line[3:] for line in out.splitlines()]
 
 
