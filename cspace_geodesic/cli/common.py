@@ -96,6 +96,8 @@ def train_config_from_args(args: argparse.Namespace,
                  if v is not None}
     if "max_iterations" in overrides:
         overrides["min_iterations"] = min(config.min_iterations, overrides["max_iterations"])
+    if overrides.get("all_pairs"):  # the descent selection plans toward one goal
+        overrides["select_every"] = 0
     return config.replace(**overrides)
 
 

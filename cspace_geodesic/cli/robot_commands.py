@@ -138,6 +138,7 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     from cspace_geodesic.data.goal_paths import ROADMAP, PathDataConfig
     from cspace_geodesic.domains.cspace import CSpaceDomain
     from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+    from cspace_geodesic.planning.descent_check import validator_for
     from cspace_geodesic.planning.refine import RefineConfig, refined_run
     from cspace_geodesic.training.robot import (
         RobotDataConfig,
@@ -199,8 +200,10 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
         raise InputError(f"--refine-rounds: expected a count >= 0, got {rounds}")
     if rounds and train.all_pairs:
         raise InputError("--refine-rounds refines a goal-conditioned field, not all-pairs")
+    validator = validator_for(domain, domain.robot.goal if goal is None else goal, train)
     run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,
-                      progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume)
+                      progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume,
+                      validator=validator)
     if rounds:
         run = refined_run(run, train, RefineConfig(rounds=rounds, seed=train.seed),
                           progress=not args.quiet)

@@ -2,8 +2,10 @@
 
 Nodes are the goal (node 0) and free configurations uniform in a ball of ``radius`` around it
 (and, with ``space_nodes``, more uniform in the whole domain); each node is joined to its
-``neighbours`` nearest, every edge checked at the Domain's resolution (``checked_segments``,
-one batched call), and one Dijkstra from the goal gives the graph distance D. Graph distances
+``neighbours`` nearest, and a Dijkstra from the goal over the free edges gives the graph
+distance D; edges are checked at the Domain's resolution (``checked_segments``, batched) only
+where a shortest-path tree uses them (``lazy_shortest_paths``: the same distances as checking
+every edge, from about a sixth of the checks on the panda). Graph distances
 are upper bounds of the geodesic, 1.1–1.2× it on the panda (zig-zags through the nodes), which
 a field with ‖∇d‖ = 1 cannot follow; so each node's label is shortened along its shortest-path
 tree: d(x) = min over ancestors a of x that x sees (a free straight segment) of ‖x − a‖ + d(a),
@@ -117,16 +119,12 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     a = np.repeat(np.arange(n), k - 1)
     b = np.asarray(idx)[:, 1:].reshape(-1)
     pairs = np.unique(np.sort(np.stack([a, b], axis=1), axis=1), axis=0)
-    free = checked_segments(domain, nodes[pairs[:, 0]], nodes[pairs[:, 1]])
+    distance, pred, checked = lazy_shortest_paths(domain, nodes, pairs)
     bar.update()
-    pairs = pairs[free]
-    length = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
-    graph = csr_matrix((length, (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    distance, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
     visible = checked_segments(domain, nodes, np.broadcast_to(goal, nodes.shape))
     visible[0] = True
     bar.update()
-    checked = len(free) + n
+    checked += n
     label = distance.copy()
     if config.shortcut:
         label, extra = shortcut_labels(domain, nodes, distance, pred, visible)
@@ -134,6 +132,34 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     bar.update()
     bar.close()
     return GoalGraph(nodes, distance, label, visible, checked)
+
+
+def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Dijkstra from node 0 over the free edges among ``pairs`` (int [E, 2], rows sorted and
+    unique), checking only the edges a shortest-path tree uses (LazyPRM's idea, for a whole
+    tree): Dijkstra over every edge not yet refused, check the tree's unchecked edges in one
+    batched call, drop the refused ones, repeat until the tree is all checked free. The
+    distances are those of the fully checked graph (every free path is in each round's graph,
+    and the last tree's paths are free), from a fraction of the checks (about one edge per
+    node instead of ``neighbours`` / 2 + ...). Returns distance [N], predecessors [N] (< 0:
+    none) and the number of edges checked."""
+    n = len(nodes)
+    length = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
+    key = pairs[:, 0] * n + pairs[:, 1]  # ascending: the rows are sorted and unique
+    state = np.zeros(len(pairs), dtype=np.int8)  # 0 unchecked, 1 free, -1 refused
+    while True:
+        keep = state >= 0
+        graph = csr_matrix((length[keep], (pairs[keep, 0], pairs[keep, 1])), shape=(n, n))
+        distance, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
+        child = np.flatnonzero(pred >= 0)
+        low, high = np.minimum(pred[child], child), np.maximum(pred[child], child)
+        edge = np.searchsorted(key, low * n + high)
+        todo = edge[state[edge] == 0]
+        if not len(todo):
+            return distance, pred, int((state != 0).sum())
+        free = checked_segments(domain, nodes[pairs[todo, 0]], nodes[pairs[todo, 1]])
+        state[todo] = np.where(free, 1, -1)
 
 
 def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pred: np.ndarray,
@@ -158,12 +184,16 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
     tries = np.stack(ancestors, axis=1)  # [N, J]: depths 1, 2, 4, ... above (0: the goal)
     rows = np.nonzero(reach & ~visible)[0]
     ok = np.zeros((n, tries.shape[1]), dtype=bool)
+    extra = 0
     if len(rows):
         a = np.repeat(rows, tries.shape[1])
         b = tries[rows].reshape(-1)
         useful = b != 0  # the goal was checked as ``visible``
-        sees = np.zeros(len(a), dtype=bool)
-        sees[useful] = checked_segments(domain, nodes[a[useful]], nodes[b[useful]])
+        parent = useful & (np.arange(len(a)) % tries.shape[1] == 0)  # a checked tree edge
+        sees = parent.copy()
+        test = useful & ~parent
+        sees[test] = checked_segments(domain, nodes[a[test]], nodes[b[test]])
+        extra = int(test.sum())
         ok[rows] = sees.reshape(len(rows), -1)
     for level in range(1, depth.max() + 1):
         at = rows[depth[rows] == level]
@@ -172,4 +202,4 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
         through = np.where(ok[at], np.linalg.norm(
             nodes[at, None, :] - nodes[tries[at]], axis=2) + label[tries[at]], np.inf)
         label[at] = np.minimum(label[at], through.min(axis=1))
-    return label, int(ok.size)
+    return label, extra

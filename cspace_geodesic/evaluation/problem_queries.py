@@ -24,6 +24,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import baseline_record
 from cspace_geodesic.evaluation.mplib_baseline import MplibConfig, plan_with_mplib
 from cspace_geodesic.evaluation.path_metrics import path_metrics
+from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, refined_run
 from cspace_geodesic.planning.results import DescentConfig
@@ -71,6 +72,11 @@ class QueryConfig:
     """Rounds of refinement from failures after training (None: none)."""
     iterations: int | None = None
     """Fixed training iterations instead of the stopping rule (smoke runs)."""
+    max_iterations: int | None = None
+    """train's cap on iterations (None: train's default, 4000 since issue 42; 10 000 before)."""
+    select_every: int | None = None
+    """Iterations between the descent selection's checks, 0: off (None: train's default, 500
+    since issue 42; off before)."""
     free: int | None = None
     """Free configurations in the bank (None: 20 000)."""
     boundary: int | None = None
@@ -207,11 +213,14 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     domain = CSpaceDomain.from_toml(toml)
     data = data_config(config, domain)
     train = ROBOT_TRAIN_CONFIG.replace(
-        seed=config.seed, convergence=config.convergence or default_convergence(data))
+        seed=config.seed, convergence=config.convergence or default_convergence(data),
+        **{k: v for k in ("max_iterations", "select_every")
+           if (v := getattr(config, k)) is not None})
     if config.iterations is not None:
         train = train.replace(min_iterations=config.iterations, max_iterations=config.iterations)
     try:
-        run = train_robot(domain, data, train, cache_dir=cache_dir, progress=True)
+        run = train_robot(domain, data, train, cache_dir=cache_dir, progress=True,
+                          validator=validator_for(domain, domain.robot.goal, train))
     except InputError as exc:
         return {**row, "status": "data_failure", "message": str(exc)}
     if config.refine_rounds:

@@ -117,6 +117,13 @@ class TrainConfig:
     input gradient written out, one batch, first-order backward), 'compiled' (the same under
     torch.compile) or 'autograd' (double backward per loss term, the baseline); a method
     without a closed form (``FieldMethod.from_tau``) implements 'autograd' only."""
+    select_every: int = 0
+    """Descent selection (training/descent_selection.py): every this many iterations and at the
+    end, score the model by the raw success of descents from ``select_starts`` fixed random
+    validation starts, and keep the best-scoring state instead of the last; 0: off (the last
+    state is the field)."""
+    select_starts: int = 50
+    """Descent selection: validation starts (their own random stream of ``seed``)."""
     all_pairs: bool = False
     """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
     carrying its own goal (False: goal-conditioned, y = the goal)."""
@@ -135,7 +142,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         positive = ("min_iterations", "max_iterations", "window", "batch_interior",
                     "batch_boundary", "batch_data", "width", "layers", "bellman_directions",
-                    "batch_bellman", "bellman_pool", "bellman_refresh")
+                    "batch_bellman", "bellman_pool", "bellman_refresh", "select_starts")
         for name in positive:
             if getattr(self, name) < 1:
                 raise InputError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
@@ -144,7 +151,7 @@ class TrainConfig:
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
         for name in ("checkpoint_every", "curriculum_iterations", "fit_tolerance",
-                     "fourier_features"):
+                     "fourier_features", "select_every"):
             if not getattr(self, name) >= 0:  # NaN fails too
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
         if self.convergence not in ("fit", "paper"):
@@ -181,6 +188,9 @@ class TrainConfig:
             raise InputError("config field 'all_pairs' cannot be combined with "
                              "'curriculum_iterations' or 'adaptive_fraction' (both grow from "
                              "one goal)")
+        if self.all_pairs and self.select_every:
+            raise InputError("config field 'select_every' cannot be combined with 'all_pairs' "
+                             "(its descents go to one goal)")
         if self.all_pairs and self.weight_bellman:
             raise InputError("config field 'weight_bellman' cannot be combined with "
                              "'all_pairs' (the Bellman targets are toward one goal)")

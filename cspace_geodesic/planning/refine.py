@@ -121,7 +121,7 @@ def fine_tune(field: Field, training_domain: Domain, data: Dataset, train: Train
               iterations: int, progress: bool = True) -> Field:
     """``field`` trained on for exactly ``iterations`` from its own weights (``train``'s
     losses, batches and seed) on ``training_domain`` and ``data``; on ``field.domain``."""
-    tune = train.replace(min_iterations=iterations, max_iterations=iterations)
+    tune = train.replace(min_iterations=iterations, max_iterations=iterations, select_every=0)
     tuned, _ = train_field(training_domain, field.goal, FixedData(data), tune,
                            progress=progress, initial=field.model)
     return Field(model=tuned.model, domain=field.domain, goal=field.goal, config=field.config)

@@ -9,7 +9,13 @@ order, passed in explicitly (never pinocchio's all-pairs default), so pair ``p``
 ``p`` of the segment proof. ``collides`` runs the pair list in C++ behind coal's AABB broad
 phase and stops at the first hit; a Python call per configuration costs a few microseconds on
 top
-(experiments/trust/bench_backends.py).
+(experiments/trust/bench_backends.py). ``in_collision`` answers a batch the same way, and with
+more than one torch thread (``torch.get_num_threads()``, the one thread knob of the project:
+``OMP_NUM_THREADS``) it hands the whole batch to pinocchio's ``computeCollisionsInParallel``
+(one C++ call, a geometry pool of one model copy per thread, coal's dynamic AABB tree as the
+broad phase): the same pairs, requests and answers, ×1.7 on two cores
+(experiments/speed/bench_collision_pool.py). One thread keeps the loop, whose naive broad
+phase is faster than the tree on one core.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
+import torch
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.robot.containment import Containment, SolidShape
@@ -138,6 +145,7 @@ class PinocchioScene:
         """coal's naive manager: every object's world AABB against the others', then the exact
         test of the checked pairs among those that overlap (it keeps to the pair list; the
         fastest of coal's managers here, experiments/trust/bench_backends.py)."""
+        self._pool: tuple[int, object] | None = None  # (threads, pinocchio's broad-phase pool)
 
     @property
     def n_pairs(self) -> int:
@@ -150,6 +158,14 @@ class PinocchioScene:
         out[self._rows] = q
         for k, row in self._cos_sin:
             out[row], out[row + 1] = np.cos(q[k]), np.sin(q[k])
+        return out
+
+    def pin_configurations(self, q: np.ndarray) -> np.ndarray:
+        """``pin_configuration`` of each row of q [N, dof] -> [N, nq], all at once."""
+        out = np.repeat(self._q[None], len(q), axis=0)
+        out[:, self._rows] = q
+        for k, row in self._cos_sin:
+            out[:, row], out[:, row + 1] = np.cos(q[:, k]), np.sin(q[:, k])
         return out
 
     def collides(self, q: np.ndarray) -> bool:
@@ -232,10 +248,33 @@ class PinocchioScene:
             self._placement_buffer[k] = self.geometry_data.oMg[k].homogeneous
         return self._placement_buffer
 
-    def in_collision(self, q: np.ndarray) -> np.ndarray:
-        """``collides`` for each row of q [N, dof] -> bool [N]."""
-        return np.fromiter((self.collides(row) for row in np.asarray(q, dtype=np.float64)),
-                           dtype=bool, count=len(q))
+    def in_collision(self, q: np.ndarray, threads: int | None = None) -> np.ndarray:
+        """``collides`` for each row of q [N, dof] -> bool [N]: with ``threads`` > 1 (default
+        ``torch.get_num_threads()``) and no contained-shape test to add, in one parallel C++
+        call (module docstring); the answers do not depend on ``threads``."""
+        q = np.asarray(q, dtype=np.float64)
+        threads = torch.get_num_threads() if threads is None else int(threads)
+        if threads <= 1 or self.containment is not None or len(q) < 2 * threads:
+            return np.fromiter((self.collides(row) for row in q), dtype=bool, count=len(q))
+        pool = self._collision_pool(threads)
+        hit = pin.computeCollisionsInParallel(threads, pool, self.pin_configurations(q).T,
+                                              True)
+        self._contained = None  # ``data`` is not placed by the pool; nothing cached applies
+        return np.asarray(hit, dtype=bool).reshape(len(q))
+
+    def _collision_pool(self, threads: int) -> object:
+        """Pinocchio's broad-phase pool of ``threads`` model and geometry copies, every request
+        set as ``geometry_data``'s (``configure_request``), built once per thread count."""
+        if self._pool is None or self._pool[0] != threads:
+            pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(
+                self.model, self.geometry, threads)
+            for data in pool.getGeometryDatas():
+                for request in [*data.collisionRequests, *data.distanceRequests]:
+                    configure_request(request)
+                for request in data.collisionRequests:
+                    request.distance_upper_bound = np.inf
+            self._pool = (threads, pool)
+        return self._pool[1]
 
     def colliding_pairs(self, q: np.ndarray) -> np.ndarray:
         """Indices of every pair in collision at q [dof], int [K]."""

@@ -39,6 +39,7 @@ from cspace_geodesic.evaluation.levers import (
 )
 from cspace_geodesic.evaluation.query_summary import median
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import refined_run
 from cspace_geodesic.planning.results import DescentConfig
@@ -106,7 +107,8 @@ def evaluate(settings: LeverConfig, lever: str, domain: CSpaceDomain, starts: np
              best: np.ndarray, no_hybrid: bool, workers: int) -> dict:
     """Train and measure one lever."""
     config, train, descent = lever_configs(settings, lever)
-    run = train_robot(domain, config, train, workers=workers, progress=True)
+    run = train_robot(domain, config, train, workers=workers, progress=True,
+                      validator=validator_for(domain, domain.robot.goal, train))
     if "refine" in lever_parts(lever):
         run = refined_run(run, train, refine_config(settings, lever), descent)
     field, seconds, refined = run.field, run.seconds, run.refine

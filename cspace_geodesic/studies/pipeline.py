@@ -20,6 +20,7 @@ from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.comparison import CompareConfig, compare
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
+from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.reference.robot_fmm import robot_fmm_reference
 from cspace_geodesic.training.robot import (
@@ -92,7 +93,8 @@ def run(config: Config, out: Path, workers: int = 1, ray_address: str | None = N
     t0 = time.perf_counter()
     print(f"[{name}] sample banks, data ({config.paths} paths), train "
           f"({config.iterations} iterations) ...", flush=True)
-    run = train_robot(domain, data, train, workers=workers, progress=True)
+    run = train_robot(domain, data, train, workers=workers, progress=True,
+                      validator=validator_for(domain, domain.robot.goal, train))
     print(f"[{name}] banks {run.seconds['bank']:.0f} s, data {run.seconds['data']:.0f} s "
           f"({run.data.n_paths} paths, {run.data.n_points} points), train "
           f"{run.seconds['train']:.0f} s ({run.result.iterations_per_second:.1f} it/s)",

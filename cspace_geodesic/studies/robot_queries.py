@@ -31,6 +31,7 @@ from cspace_geodesic.evaluation.query_summary import (
     write_benchmark,
 )
 from cspace_geodesic.robot.moveit_import import find_problems
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG
 
 ROOT = Path(__file__).resolve().parents[2]
 """The checkout (an editable install); row keys name files inside it relative to it."""
@@ -54,16 +55,24 @@ class Config:
     """Meshcat replay of each scenario's first request to docs/images/mbm_<scenario>.png."""
     summary_only: bool = False
     """Run nothing: write the summary over the problem rows in OUT."""
+    threads: int = 1
+    """Torch threads (and pinocchio's collision threads) of each problem's data and training;
+    2 with ``--workers 1`` gives one problem both cores. Not in a row's key (like the
+    machine): the row records it."""
     plan: QueryConfig = field(default_factory=QueryConfig)
     """What decides a problem's row (robot, queries, planners, training)."""
 
 
-KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence"}
+KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence",
+                  "max_iterations", "select_every"}
 """Settings added after rows were recorded: in the key only when set, so that the rows made
 without them stay valid."""
 NOT_KEYED = {"mplib"}
 """A setting that does not decide a row: mplib is an external planner on the row's own starts
 (``plan.mplib = true`` adds its records to a stored row)."""
+LEGACY_BUDGET = {"max_iterations": 10_000, "select_every": 0}
+"""The training budget of every row made before issue 42 (no key names it): a row keys its
+effective budget (set, or train's default) only when it differs from this."""
 DEFAULT_CONVERGENCE_TAG = "default:fit-with-goal-graph"
 """What the key says of ``train``'s stopping rule when ``convergence`` is not set
 (``default_convergence``: the fit rule where the goal graph is trained on, else the paper's)."""
@@ -86,6 +95,12 @@ def problem_key(plan: QueryConfig, problem: dict) -> str:
         settings["goal_graph"] = f"default:{GoalGraphConfig().nodes}"
     if plan.convergence is None:  # train's default since the fit rule became the graph's
         settings["convergence"] = DEFAULT_CONVERGENCE_TAG
+    budget = {k: getattr(ROBOT_TRAIN_CONFIG if getattr(plan, k) is None else plan, k)
+              for k in LEGACY_BUDGET}
+    for k in LEGACY_BUDGET:
+        settings.pop(k, None)
+    if budget != LEGACY_BUDGET:  # the training budget, keyed once it is not every old row's
+        settings.update(budget)
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": Path(plan.robot).read_text()}, sort_keys=True)
@@ -138,7 +153,7 @@ def run_rows(config: Config, out: Path, command: str, workers: int,
             print(f"[mbm] {problem['name']} ...", flush=True)
             row = run_problem(config.plan, problem, command, work / problem["name"], cache,
                               workers, ray_address)
-            row = stamped({**row, "key": key}, asdict(config))
+            row = stamped({**row, "key": key, "threads": config.threads}, asdict(config))
             write_json(file, row)
         if row["status"] == "ok":
             q = row["queries"]
@@ -178,7 +193,9 @@ def write_summary(out: Path, queries: int) -> str:
 def run(config: Config, out: Path, workers: int = 1, ray_address: str | None = None) -> int:
     """Plan the problems (unless ``summary_only``) and write the summary; exit status 0."""
     capture()
-    torch.set_num_threads(1)
+    if config.threads < 1:
+        raise InputError(f"threads: expected a count >= 1, got {config.threads}")
+    torch.set_num_threads(config.threads)
     command = cli_rerun_command()
     if not config.summary_only:
         run_rows(config, out, command, workers, ray_address)

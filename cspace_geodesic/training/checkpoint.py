@@ -64,6 +64,12 @@ class LoopState:
     """(model, optimizer) state dicts of that best fit."""
     progress: tuple[float, int] = (float("inf"), 0)
     """The 'fit' rule's last progress of the data fit: (fit, iteration)."""
+    selection_scores: list[tuple[int, float]] = field(default_factory=list)
+    """The descent selection's checks (training/descent_selection.py): (iteration, score)."""
+    selection_best: tuple[float, int] = (-1.0, -1)
+    """Its best (score, iteration)."""
+    selection_state: dict | None = None
+    """The model state dict of that best check."""
 
 
 def run_identity(domain: Domain, goal: np.ndarray, data: DataSource,
@@ -114,6 +120,8 @@ class Checkpointer:
             "terms": {k: torch.tensor(v, dtype=torch.float64) for k, v in state.terms.items()},
             "torch_rng": torch.get_rng_state(),
         }
+        if state.selection_state is not None:
+            tensors["selection_model"] = _cpu(state.selection_state)
         if state.best_state is not None:
             tensors["best_model"] = _cpu(state.best_state[0])
             tensors["best_optimizer"] = _cpu(state.best_state[1])
@@ -133,6 +141,8 @@ class Checkpointer:
                     "best_fit": None if state.best_state is None else state.best_fit,
                     "progress": [None if not np.isfinite(state.progress[0]) else
                                  state.progress[0], state.progress[1]],
+                    "selection": {"scores": [list(c) for c in state.selection_scores],
+                                  "best": list(state.selection_best)},
                     "state_file": name, "sha256": _sha256(self.directory / name),
                     "rng": rng.bit_generator.state, "run": self.identity}
             write_json(self.file, meta)
@@ -176,7 +186,11 @@ class Checkpointer:
                 best_state=((t["best_model"], t["best_optimizer"]) if "best_model" in t
                             else None),
                 progress=(float("inf") if meta["progress"][0] is None
-                          else float(meta["progress"][0]), int(meta["progress"][1])))
+                          else float(meta["progress"][0]), int(meta["progress"][1])),
+                selection_scores=[(int(i), float(v)) for i, v in
+                                  meta.get("selection", {}).get("scores", [])],
+                selection_best=tuple(meta.get("selection", {}).get("best", (-1.0, -1))),
+                selection_state=t.get("selection_model"))
         except Exception as exc:  # torch and numpy raise many types for foreign content
             raise InputError(f"{state_path}: corrupted or incompatible checkpoint "
                              f"({type(exc).__name__}: {str(exc)[:200]})") from None

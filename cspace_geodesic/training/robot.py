@@ -40,11 +40,16 @@ from cspace_geodesic.samples.bank import SampleBank, load_or_create_bank
 from cspace_geodesic.samples.banked_domain import BankedDomain
 from cspace_geodesic.samples.goal_region import GoalRegionConfig, goal_region_banks
 from cspace_geodesic.samples.margin import MarginConfig, shrink_bank
+from cspace_geodesic.training.descent_selection import Validator
 from cspace_geodesic.training.trainer import TrainResult, train_field
 
-ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper")
+ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper", max_iterations=4000,
+                                 select_every=500)
 """Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
-Soner weight of 100 and the paper's stopping rule; ``train`` switches to the fit rule where
+Soner weight of 100, the paper's stopping rule, at most 4000 iterations and the descent
+selection every 500 (issue 42: the state whose validation descents do best, not the last one;
+experiments/results/mbm/iterations/ chose both, docs/speed.md); ``train`` switches to the fit
+rule where
 the goal graph's labels are trained on (``default_convergence``: measured there; without the
 graph OMPL's labels are upper bounds a field cannot fit like exact ones, and the fit rule lost);
 ``train`` reports the data fit either way.
@@ -246,10 +251,12 @@ def training_domain(domain: CSpaceDomain, config: RobotDataConfig, goal: np.ndar
 def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,
                 goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
                 cache_dir: str | Path | None = None, progress: bool = True,
-                checkpoint_dir: str | Path | None = None, resume: bool = False) -> RobotRun:
+                checkpoint_dir: str | Path | None = None, resume: bool = False,
+                validator: Validator | None = None) -> RobotRun:
     """Banks, OMPL data and training for ``domain``'s goal (default: the robot's); with
     ``train.all_pairs``, d(x, y) from paths between random free pairs (``goal`` is the field's
-    default goal); ``checkpoint_dir`` / ``resume``: as ``train_field``."""
+    default goal); ``checkpoint_dir`` / ``resume`` / ``validator``: as ``train_field`` (the
+    validator for ``train.select_every``: planning/descent_check.py ``validator_for``)."""
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
     if train.all_pairs and config.region is not None:
         raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
@@ -291,7 +298,8 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
                          np.random.default_rng(np.random.SeedSequence([train.seed, 6])))
     field, result = train_field(banked, goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,
-                                resume=resume, label_noise=label_noise(config))
+                                resume=resume, label_noise=label_noise(config),
+                                validator=validator)
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, banked.bank, domain_hash(domain),

@@ -50,6 +50,7 @@ from cspace_geodesic.training.convergence import (
     PlateauEscape,
     Verdict,
 )
+from cspace_geodesic.training.descent_selection import DescentSelection, Validator
 
 log = logging.getLogger(__name__)
 
@@ -88,12 +89,18 @@ class TrainResult:
     best-fitting weights (the last may be the end of training)."""
     fit_limit: float | None = None
     """The mean relative data residual the 'fit' rule accepts (None: no data, or 'paper')."""
+    selection: tuple[tuple[int, float], ...] = ()
+    """The descent selection's checks, (iteration, validation success), in order
+    (``TrainConfig.select_every``; empty when off)."""
+    selected_iteration: int | None = None
+    """The iteration whose state the field keeps (None: the last, no selection)."""
 
     def to_json(self) -> dict:
         out = asdict(self)
         del out["losses"]
         for name in ("escapes", "restores"):
             out[name] = list(getattr(self, name))
+        out["selection"] = [list(c) for c in self.selection]
         return out
 
 
@@ -290,10 +297,11 @@ class LoopCheckpoints:
     def __init__(self, checkpointer: Checkpointer, config: TrainConfig, model: GeodesicModel,
                  optimizer: torch.optim.Optimizer, rng: np.random.Generator,
                  resampler: ResidualResampler | None, guard: RollbackGuard,
-                 rule: ConvergenceRule, terms: TermLog) -> None:
+                 rule: ConvergenceRule, terms: TermLog,
+                 selection: DescentSelection | None = None) -> None:
         self.checkpointer, self.config = checkpointer, config
         self.model, self.optimizer, self.rng, self.resampler = model, optimizer, rng, resampler
-        self.guard, self.rule, self.terms = guard, rule, terms
+        self.guard, self.rule, self.terms, self.selection = guard, rule, terms, selection
 
     def resume(self) -> tuple[int, float]:
         """Restore the last checkpoint, if any: (its iteration, the seconds spent before it);
@@ -309,6 +317,10 @@ class LoopCheckpoints:
         if best is not None:
             best.restores, best.best = list(state.restores), state.best_fit
             best.best_state, best.progress = state.best_state, state.progress
+        if self.selection is not None:
+            self.selection.scores = list(state.selection_scores)
+            self.selection.best = state.selection_best
+            self.selection.best_state = state.selection_state
         return state.iteration, state.seconds
 
     def save_if_due(self, it: int, seconds: float) -> None:
@@ -322,7 +334,9 @@ class LoopCheckpoints:
                           list(self.rule.escapes), list(self.rule.restores),
                           best.best if best is not None else float("inf"),
                           best.best_state if best is not None else None,
-                          best.progress if best is not None else (float("inf"), 0)),
+                          best.progress if best is not None else (float("inf"), 0),
+                          *((list(sel.scores), sel.best, sel.best_state)
+                            if (sel := self.selection) is not None else ())),
                 self.model, self.optimizer, self.rng, self.resampler)
 
 
@@ -350,8 +364,8 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
                 progress: bool = True, checkpoint_dir: str | Path | None = None,
                 resume: bool = False, initial: torch.nn.Module | None = None,
                 label_noise: float = 0.0,
-                on_paper_stop: Callable[[GeodesicModel, int], None] | None = None
-                ) -> tuple[Field, TrainResult]:
+                on_paper_stop: Callable[[GeodesicModel, int], None] | None = None,
+                validator: Validator | None = None) -> tuple[Field, TrainResult]:
     """Train d(·, goal) on ``domain``; returns the trained Field and what training did.
 
     With ``checkpoint_dir``, the whole training state is saved there every
@@ -365,9 +379,17 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     ``label_noise``: the data labels' relative noise level (the paper's η; an allowance for
     OMPL's upper bounds), added to ``config.fit_tolerance`` by the 'fit' rule.
     ``on_paper_stop(model, iteration)`` is called once, where the paper's rule first holds
-    (a sweep measures both rules in one run while nothing differs before it). goal: [dim].
+    (a sweep measures both rules in one run while nothing differs before it). ``validator``:
+    the score of ``config.select_every``'s descent selection (training/descent_selection.py;
+    required when it is on): the field keeps the best-scoring state. goal: [dim].
     """
     goal = check_endpoint(domain, goal, "goal")
+    if config.select_every and validator is None:
+        raise InputError(f"select_every = {config.select_every}: the descent selection needs a "
+                         f"validator (planning/descent_check.py: descent_validator), or set "
+                         f"select_every = 0")
+    selection = (DescentSelection(validator, config.select_every)
+                 if config.select_every else None)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
     if initial is not None:
@@ -380,7 +402,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     escape = PlateauEscape(config.escape_factor)
     checkpoints = None if checkpoint_dir is None else LoopCheckpoints(
         Checkpointer(checkpoint_dir, run_identity(domain, goal, data, config)), config, model,
-        optimizer, rng, sampler.resampler, guard, rule, terms_log)
+        optimizer, rng, sampler.resampler, guard, rule, terms_log, selection)
     it, prior_seconds = checkpoints.resume() if resume and checkpoints is not None else (0, 0.0)
     resumed_from, converged, start = it, False, time.perf_counter()
     bar = tqdm(total=config.max_iterations, initial=it, disable=not progress, desc="train",
@@ -421,11 +443,15 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
                      "weight x%g", it, escape.data_scale(len(rule.escapes)))
         if verdict is Verdict.RESTORED:
             guard.remember()
+        if selection is not None and selection.due(it):
+            score = selection.check(model, it)
+            bar.set_postfix(loss=f"{rule.recent_mean():.2e}", descents=f"{score:.0%}")
         if checkpoints is not None:
             checkpoints.save_if_due(it, prior_seconds + time.perf_counter() - start)
     bar.close()
     if not converged and rule.best is not None:
         rule.best.check(it)  # never end on a collapsed fit: restores the best if it collapsed
+    selected = None if selection is None else selection.finish(model, it)
     session = time.perf_counter() - start
     result = TrainResult(
         iterations=it, converged=converged, final_loss=rule.recent_mean(),
@@ -435,6 +461,8 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         resumed_from=resumed_from, losses=tuple(rule.losses), rule=config.convergence,
         paper_stop=rule.paper_stop, escapes=tuple(rule.escapes),
         restores=tuple(rule.restores),
-        fit_limit=rule.fit_limit)
+        fit_limit=rule.fit_limit,
+        selection=() if selection is None else tuple(selection.scores),
+        selected_iteration=selected)
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result

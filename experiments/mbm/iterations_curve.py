@@ -89,7 +89,8 @@ def measure(task: tuple) -> dict:
     domain = CSpaceDomain.from_toml(toml)
     data = data_config(QueryConfig(), domain)
     train = ROBOT_TRAIN_CONFIG.replace(seed=0, convergence=default_convergence(data),
-                                       checkpoint_every=args.every)
+                                       checkpoint_every=args.every, max_iterations=10_000,
+                                       select_every=0)  # the curve of the committed table
     if args.iterations is not None:
         train = train.replace(min_iterations=args.iterations, max_iterations=args.iterations)
     ckpt, kept = work / "curve-checkpoint", work / "curve-states"

@@ -172,3 +172,46 @@ def test_descents_blocked_by_a_wall_before_the_goal_succeed_only_with_the_labels
         field, _ = train_field(domain, goal, FixedData(data), config, progress=False)
         reached.append(sum(p.success for p in plan_batch(field, starts)))
     assert reached[0] <= 3 and reached[1] >= 8, reached
+
+
+def test_lazy_edges_give_the_fully_checked_distances(graph_and_truth):
+    """``lazy_shortest_paths`` checks only the edges its trees use, yet its distances are the
+    Dijkstra distances over every free edge checked (a wrong laziness, e.g. stopping after the
+    first tree, would route through blocked edges: shorter distances behind the hole)."""
+    from cspace_geodesic.data.goal_graph import lazy_shortest_paths
+
+    domain, graph, _ = graph_and_truth
+    sparse = np.concatenate([GOAL[None], domain.sample_interior(200, np.random.default_rng(3))])
+    for nodes, k in ((sparse, 12), (graph.nodes, 8)):  # long edges; the fixture's short ones
+        _check_lazy_against_full(domain, nodes, k)
+    lazy, _, _ = lazy_shortest_paths(domain, graph.nodes, _pairs(graph.nodes, 8))
+    np.testing.assert_allclose(graph.graph_distance, lazy, rtol=1e-12)
+
+
+def _pairs(nodes, k):
+    from scipy.spatial import cKDTree
+
+    _, idx = cKDTree(nodes).query(nodes, k=k + 1)
+    a, b = np.repeat(np.arange(len(nodes)), k), idx[:, 1:].reshape(-1)
+    return np.unique(np.sort(np.stack([a, b], axis=1), axis=1), axis=0)
+
+
+def _check_lazy_against_full(domain, nodes, k):
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from cspace_geodesic.data.goal_graph import lazy_shortest_paths
+    from cspace_geodesic.domains.certification import checked_segments
+
+    pairs = _pairs(nodes, k)
+    free = checked_segments(domain, nodes[pairs[:, 0]], nodes[pairs[:, 1]])
+    assert (~free).sum() >= 3  # the holes block edges (35 of 1406 in the sparse graph)
+    p = pairs[free]
+    full = dijkstra(csr_matrix((np.linalg.norm(nodes[p[:, 0]] - nodes[p[:, 1]], axis=1),
+                                (p[:, 0], p[:, 1])), shape=(len(nodes),) * 2),
+                    directed=False, indices=0)
+    lazy, pred, checked = lazy_shortest_paths(domain, nodes, pairs)
+    np.testing.assert_allclose(lazy, full, rtol=1e-12)
+    assert checked < 0.6 * len(pairs)
+    reach = np.flatnonzero(pred >= 0)
+    assert checked_segments(domain, nodes[pred[reach]], nodes[reach]).all()  # a free tree

@@ -105,3 +105,22 @@ def test_a_sphere_inside_a_convex_link_mesh_collides():
     mapping["scene"]["obstacles"][-1] = {**inner, "position": [1.5, 1.5, 1.5]}
     robot = Robot(robot_description_from_mapping(mapping, base.base_dir, "sphere-away"))
     assert robot.why_not_free(robot.goal) is None  # the same sphere away from the arm: free
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_parallel_batch_answers_as_the_loop(name):
+    """``in_collision`` with two threads (one pinocchio ``computeCollisionsInParallel`` call
+    over a geometry pool, coal's AABB tree as the broad phase) gives the per-configuration
+    loop's answers (coal's naive broad phase): the same pairs and requests, whatever the
+    thread count. Near-boundary configurations included: each random one walked 0-1 rad toward
+    another."""
+    scene = robot_domain(name).robot.collision.pinocchio
+    lim = robot_domain(name).bounds
+    rng = np.random.default_rng(5)
+    a, b = (rng.uniform(lim[0], lim[1], size=(400, lim.shape[1])) for _ in range(2))
+    q = np.concatenate([a, a + rng.uniform(0, 1, size=(400, 1)) * (b - a) / np.linalg.norm(
+        b - a, axis=1, keepdims=True)])
+    loop = scene.in_collision(q, threads=1)
+    assert 0.05 < loop.mean() < 0.95  # both cases seen
+    np.testing.assert_array_equal(scene.in_collision(q, threads=2), loop)
+    np.testing.assert_array_equal(scene.in_collision(q[:3], threads=2), loop[:3])  # small batch
