@@ -60,7 +60,11 @@ def planar2_default_run(iterations: int = 600, bank_seed: int = 0) -> RobotRun:
     """A planar2 run with the robot training defaults (``ROBOT_TRAIN_CONFIG``: Soner weight
     100), what ``train ROBOT.toml`` uses, on ``FIRST_SOLUTION_RUN``'s data; ``bank_seed`` draws
     another bank."""
+    from cspace_geodesic.planning.descent_check import validator_for
+
+    domain = robot_domain("planar2")
     config = ROBOT_TRAIN_CONFIG.replace(seed=0, min_iterations=iterations,
                                         max_iterations=iterations)
-    return train_robot(robot_domain("planar2"), replace(FIRST_SOLUTION_RUN, bank_seed=bank_seed),
-                       config, cache_dir=CACHE_DIR, progress=False)
+    return train_robot(domain, replace(FIRST_SOLUTION_RUN, bank_seed=bank_seed), config,
+                       cache_dir=CACHE_DIR, progress=False,
+                       validator=validator_for(domain, domain.robot.goal, config))

@@ -73,7 +73,7 @@ class QueryConfig:
     iterations: int | None = None
     """Fixed training iterations instead of the stopping rule (smoke runs)."""
     max_iterations: int | None = None
-    """train's cap on iterations (None: train's default, 4000 since issue 42; 10 000 before)."""
+    """train's cap on iterations (None: train's default, 10 000)."""
     select_every: int | None = None
     """Iterations between the descent selection's checks, 0: off (None: train's default, 500
     since issue 42; off before)."""

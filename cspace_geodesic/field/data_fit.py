@@ -85,7 +85,14 @@ def model_fit(model: GeodesicModel, labels: Dataset, goal: np.ndarray,
 
 DOUBT_FACTOR = 2.5
 """A field is doubtful when its held-out tuples' mean relative residual exceeds this many times
-the fit the rule accepts (``TrainConfig.fit_tolerance`` plus the noise level)."""
+the fit the rule accepts (``TrainConfig.fit_tolerance`` plus the noise level); unless its
+descents were measured (``DESCENT_DOUBT``)."""
+DESCENT_DOUBT = 0.3
+"""A field whose descents were measured (the descent selection, training/descent_selection.py)
+is doubtful when fewer than this share of its validation descents reach the goal certified:
+the held-out residual does not tell (issue 42: on the arms OMPL's and the graph's labels are
+upper bounds the field fits to 5-11 %, so every MotionBenchMaker field read doubtful, whatever
+its descents did; docs/convergence.md#the-data-fit-report)."""
 
 
 @dataclass(frozen=True)
@@ -99,15 +106,27 @@ class FitReport:
     """None: none held out."""
     limit: float
     """The mean relative residual the 'fit' rule accepts for these labels."""
+    descents: tuple[float, int] | None = None
+    """The kept state's validation descents: (share reaching the goal certified, starts); None:
+    not measured (no descent selection)."""
 
     @property
     def doubtful(self) -> bool:
+        if self.descents is not None:
+            return self.descents[0] < DESCENT_DOUBT
         return self.held_out is not None and self.held_out.mean_relative > DOUBT_FACTOR * self.limit
 
     def warning(self) -> str | None:
         """A sentence for the user when the field is doubtful, else None."""
         if not self.doubtful:
             return None
+        if self.descents is not None:
+            share, starts = self.descents
+            return (f"the field is doubtful: {100 * share:.0f} % of its {starts} validation "
+                    f"descents reach the goal certified, below the {100 * DESCENT_DOUBT:.0f} % "
+                    f"that means a usable field: plan with --hybrid (OMPL repairs a failed "
+                    f"descent), or train longer (--max-iterations), with another --seed or more "
+                    f"data")
         h = self.held_out
         return (f"the field is doubtful: on {h.tuples} held-out data tuples its distance is off "
                 f"by {100 * h.mean_relative:.1f} % on average (max {h.max_distance:.3g} against "
@@ -119,7 +138,8 @@ class FitReport:
     def to_json(self) -> dict:
         return {"train": None if self.train is None else self.train.to_json(),
                 "held_out": None if self.held_out is None else self.held_out.to_json(),
-                "limit": self.limit, "doubtful": self.doubtful}
+                "limit": self.limit, "doubtful": self.doubtful,
+                "descents": None if self.descents is None else list(self.descents)}
 
     def summary(self) -> str:
         """One line for the command line."""
@@ -128,13 +148,19 @@ class FitReport:
                     f"{name} ({f.tuples}): mean |Δd| {f.mean_distance:.4f} "
                     f"({100 * f.mean_relative:.1f} %), max {f.max_distance:.4f}, angle "
                     f"{f.mean_angle_deg:.1f}° mean / {f.max_angle_deg:.0f}° max")
-        return f"data fit — {part('trained on', self.train)}; {part('held out', self.held_out)}"
+        line = f"data fit — {part('trained on', self.train)}; {part('held out', self.held_out)}"
+        if self.descents is not None:
+            line += (f"; validation descents: {100 * self.descents[0]:.0f} % of "
+                     f"{self.descents[1]} reach the goal")
+        return line
 
 
 def fit_report(model: GeodesicModel, goal: np.ndarray, train: Dataset | None,
-               held_out: Dataset | None, limit: float) -> FitReport:
+               held_out: Dataset | None, limit: float,
+               descents: tuple[float, int] | None = None) -> FitReport:
     """``model``'s ``FitReport`` on ``train`` and ``held_out`` (either None or empty: not
-    measured) toward ``goal`` [dim] (or each tuple's own goal)."""
+    measured) toward ``goal`` [dim] (or each tuple's own goal); ``descents``: as
+    ``FitReport.descents``."""
     def measure(d: Dataset | None) -> DataFit | None:
         return None if d is None or len(d) == 0 else model_fit(model, d, goal)
-    return FitReport(measure(train), measure(held_out), limit)
+    return FitReport(measure(train), measure(held_out), limit, descents)

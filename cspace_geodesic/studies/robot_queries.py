@@ -47,6 +47,9 @@ class Config:
     """Only these scenarios (folder names, with or without _panda; empty: all)."""
     limit: int | None = None
     """At most this many problems per scenario (in file order)."""
+    numbers: tuple[str, ...] = ()
+    """Only the problems of these numbers (the K of sceneK.yaml, e.g. "0004"; empty: all): a
+    held-out row of one number per scenario."""
     work: str = "runs/mbm"
     """Fields and imported configs (not committed)."""
     cache_dir: str | None = None
@@ -139,6 +142,9 @@ def run_rows(config: Config, out: Path, command: str, workers: int,
     folder.mkdir(parents=True, exist_ok=True)
     shots: set[str] = set()
     for problem in find_problems(problems_dir, list(config.scenarios) or None, config.limit):
+        if config.numbers and not problem["name"].endswith(tuple(f"-{n}" for n in
+                                                                 config.numbers)):
+            continue
         file = folder / f"{problem['name']}.json"
         key = problem_key(config.plan, problem)
         stored = json.loads(file.read_text()) if file.is_file() else {}

@@ -8,6 +8,7 @@ carries the domain hash, so it is refused for another robot config.
 from __future__ import annotations
 
 import math
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -43,13 +44,14 @@ from cspace_geodesic.samples.margin import MarginConfig, shrink_bank
 from cspace_geodesic.training.descent_selection import Validator
 from cspace_geodesic.training.trainer import TrainResult, train_field
 
-ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper", max_iterations=4000,
-                                 select_every=500)
+ROBOT_TRAIN_CONFIG = TrainConfig(weight_soner=100.0, convergence="paper", select_every=500)
 """Training defaults for robots (``train ROBOT.toml`` without --config): the paper's, except a
-Soner weight of 100, the paper's stopping rule, at most 4000 iterations and the descent
-selection every 500 (issue 42: the state whose validation descents do best, not the last one;
-experiments/results/mbm/iterations/ chose both, docs/speed.md); ``train`` switches to the fit
-rule where
+Soner weight of 100, the paper's stopping rule and the descent selection every 500 iterations
+(issue 42: the state whose validation descents do best, not the last one; chosen on the
+development problems, experiments/results/mbm/iterations/: +4.6 points of raw success at the
+10 000-iteration cap, where a 4000 cap cost 2.5 points against the last state and 8.5 on 13
+problems in a fresh run, docs/speed.md#time-to-first-plan-issue-42); ``train`` switches to the
+fit rule where
 the goal graph's labels are trained on (``default_convergence``: measured there; without the
 graph OMPL's labels are upper bounds a field cannot fit like exact ones, and the fit rule lost);
 ``train`` reports the data fit either way.
@@ -134,8 +136,11 @@ class RobotRun:
     def data_fit(self, config: RobotDataConfig) -> FitReport:
         """The field's fit of the data trained on and of the held-out paths' tuples."""
         limit = self.field.config.fit_tolerance + label_noise(config)
+        r = self.result
+        kept = None if self.refine else dict(r.selection).get(r.selected_iteration)
+        descents = None if kept is None else (kept, self.field.config.select_starts)
         return fit_report(self.field.model, self.field.goal, self.data.dataset, self.held_out,
-                          limit)
+                          limit, descents)
 
     def save(self, directory: str | Path, config: RobotDataConfig, metrics: dict | None = None,
              figure: Callable[[Path], None] | None = None) -> None:
@@ -248,6 +253,19 @@ def training_domain(domain: CSpaceDomain, config: RobotDataConfig, goal: np.ndar
     return BankedDomain(domain, bank, regions, obstacles_only=not config.limit_soner)
 
 
+def stage_announcer(progress: bool, stages: int) -> Callable[[str], None]:
+    """A function printing 'stage k/stages: WHAT' to stderr, one call per stage (nothing
+    without ``progress``): where a long ``train`` is, above its progress bars."""
+    count = [0]
+
+    def announce(what: str) -> None:
+        count[0] += 1
+        if progress:
+            print(f"stage {count[0]}/{stages}: {what}", file=sys.stderr, flush=True)
+
+    return announce
+
+
 def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfig,
                 goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
                 cache_dir: str | Path | None = None, progress: bool = True,
@@ -266,8 +284,15 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
         raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
                          "not all-pairs")
     t0 = time.perf_counter()
+    announce = stage_announcer(progress, 3)
+    announce("sample banks (free configurations, boundary points and normals)")
     banked = training_domain(domain, config, goal, cache_dir, progress)
     t1 = time.perf_counter()
+    announce(f"data: {config.data.paths} data paths"
+             + (f", {config.shell.paths} shell paths" if config.shell is not None else "")
+             + (f", a goal graph of {config.goal_graph.nodes} nodes"
+                if config.goal_graph is not None and not train.all_pairs else "")
+             + f" ({t1 - t0:.0f} s so far)")
     held: Dataset | None = None
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
@@ -291,6 +316,10 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     if labels is not None:
         labelled = Dataset.concatenate([labelled, labels], domain.dim)
     t2 = time.perf_counter()
+    announce(f"training: at most {train.max_iterations} iterations"
+             + (f", the best of the descent checks every {train.select_every}"
+                if train.select_every else "")
+             + f" ({t2 - t0:.0f} s so far; the bar gives the time left)")
     noisy = add_noise(labelled, config.noise,
                       np.random.default_rng(np.random.SeedSequence([train.seed, 2])))
     if held is not None:

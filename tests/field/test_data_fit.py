@@ -9,7 +9,13 @@ import cspace_geodesic as cg
 from cspace_geodesic.cli.app import main
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.data.goal_paths import PathDataConfig, held_out_config
-from cspace_geodesic.field.data_fit import DOUBT_FACTOR, FitReport, fit_of, model_fit
+from cspace_geodesic.field.data_fit import (
+    DESCENT_DOUBT,
+    DOUBT_FACTOR,
+    FitReport,
+    fit_of,
+    model_fit,
+)
 from cspace_geodesic.training.polygon import held_out_size
 from cspace_geodesic.training.trainer import seeded_model
 
@@ -49,6 +55,22 @@ def test_doubtful_only_when_the_held_out_residual_is_large():
     assert report.doubtful and "doubtful" in report.warning()
     assert FitReport(fit(0.5), None, 0.02).warning() is None  # nothing held out: no claim
     assert json.loads(json.dumps(report.to_json()))["doubtful"] is True
+
+
+def test_measured_descents_decide_the_doubt():
+    """Where the descent selection measured the field's descents, they decide: a large
+    held-out residual with descents above ``DESCENT_DOUBT`` is not doubtful, a small one with
+    descents below is."""
+    def fit(rel: float) -> cg.DataFit:
+        return cg.DataFit(10, rel, rel, rel, 1.0, 2.0, 1.0)
+    big, small = fit(DOUBT_FACTOR * 0.02 * 2), fit(0.001)
+    assert FitReport(fit(0.01), big, 0.02).doubtful  # no descents: the residual decides
+    good = FitReport(fit(0.01), big, 0.02, (DESCENT_DOUBT + 0.02, 50))
+    bad = FitReport(fit(0.01), small, 0.02, (DESCENT_DOUBT - 0.02, 50))
+    assert not good.doubtful and good.warning() is None
+    assert bad.doubtful and "50 validation descents" in bad.warning()
+    assert "--hybrid" in bad.warning() and "validation descents" in bad.summary()
+    assert json.loads(json.dumps(bad.to_json()))["descents"] == [DESCENT_DOUBT - 0.02, 50]
 
 
 def test_held_out_tuples_are_drawn_besides_the_training_data(domains):

@@ -57,7 +57,8 @@ def paths(request, tmp_path_factory):
         toml = REPO / "robots" / f"{request.param}.toml"
     domain = CSpaceDomain.from_toml(toml)
     run = train_robot(domain, DATA, ROBOT_TRAIN_CONFIG.replace(
-        seed=0, min_iterations=300, max_iterations=300), cache_dir=CACHE_DIR, progress=False)
+        seed=0, min_iterations=300, max_iterations=300, select_every=0), cache_dir=CACHE_DIR,
+        progress=False)
     planner = NeuralPlanner(run.field, DescentConfig(repair_budget=30.0, repair_simplify=0.0))
     starts = domain.sample_interior(STARTS, np.random.default_rng(7))
     raw = [planner.plan(s) for s in starts]
