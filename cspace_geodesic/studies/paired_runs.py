@@ -43,17 +43,18 @@ def _pct(queries: list[dict], method: str) -> str:
 
 
 def _minutes(row: dict) -> float:
+    """Banks + data + training, minutes (every stage the row timed)."""
     return sum(row["seconds"].values()) / 60
 
 
 def compare(before: dict[str, dict], after: dict[str, dict]) -> tuple[dict, str]:
-    """Per problem and in all: random starts raw, request raw, hybrid, iterations, data + train
-    minutes, before → after; the summary dict and a markdown table."""
+    """Per problem and in all: random starts raw, request raw, hybrid, iterations, banks + data
+    + train minutes, before → after; the summary dict and a markdown table."""
     names = sorted(set(before) & set(after))
     if not names:
         raise InputError("the two runs have no ok problem in common")
     lines = ["| problem | random raw, before → after | request raw | hybrid (random) | "
-             "iterations | data + train (min) |", "|" + "---|" * 6]
+             "iterations | banks + data + train (min) |", "|" + "---|" * 6]
     for name in names:
         b, a = before[name], after[name]
         lines.append(
