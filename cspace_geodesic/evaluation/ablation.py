@@ -104,6 +104,9 @@ def trial_config(trial: Trial) -> dict[str, Any]:
     if train["fourier_features"] == 0:   # and the Fourier encoding's, when it is off
         for name in FOURIER_FIELDS:
             del train[name]
+    if train["select_every"] == 0:       # and the descent selection's (issue 42)
+        for name in SELECTION_FIELDS:
+            del train[name]
     return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(), "train": train}
 
 
@@ -114,6 +117,8 @@ BELLMAN_FIELDS = ("weight_bellman", "bellman_step", "bellman_reach", "bellman_di
 """TrainConfig fields that only the Bellman term (training/bellman.py) reads."""
 FOURIER_FIELDS = ("fourier_features", "fourier_scale")
 """TrainConfig fields that only the Fourier-feature input (field/model.py) reads."""
+SELECTION_FIELDS = ("select_every", "select_starts")
+"""TrainConfig fields that only the descent selection (training/descent_selection.py) reads."""
 
 
 def train_trial(trial: Trial):

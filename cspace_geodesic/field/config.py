@@ -188,9 +188,6 @@ class TrainConfig:
             raise InputError("config field 'all_pairs' cannot be combined with "
                              "'curriculum_iterations' or 'adaptive_fraction' (both grow from "
                              "one goal)")
-        if self.all_pairs and self.select_every:
-            raise InputError("config field 'select_every' cannot be combined with 'all_pairs' "
-                             "(its descents go to one goal)")
         if self.all_pairs and self.weight_bellman:
             raise InputError("config field 'weight_bellman' cannot be combined with "
                              "'all_pairs' (the Bellman targets are toward one goal)")

@@ -384,6 +384,9 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
     required when it is on): the field keeps the best-scoring state. goal: [dim].
     """
     goal = check_endpoint(domain, goal, "goal")
+    if config.select_every and config.all_pairs:
+        raise InputError("config field 'select_every' cannot be combined with 'all_pairs' (the "
+                         "descent selection plans toward one goal): set select_every = 0")
     if config.select_every and validator is None:
         raise InputError(f"select_every = {config.select_every}: the descent selection needs a "
                          f"validator (planning/descent_check.py: descent_validator), or set "

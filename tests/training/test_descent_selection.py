@@ -58,8 +58,14 @@ def test_selection_needs_a_validator_and_sane_settings():
         TrainConfig(select_every=-1)
     with pytest.raises(InputError, match="select_starts"):
         TrainConfig(select_starts=0)
+    from cspace_geodesic.data.sources import FixedData
+    from cspace_geodesic.domains.loading import load_domain
+    from cspace_geodesic.training.trainer import train_field
+
+    polygon = load_domain("non_convex")
     with pytest.raises(InputError, match="all_pairs"):
-        TrainConfig(select_every=10, all_pairs=True)
+        train_field(polygon, np.array([-0.5, 0.5]), FixedData(None),
+                    CONFIG.replace(all_pairs=True), progress=False, validator=lambda m: 0.0)
     with pytest.raises(InputError, match="count"):
         validation_starts(domain, 0, 0)
 
