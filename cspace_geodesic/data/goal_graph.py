@@ -5,7 +5,8 @@ Nodes are the goal (node 0) and free configurations uniform in a ball of ``radiu
 ``neighbours`` nearest, and a Dijkstra from the goal over the free edges gives the graph
 distance D; edges are checked at the Domain's resolution (``checked_segments``, batched) only
 where a shortest-path tree uses them (``lazy_shortest_paths``: the same distances as checking
-every edge, from about a sixth of the checks on the panda). Graph distances
+every edge, from about 40 % of the edge checks on an MBM Panda problem, box-0001: 28 600 of
+73 920). Graph distances
 are upper bounds of the geodesic, 1.1–1.2× it on the panda (zig-zags through the nodes), which
 a field with ‖∇d‖ = 1 cannot follow; so each node's label is shortened along its shortest-path
 tree: d(x) = min over ancestors a of x that x sees (a free straight segment) of ‖x − a‖ + d(a),
@@ -141,8 +142,8 @@ def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray
     tree): Dijkstra over every edge not yet refused, check the tree's unchecked edges in one
     batched call, drop the refused ones, repeat until the tree is all checked free. The
     distances are those of the fully checked graph (every free path is in each round's graph,
-    and the last tree's paths are free), from a fraction of the checks (about one edge per
-    node instead of ``neighbours`` / 2 + ...). Returns distance [N], predecessors [N] (< 0:
+    and the last tree's paths are free), from a fraction of the checks (box-0001: 28 600 of
+    73 920 edges in 13 rounds). Returns distance [N], predecessors [N] (< 0:
     none) and the number of edges checked."""
     n = len(nodes)
     length = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)

@@ -90,9 +90,9 @@ descents were measured (``DESCENT_DOUBT``)."""
 DESCENT_DOUBT = 0.3
 """A field whose descents were measured (the descent selection, training/descent_selection.py)
 is doubtful when fewer than this share of its validation descents reach the goal certified:
-the held-out residual does not tell (issue 42: on the arms OMPL's and the graph's labels are
-upper bounds the field fits to 5-11 %, so every MotionBenchMaker field read doubtful, whatever
-its descents did; docs/convergence.md#the-data-fit-report)."""
+the held-out residual tells less (issue 42: on 13 MotionBenchMaker fields it was 4-11 % on all
+but one, below its limit also where descents reached the goal from 10 %; its correlation with
+raw success -0.66, the validation descents' +0.84; docs/speed.md#time-to-first-plan-issue-42)."""
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,8 @@ Training keeps its best state by this score (training/descent_selection.py,
 (``domain.sample_interior``) from a stream of the training seed of their own
 (``SeedSequence([seed, 16])``, the validation stream of experiments/mbm/iterations_curve.py), so
 they are neither the data's starts nor a benchmark's queries. Each check plans them all as one
-batch (planning/batch.py) and counts the descents that reach the goal certified: about a second
-for 50 starts on the Panda; no OMPL.
+batch (planning/batch.py) and counts the descents that reach the goal certified: ~0.35 s for
+50 starts on an MBM Panda field (box-0001); no OMPL.
 """
 
 from __future__ import annotations

@@ -259,7 +259,6 @@ class PinocchioScene:
         pool = self._collision_pool(threads)
         hit = pin.computeCollisionsInParallel(threads, pool, self.pin_configurations(q).T,
                                               True)
-        self._contained = None  # ``data`` is not placed by the pool; nothing cached applies
         return np.asarray(hit, dtype=bool).reshape(len(q))
 
     def _collision_pool(self, threads: int) -> object:

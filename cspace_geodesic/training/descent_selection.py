@@ -4,10 +4,11 @@ On the MotionBenchMaker problems the raw success of descents swings by up to 31 
 training states 1000 iterations apart, and the last state of a run is one draw from that swing
 (experiments/results/mbm/iterations/). Every ``TrainConfig.select_every`` iterations (and at the
 end) a *validator* scores the model, for robots the share of descents from fixed random
-validation starts that reach the goal certified (planning/descent_check.py, about a second of
-batched descents; it needs no OMPL). Training ends with the best-scoring state, the later one of
-equal scores. The validator may not touch the training's random streams: it runs under a fork
-of torch's RNG, and the training's own numpy generator is never given to it.
+validation starts that reach the goal certified (planning/descent_check.py, ~0.35 s of batched
+descents for 50 starts on the Panda; it needs no OMPL). Training ends with the best-scoring
+state, the later one of equal scores. The validator may not touch the training's random
+streams: it runs under a fork of torch's RNG, and the training's own numpy generator is never
+given to it.
 """
 
 from __future__ import annotations
@@ -35,8 +36,12 @@ class DescentSelection:
         self.best_state: dict | None = None
         """The model's state dict at that check."""
 
+    def checked(self, iteration: int) -> bool:
+        """Whether ``iteration`` was scored already (a rollback may bring it round again)."""
+        return any(it == iteration for it, _ in self.scores)
+
     def due(self, iteration: int) -> bool:
-        return iteration % self.every == 0 and all(it != iteration for it, _ in self.scores)
+        return iteration % self.every == 0 and not self.checked(iteration)
 
     def check(self, model: GeodesicModel, iteration: int) -> float:
         """Score ``model`` at ``iteration`` and keep its state when it is the best."""
@@ -54,7 +59,7 @@ class DescentSelection:
     def finish(self, model: GeodesicModel, iteration: int) -> int:
         """Check the final state (unless just checked), load the best state into ``model``;
         returns the iteration of the state kept."""
-        if all(it != iteration for it, _ in self.scores):
+        if not self.checked(iteration):
             self.check(model, iteration)
         if self.best_state is not None and self.best[1] != iteration:
             model.load_state_dict(self.best_state)
