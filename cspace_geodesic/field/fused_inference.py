@@ -9,8 +9,10 @@ so both symmetric rows f([x̂, ŷ]) and f([ŷ, x̂]) start from one product x @ 
 - ``fused_goal_evaluator``: the forward pass (residual GELU blocks, SoftPlus head), its input
   VJP and d = ‖x − y‖(1 + τ), ∇d in one C function (fused_kernel.c, float64, one point after
   another in a fixed order: a point's answer does not depend on the points beside it; no
-  -march, no FMA contraction, so its own arithmetic does not depend on the instruction set,
-  though the C library's erf and exp may pick other code on another CPU). It is compiled on
+  -march, no FMA contraction, so its own arithmetic does not depend on the instruction set:
+  GCC's AVX2 clone, picked at load time, computes the same numbers; GELU's erf and exp come
+  from glibc's libmvec two at a time where it links, else from libm, and either may pick
+  other code on another CPU, in the last bits). It is compiled on
   first use with the system's C compiler (``$CC``, else ``cc``; a fraction of a second, once
   per machine) into the package's cache folder (core/cache.py), and loaded with ctypes in a
   fraction of a millisecond per process, so the first query of a process pays nothing.
@@ -51,6 +53,9 @@ _INV_SQRT2 = 1.0 / math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 KERNEL_SOURCE = Path(__file__).with_name("fused_kernel.c")
 COMPILE_FLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared")
+BUILDS = ((("-DUSE_MVEC",), ("-lmvec", "-lm")), ((), ("-lm",)))
+"""The kernel's builds, tried in order (extra flags, libraries): with glibc's libmvec (GELU's erf
+and exp two at a time), else plain libm."""
 
 Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -102,30 +107,43 @@ def fold(model: GeodesicModel, goal: np.ndarray) -> FoldedField | None:
     return out
 
 
-@functools.cache
-def kernel_library() -> ctypes.CDLL | None:
-    """fused_kernel.c compiled for this machine (built once, then loaded from the cache folder),
-    or None, with a warning, when no C compiler builds it."""
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+def _built(compiler: str | None, flags: tuple[str, ...], libraries: tuple[str, ...]) -> Path:
+    """The kernel built with ``flags`` and linked to ``libraries`` in the cache folder (built
+    now unless a previous process did); OSError or CalledProcessError when it does not build."""
     source = KERNEL_SOURCE.read_bytes()
-    key = hashlib.sha256(b"\0".join([source, " ".join(COMPILE_FLAGS).encode(),
+    key = hashlib.sha256(b"\0".join([source, " ".join(COMPILE_FLAGS + flags + libraries).encode(),
                                       platform.machine().encode(), platform.system().encode(),
                                       str(compiler).encode()])).hexdigest()[:16]
     library = default_cache_dir() / f"fused_kernel-{key}.so"
-    if not library.is_file():
+    if library.is_file():
+        return library
+    if compiler is None:
+        raise OSError("no C compiler: neither $CC nor cc nor gcc")
+    library.parent.mkdir(parents=True, exist_ok=True)
+    partial = library.with_name(f"{library.stem}.{os.getpid()}.part")
+    subprocess.run([compiler, *COMPILE_FLAGS, *flags, "-o", str(partial), str(KERNEL_SOURCE),
+                    *libraries], check=True, capture_output=True, text=True)
+    os.replace(partial, library)  # atomic: a concurrent process sees all or nothing
+    return library
+
+
+@functools.cache
+def kernel_library(builds: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = BUILDS
+                   ) -> ctypes.CDLL | None:
+    """fused_kernel.c compiled for this machine (built once, then loaded from the cache folder)
+    by the first of ``builds`` that builds, or None, with a warning, when none does."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    failure = ""
+    for flags, libraries in builds:
         try:
-            if compiler is None:
-                raise OSError("no C compiler: neither $CC nor cc nor gcc")
-            library.parent.mkdir(parents=True, exist_ok=True)
-            partial = library.with_name(f"{library.stem}.{os.getpid()}.part")
-            subprocess.run([compiler, *COMPILE_FLAGS, "-o", str(partial), str(KERNEL_SOURCE),
-                            "-lm"], check=True, capture_output=True, text=True)
-            os.replace(partial, library)  # atomic: a concurrent process sees all or nothing
+            library = _built(compiler, flags, libraries)
+            break
         except (OSError, subprocess.CalledProcessError) as e:
-            detail = getattr(e, "stderr", None) or str(e)
-            warnings.warn(f"{KERNEL_SOURCE.name} could not be compiled ({detail.strip()}); the "
-                          f"field's float64 answers come from torch (slower)", stacklevel=2)
-            return None
+            failure = (getattr(e, "stderr", None) or str(e)).strip()
+    else:
+        warnings.warn(f"{KERNEL_SOURCE.name} could not be compiled ({failure}); the field's "
+                      f"float64 answers come from torch (slower)", stacklevel=2)
+        return None
     lib = ctypes.CDLL(str(library))
     p = ctypes.c_void_p
     lib.fused_distance_and_gradient.argtypes = [ctypes.c_int] * 4 + [p] * 8 + [
@@ -134,12 +152,13 @@ def kernel_library() -> ctypes.CDLL | None:
     return lib
 
 
-def fused_goal_evaluator(model: GeodesicModel, goal: np.ndarray) -> Evaluator | None:
-    """d(x, goal) [N] and ∇ₓd [N, dim] (float64) of x [N, dim] through the compiled kernel, the
-    weights frozen as they are now; None for a model this does not cover, or without a C
-    compiler."""
+def fused_goal_evaluator(model: GeodesicModel, goal: np.ndarray,
+                         library: ctypes.CDLL | None = None) -> Evaluator | None:
+    """d(x, goal) [N] and ∇ₓd [N, dim] (float64) of x [N, dim] through the compiled kernel
+    (``library``, else ``kernel_library()``), the weights frozen as they are now; None for a
+    model this does not cover, or without a C compiler."""
     w = fold(model, goal)
-    lib = kernel_library() if w is not None else None
+    lib = (library or kernel_library()) if w is not None else None
     if lib is None:
         return None
     layers, width = w.hidden.shape[:2]

@@ -5,24 +5,52 @@
    hidden [L][w][w] (out x in), hidden_t [L][w][w] (its transpose), hidden_bias [L][w],
    head [w], back [2w][dim]; out: d [n], g [n][dim]; scratch [(L + 4) * 2w].
    Every sum runs in a fixed order, one point after another, so a point's answer does not
-   depend on the points beside it; built without -march and with -ffp-contract=off, so its
-   own arithmetic does not depend on the instruction set either (the C library's erf and exp
-   may still pick other code on another CPU). */
+   depend on the points beside it. Built with -ffp-contract=off (no FMA) and without -march:
+   on x86-64 with GCC the function is also cloned for AVX2 and the clone is picked at load
+   time, which only widens the vectors across independent outputs, so every number is the
+   one the baseline build computes. With USE_MVEC (glibc's libmvec) GELU's erf and exp run
+   two at a time through libmvec's SSE2 entry points (libmvec picks its code for the CPU):
+   these may differ from libm's scalar ones in the last bits, as libm's may between CPUs. */
 #include <math.h>
 #include <stddef.h>
 
 static const double INV_SQRT2 = 0.70710678118654752440;
 static const double INV_SQRT_2PI = 0.39894228040143267794;
 
+#if defined(USE_MVEC)
+#include <emmintrin.h>
+__m128d _ZGVbN2v_erf(__m128d); /* glibc's libmvec, SSE2 ABI: two lanes at a time */
+__m128d _ZGVbN2v_exp(__m128d);
+#endif
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define CLONED __attribute__((target_clones("avx2", "default")))
+#else
+#define CLONED
+#endif
+
 /* h (+)= GELU(a), slope = GELU'(a) (exact, erf) */
-static void gelu(const double *a, int m, double *h, double *slope, int add) {
-  for (int j = 0; j < m; ++j) {
+static inline void gelu(const double *a, int m, double *h, double *slope, int add) {
+  int j = 0;
+#if defined(USE_MVEC)
+  const __m128d half = _mm_set1_pd(0.5), one = _mm_set1_pd(1.0), mhalf = _mm_set1_pd(-0.5);
+  const __m128d s2 = _mm_set1_pd(INV_SQRT2), s2pi = _mm_set1_pd(INV_SQRT_2PI);
+  for (; j + 2 <= m; j += 2) { /* the scalar loop's operations, in its order */
+    const __m128d x = _mm_loadu_pd(a + j);
+    const __m128d cdf = _mm_mul_pd(half, _mm_add_pd(one, _ZGVbN2v_erf(_mm_mul_pd(x, s2))));
+    const __m128d pdf = _ZGVbN2v_exp(_mm_mul_pd(_mm_mul_pd(mhalf, x), x));
+    const __m128d hv = _mm_mul_pd(x, cdf);
+    _mm_storeu_pd(h + j, add ? _mm_add_pd(_mm_loadu_pd(h + j), hv) : hv);
+    _mm_storeu_pd(slope + j, _mm_add_pd(cdf, _mm_mul_pd(_mm_mul_pd(x, s2pi), pdf)));
+  }
+#endif
+  for (; j < m; ++j) {
     const double cdf = 0.5 * (1.0 + erf(a[j] * INV_SQRT2));
     h[j] = (add ? h[j] : 0.0) + a[j] * cdf;
     slope[j] = cdf + a[j] * INV_SQRT_2PI * exp(-0.5 * a[j] * a[j]);
   }
 }
 
+CLONED
 void fused_distance_and_gradient(
     int n, int dim, int layers, int w, const double *x, const double *goal,
     const double *first, const double *bias, const double *hidden, const double *hidden_t,

@@ -50,7 +50,9 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
     for _ in range(c.max_steps):
         if not len(idx):
             break
-        gap = np.linalg.norm(q - goal, axis=1)
+        diff = q - goal
+        gap = np.sqrt(np.add.reduce(diff * diff, axis=1))  # np.linalg.norm's own expression,
+        # without its overhead (a step makes ~20 small array operations beside the field call)
         near = gap <= c.goal_tolerance
         if near.any():
             for k in idx[near]:
@@ -62,7 +64,7 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
             if not len(idx):
                 break
         d, g = evaluate(q)
-        norm = np.linalg.norm(g, axis=1)
+        norm = np.sqrt(np.add.reduce(g * g, axis=1))
         improved = d < best - 1e-6
         best = np.where(improved, d, best)
         stall = np.where(improved, 0, stall + 1)
@@ -79,7 +81,7 @@ def descend_batch(field: Field, starts: np.ndarray, goal: np.ndarray, config: De
         on = np.einsum("ij,ij->i", u, heading) >= straight
         cap = np.where(on, np.minimum(2.0 * cap, top), c.step)
         heading = u
-        h = np.clip(c.step_fraction * d, c.min_step, cap)
+        h = np.minimum(np.maximum(c.step_fraction * d, c.min_step), cap)  # np.clip's numbers
         h = np.minimum(h, np.maximum(gap, c.min_step))
         q = next_step(field.domain, q, q - h[:, None] * u, c, low, high)
         moves.append((idx, q))

@@ -26,7 +26,7 @@ def next_step(domain: Domain, q: np.ndarray, q_next: np.ndarray, config: Descent
     ``project_limits``, and with ``slide`` slid along the obstacle they would enter (then
     clipped again)."""
     if config.project_limits:
-        q_next = np.clip(q_next, low, high)
+        q_next = np.minimum(np.maximum(q_next, low), high)  # np.clip's numbers, less overhead
     if config.slide:
         q_next = slide_steps(domain, q, q_next)
         if config.project_limits:

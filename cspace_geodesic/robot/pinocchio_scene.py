@@ -116,6 +116,10 @@ class PinocchioScene:
         self._object_joint = np.array([g.parentJoint for g in robot_objects], dtype=np.int64)
         self._object_placement = np.array([g.placement.homogeneous for g in robot_objects]
                                           ).reshape(n_obj, 4, 4)
+        # the joints that carry an object, and each object's row among them (object_poses
+        # reads only those joints' placements: reading one costs ten times the kinematics)
+        carriers, self._object_carrier = np.unique(self._object_joint, return_inverse=True)
+        self._carriers: list[int] = carriers.tolist()
         self.first = np.asarray(first, dtype=np.int64)
         self.other = np.asarray(other, dtype=np.int64)
         second = np.where(self.other >= 0, self.other, n_obj + ~self.other)
@@ -314,12 +318,15 @@ class PinocchioScene:
         out = np.empty(len(config))
         order = np.argsort(config, kind="stable")
         placed = -1
+        plain = self.containment is None  # then ``distance`` is pinocchio's call, inlined here
+        geometry, geometry_data = self.geometry, self.geometry_data
         for i, n, p in zip(order.tolist(), config[order].tolist(), pair[order].tolist(),
                            strict=True):
             if n != placed:
                 self.place(q[n])
                 placed = n
-            out[i] = self.distance(p).min_distance
+            out[i] = (pin.computeDistance(geometry, geometry_data, p).min_distance if plain
+                      else self.distance(p).min_distance)
         return out
 
     def object_poses(self, q: np.ndarray) -> np.ndarray:
@@ -327,11 +334,11 @@ class PinocchioScene:
         configuration the joints' placements (pinocchio, in C++), then each object's fixed
         placement on its joint, for all configurations at once."""
         q = np.asarray(q, dtype=np.float64)
-        joints = np.empty((len(q), self.model.njoints, 4, 4))
+        joints = np.empty((len(q), len(self._carriers), 4, 4))
         model, data = self.model, self._pose_data  # not self.data: placements stay valid
-        for n, row in enumerate(q):
-            pin.forwardKinematics(model, data, self.pin_configuration(row))
-            for j, placement in enumerate(data.oMi):
-                joints[n, j] = placement.homogeneous
-        return np.matmul(joints[:, self._object_joint], self._object_placement)
+        placements, carriers = data.oMi, self._carriers
+        for n, row in enumerate(self.pin_configurations(q)):
+            pin.forwardKinematics(model, data, row)
+            joints[n] = [placements[j].homogeneous for j in carriers]
+        return np.matmul(joints[:, self._object_carrier], self._object_placement)
 

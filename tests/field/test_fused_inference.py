@@ -3,6 +3,8 @@ autograd answers (float64), so does its numpy reference, a point's answer does n
 points beside it, the Field's float64 answers come from it, and models it does not cover are
 declined."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -11,6 +13,7 @@ from cspace_geodesic.domains.loading import load_domain
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import FUSED_MAX_POINTS, Field
 from cspace_geodesic.field.fused_inference import (
+    BUILDS,
     fused_goal_evaluator,
     kernel_library,
     numpy_goal_evaluator,
@@ -88,6 +91,50 @@ def test_field_float64_answers_come_from_it():
     d32, g32 = field(x)
     np.testing.assert_allclose(d32, d, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(g32, g, rtol=1e-4, atol=1e-5)
+
+
+@needs_compiler
+def test_every_build_answers_alike():
+    """The libmvec build (GELU's erf and exp two at a time) and the plain libm one agree to the
+    last few bits, with each other and with the numpy reference; each build that links answers
+    every point exactly as when it is asked alone (its AVX2 clone included)."""
+    model, bounds = _model(7, width=128)
+    rng = np.random.default_rng(3)
+    goal = rng.uniform(bounds[0], bounds[1])
+    x = rng.uniform(bounds[0], bounds[1], size=(64, 7))
+    reference = numpy_goal_evaluator(model, goal)(x)
+    answers = []
+    for build in BUILDS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a build that does not link here: None
+            library = kernel_library((build,))
+        if library is None:
+            continue
+        evaluate = fused_goal_evaluator(model, goal, library)
+        d, g = evaluate(x)
+        d1, g1 = evaluate(x[5:6])
+        assert d1[0] == d[5] and np.array_equal(g1[0], g[5])
+        answers.append((d, g))
+    assert answers, "no build of the kernel links"
+    for d, g in answers:
+        np.testing.assert_allclose(d, reference[0], rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(g, reference[1], rtol=1e-12, atol=1e-13)
+
+
+def test_a_build_that_fails_falls_back_to_the_next(monkeypatch, tmp_path):
+    """A first build that does not link (here: a library that does not exist) gives way to the
+    plain one, without a warning."""
+    monkeypatch.setenv("CSPACE_GEODESIC_CACHE", str(tmp_path / "cache"))
+    if kernel_library(BUILDS[-1:]) is None:
+        pytest.skip("no C compiler builds field/fused_kernel.c here")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        library = kernel_library(((("-DUSE_MVEC",), ("-lno-such-library", "-lm")),
+                                  *BUILDS[-1:]))
+    assert library is not None
+    model, _ = _model(3)
+    d, _ = fused_goal_evaluator(model, np.zeros(3), library)(np.ones((2, 3)))
+    assert np.all(np.isfinite(d)) and np.all(d > 0)
 
 
 @pytest.mark.parametrize("make", [fused_goal_evaluator, numpy_goal_evaluator])

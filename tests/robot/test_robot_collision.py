@@ -124,3 +124,24 @@ def test_parallel_batch_answers_as_the_loop(name):
     assert 0.05 < loop.mean() < 0.95  # both cases seen
     np.testing.assert_array_equal(scene.in_collision(q, threads=2), loop)
     np.testing.assert_array_equal(scene.in_collision(q[:3], threads=2), loop[:3])  # small batch
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_object_poses_are_pinocchio_geometry_placements(name):
+    """``object_poses`` (the placements of the joints that carry objects, each object's fixed
+    offset applied for all configurations at once) equals pinocchio's own geometry placements
+    (``updateGeometryPlacements``) object by object."""
+    import pinocchio as pin
+
+    scene = robot_domain(name).robot.collision.pinocchio
+    lim = robot_domain(name).bounds
+    q = np.random.default_rng(6).uniform(lim[0], lim[1], size=(5, lim.shape[1]))
+    poses = scene.object_poses(q)
+    assert poses.shape == (5, scene.n_objects, 4, 4)
+    data, geometry_data = scene.model.createData(), pin.GeometryData(scene.geometry)
+    for n, row in enumerate(q):
+        pin.updateGeometryPlacements(scene.model, data, scene.geometry, geometry_data,
+                                     scene.pin_configuration(row))
+        for m in range(scene.n_objects):
+            np.testing.assert_allclose(poses[n, m], geometry_data.oMg[m].homogeneous,
+                                       atol=1e-12)
