@@ -117,7 +117,7 @@ BELLMAN_FIELDS = ("weight_bellman", "bellman_step", "bellman_reach", "bellman_di
 """TrainConfig fields that only the Bellman term (training/bellman.py) reads."""
 FOURIER_FIELDS = ("fourier_features", "fourier_scale")
 """TrainConfig fields that only the Fourier-feature input (field/model.py) reads."""
-SELECTION_FIELDS = ("select_every", "select_starts")
+SELECTION_FIELDS = ("select_every", "select_starts", "select_patience")
 """TrainConfig fields that only the descent selection (training/descent_selection.py) reads."""
 
 

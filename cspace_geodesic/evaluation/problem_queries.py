@@ -77,6 +77,8 @@ class QueryConfig:
     select_every: int | None = None
     """Iterations between the descent selection's checks, 0: off (None: train's default, 500
     since issue 42; off before)."""
+    select_patience: int | None = None
+    """Checks without a new best after which training stops (None: train's default)."""
     free: int | None = None
     """Free configurations in the bank (None: 20 000)."""
     boundary: int | None = None
@@ -214,7 +216,7 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     data = data_config(config, domain)
     train = ROBOT_TRAIN_CONFIG.replace(
         seed=config.seed, convergence=config.convergence or default_convergence(data),
-        **{k: v for k in ("max_iterations", "select_every")
+        **{k: v for k in ("max_iterations", "select_every", "select_patience")
            if (v := getattr(config, k)) is not None})
     if config.iterations is not None:
         train = train.replace(min_iterations=config.iterations, max_iterations=config.iterations)

@@ -124,6 +124,10 @@ class TrainConfig:
     state is the field)."""
     select_starts: int = 50
     """Descent selection: validation starts (their own random stream of ``seed``)."""
+    select_patience: int = 0
+    """Descent selection: stop training after this many checks in a row without a new best
+    (the best state is kept); 0: train to the stopping rule or the cap. Like
+    ``select_starts``, read only while ``select_every`` > 0."""
     all_pairs: bool = False
     """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
     carrying its own goal (False: goal-conditioned, y = the goal)."""
@@ -151,7 +155,7 @@ class TrainConfig:
             if not getattr(self, name) > 0:
                 raise InputError(f"config field {name!r} must be > 0, got {getattr(self, name)}")
         for name in ("checkpoint_every", "curriculum_iterations", "fit_tolerance",
-                     "fourier_features", "select_every"):
+                     "fourier_features", "select_every", "select_patience"):
             if not getattr(self, name) >= 0:  # NaN fails too
                 raise InputError(f"config field {name!r} must be >= 0, got {getattr(self, name)}")
         if self.convergence not in ("fit", "paper"):

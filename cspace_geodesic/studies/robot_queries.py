@@ -67,7 +67,7 @@ class Config:
 
 
 KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence",
-                  "max_iterations", "select_every"}
+                  "max_iterations", "select_every", "select_patience"}
 """Settings added after rows were recorded: in the key only when set, so that the rows made
 without them stay valid."""
 NOT_KEYED = {"mplib"}
@@ -100,10 +100,13 @@ def problem_key(plan: QueryConfig, problem: dict) -> str:
         settings["convergence"] = DEFAULT_CONVERGENCE_TAG
     budget = {k: getattr(ROBOT_TRAIN_CONFIG if getattr(plan, k) is None else plan, k)
               for k in LEGACY_BUDGET}
-    for k in LEGACY_BUDGET:
+    for k in (*LEGACY_BUDGET, "select_patience"):
         settings.pop(k, None)
     if budget != LEGACY_BUDGET:  # the training budget, keyed once it is not every old row's
         settings.update(budget)
+    patience = (ROBOT_TRAIN_CONFIG if plan.select_patience is None else plan).select_patience
+    if patience:  # keyed only when on: the rows made before it existed stay valid
+        settings["select_patience"] = patience
     text = json.dumps({"settings": settings, "scene": problem["scene"].read_text(),
                        "request": problem["request"].read_text(),
                        "robot": Path(plan.robot).read_text()}, sort_keys=True)

@@ -6,9 +6,10 @@ training states 1000 iterations apart, and the last state of a run is one draw f
 end) a *validator* scores the model, for robots the share of descents from fixed random
 validation starts that reach the goal certified (planning/descent_check.py, ~0.35 s of batched
 descents for 50 starts on the Panda; it needs no OMPL). Training ends with the best-scoring
-state, the later one of equal scores. The validator may not touch the training's random
-streams: it runs under a fork of torch's RNG, and the training's own numpy generator is never
-given to it.
+state, the later one of equal scores. With ``TrainConfig.select_patience`` it also ends early,
+after that many checks in a row that did not set a new best (``exhausted``). The validator may
+not touch the training's random streams: it runs under a fork of torch's RNG, and the
+training's own numpy generator is never given to it.
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ Validator = Callable[[GeodesicModel], float]
 class DescentSelection:
     """The validator's score every ``every`` iterations and the best state so far."""
 
-    def __init__(self, validator: Validator, every: int) -> None:
-        self.validator, self.every = validator, every
+    def __init__(self, validator: Validator, every: int, patience: int = 0) -> None:
+        self.validator, self.every, self.patience = validator, every, patience
         self.scores: list[tuple[int, float]] = []
         """(iteration, score) of every check, in order."""
         self.best: tuple[float, int] = (-1.0, -1)
@@ -39,6 +40,11 @@ class DescentSelection:
     def checked(self, iteration: int) -> bool:
         """Whether ``iteration`` was scored already (a rollback may bring it round again)."""
         return any(it == iteration for it, _ in self.scores)
+
+    def exhausted(self) -> bool:
+        """``patience`` (> 0) checks in a row since the best one, none of them a new best."""
+        return self.patience > 0 and sum(it > self.best[1] for it, _ in self.scores) >= \
+            self.patience
 
     def due(self, iteration: int) -> bool:
         return iteration % self.every == 0 and not self.checked(iteration)

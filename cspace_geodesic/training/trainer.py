@@ -94,6 +94,9 @@ class TrainResult:
     (``TrainConfig.select_every``; empty when off)."""
     selected_iteration: int | None = None
     """The iteration whose state the field keeps (None: the last, no selection)."""
+    selection_stop: int | None = None
+    """The iteration at which ``TrainConfig.select_patience`` ended training (None: it did
+    not)."""
 
     def to_json(self) -> dict:
         out = asdict(self)
@@ -391,7 +394,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         raise InputError(f"select_every = {config.select_every}: the descent selection needs a "
                          f"validator (planning/descent_check.py: descent_validator), or set "
                          f"select_every = 0")
-    selection = (DescentSelection(validator, config.select_every)
+    selection = (DescentSelection(validator, config.select_every, config.select_patience)
                  if config.select_every else None)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1]))
     model = seeded_model(domain.bounds, config)
@@ -408,6 +411,7 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         optimizer, rng, sampler.resampler, guard, rule, terms_log, selection)
     it, prior_seconds = checkpoints.resume() if resume and checkpoints is not None else (0, 0.0)
     resumed_from, converged, start = it, False, time.perf_counter()
+    selection_stop: int | None = None
     bar = tqdm(total=config.max_iterations, initial=it, disable=not progress, desc="train",
                unit="it", leave=False, mininterval=0.5)
     while it < config.max_iterations:
@@ -449,6 +453,11 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         if selection is not None and selection.due(it):
             score = selection.check(model, it)
             bar.set_postfix(loss=f"{rule.recent_mean():.2e}", descents=f"{score:.0%}")
+            if selection.exhausted():
+                log.info("iteration %d: %d descent checks without a new best; the state of "
+                         "iteration %d is kept", it, selection.patience, selection.best[1])
+                selection_stop = it
+                break
         if checkpoints is not None:
             checkpoints.save_if_due(it, prior_seconds + time.perf_counter() - start)
     bar.close()
@@ -466,6 +475,6 @@ def train_field(domain: Domain, goal: np.ndarray, data: DataSource, config: Trai
         restores=tuple(rule.restores),
         fit_limit=rule.fit_limit,
         selection=() if selection is None else tuple(selection.scores),
-        selected_iteration=selected)
+        selected_iteration=selected, selection_stop=selection_stop)
     model.eval()
     return Field(model=model, domain=domain, goal=goal, config=config), result

@@ -154,7 +154,8 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
                      if b["validation"] <= a["validation"]), kept[-1])
         stopped.append(stop)
     best = [max(r["points"], key=lambda p: (p["validation"], p["iteration"])) for r in ok]
-    result = {"problems": len(ok), "per_iteration": table,
+    patience = [patience_stop(ok, k) for k in PATIENCE]
+    result = {"problems": len(ok), "per_iteration": table, "patience": patience,
               "best_validation_state": {  # keep the state whose validation descents did best
                   "iterations": float(np.median([p["iteration"] for p in best])),
                   "test": float(np.mean([p["test"] for p in best]))},
@@ -180,7 +181,44 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
             f"validation success is highest: median "
             f"{result['best_validation_state']['iterations']:.0f} iterations, test raw "
             f"{100 * result['best_validation_state']['test']:.1f}%.\n")
-    return result, text
+    lines = ["", "Early stopping on the validation descents, as the descent selection would "
+             "run it (training/descent_selection.py: the state with the best validation success "
+             "so far is kept, the later of ties), stopping after `patience` checks without a "
+             "new best:", "",
+             "| patience (checks) | median stop | latest stop | test raw of the kept state |",
+             "|---|---|---|---|"]
+    for row in patience:
+        label = row["patience"] or "none (the last kept state)"
+        lines.append(f"| {label} | {row['median_stop']:.0f} | {row['latest_stop']:.0f} | "
+                     f"{100 * row['test']:.1f}% |")
+    return result, text + "\n".join(lines) + "\n"
+
+
+PATIENCE = (1, 2, 3, 4, 0)
+"""The patience values ``summary`` tabulates (0: no stop before the last kept state)."""
+
+
+def patience_stop(rows: list[dict], patience: int) -> dict:
+    """Stop each problem after ``patience`` kept states (0: never) without a new best
+    validation success, keeping the best so far (the later of ties): the median and latest
+    stopping iteration and the mean test raw success of the kept states."""
+    stops, tests = [], []
+    for r in rows:
+        kept = [p for p in r["points"] if not p.get("final")]
+        best, since = kept[0], 0
+        stop = kept[-1]
+        for p in kept:
+            if p["validation"] >= best["validation"]:
+                best, since = p, 0
+            else:
+                since += 1
+            if patience and since >= patience:
+                stop = p
+                break
+        stops.append(stop["iteration"])
+        tests.append(best["test"])
+    return {"patience": patience, "median_stop": float(np.median(stops)),
+            "latest_stop": float(max(stops)), "test": float(np.mean(tests))}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -111,3 +111,42 @@ def test_an_earlier_best_state_is_brought_back():
     assert selection.scores == [(10, 0.7), (20, 0.5)]
     for k, v in model.state_dict().items():
         assert torch.equal(v, best[k])
+
+
+def test_patience_counts_checks_since_the_best():
+    """``exhausted`` after ``patience`` checks in a row without a new best; a tie is a new
+    best (the later state is kept), so it starts the count again; 0 never stops."""
+    import torch
+
+    model = torch.nn.Linear(2, 1)
+    for patience, scores, stops_after in ((2, [0.5, 0.4, 0.5, 0.3, 0.2, 0.9], 5),
+                                          (1, [0.2, 0.1], 2), (0, [0.9, 0.1, 0.1, 0.1], None)):
+        given = iter(scores)
+        selection = DescentSelection(lambda m, s=given: next(s), every=10, patience=patience)
+        stopped = None
+        for k in range(len(scores)):
+            selection.check(model, 10 * (k + 1))
+            if selection.exhausted():
+                stopped = k + 1
+                break
+        assert stopped == stops_after, (patience, scores)
+
+
+def test_training_stops_when_the_checks_stop_improving():
+    """With ``select_patience`` the run ends at the check that exhausted it (without it the
+    same run goes to its 400: ``test_the_field_keeps_the_best_checked_state``), keeps the best
+    state and says where it stopped."""
+    scores = iter([0.6, 0.4, 0.5, 0.7, 0.8])  # checks at 100, 200, 300 (stop: 2 since 100)
+    config = CONFIG.replace(select_patience=2)
+    domain = robot_domain("planar2")
+    seen = []
+
+    def validator(model):
+        seen.append(1)
+        return next(scores)
+
+    run = train_robot(domain, SMALL_RUN, config, cache_dir=CACHE_DIR, progress=False,
+                      validator=validator)
+    assert run.result.selection_stop == 300 and run.result.iterations == 300
+    assert run.result.selected_iteration == 100
+    assert [it for it, _ in run.result.selection] == [100, 200, 300] and len(seen) == 3
