@@ -96,6 +96,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--all-pairs", action="store_true",
                     help="robot: learn d(x, y) for every pair of free configurations (paths "
                          "between random pairs); plan then takes any free --goal")
+    tr.add_argument("--warm-start", action="store_true",
+                    help="robot: start from the robot's prior field (trained once without "
+                         "the scene, all pairs; cached) instead of fresh weights (docs/speed.md)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     tr.add_argument("--checkpoint-every", type=int, default=None,
                     help="save the training state every K iterations (default: config's, 500; "
@@ -136,7 +139,8 @@ def command_train(args: argparse.Namespace) -> None:
                         ("--cache-dir", args.cache_dir), ("--goal-region", args.goal_region),
                         ("--shell-paths", args.shell_paths), ("--margin", args.margin),
                         ("--goal-graph", args.goal_graph), ("--refine-rounds", args.refine_rounds),
-                        ("--all-pairs", args.all_pairs or None)):
+                        ("--all-pairs", args.all_pairs or None),
+                        ("--warm-start", args.warm_start or None)):
         if value is not None:
             raise InputError(f"{flag} is for robot configs (ROBOT.toml), not {args.domain}")
     config = train_config_from_args(args)

@@ -201,9 +201,16 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     if rounds and train.all_pairs:
         raise InputError("--refine-rounds refines a goal-conditioned field, not all-pairs")
     validator = validator_for(domain, domain.robot.goal if goal is None else goal, train)
+    initial = None
+    if getattr(args, "warm_start", False):
+        from cspace_geodesic.training.prior import check_initial, robot_prior
+
+        prior = robot_prior(domain, args.cache_dir, progress=not args.quiet)
+        check_initial(prior, train)
+        initial = prior.model
     run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,
                       progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume,
-                      validator=validator)
+                      validator=validator, initial=initial)
     if rounds:
         run = refined_run(run, train, RefineConfig(rounds=rounds, seed=train.seed),
                           progress=not args.quiet)

@@ -5,9 +5,14 @@ queries of an evaluation) by raw batched descent; from every start whose descent
 goal roadmap (the hybrid repair's, planning/roadmap_repair.py) gives a near-shortest certified
 path, labelled like every data path (``label_path``: d = arc length left, ∇d = the tangent away
 from the goal); the field is then fine-tuned from its current weights for ``iterations`` on the
-old data plus the new. The paths come from the same shortest-path tree, so they agree with
-each other and with the roadmap data paths where they meet; no point of a failed descent
-becomes a boundary point by itself (that naive leak mining made raw success worse: issue 15).
+old data plus the new, *where its training ended* (``TrainingEnd``): with the data term weighted
+as the fit rule's plateau escapes left it and at the learning rate its restores left. Before
+issue 43 the fine-tuning started from ``train`` as configured: the data weight ×1 where the
+training had raised it to ×16–×64, and the initial learning rate where restores had halved it
+(measured: experiments/mbm/refine_repair.py). The paths come from the same shortest-path tree,
+so they agree with each other and with the roadmap data paths where they meet; no point of a
+failed descent becomes a boundary point by itself (that naive leak mining made raw success
+worse: issue 15).
 With ``RefineConfig.descent_bank``, the last stretch of every failed descent also seeds a bank of
 free and boundary samples (samples/descent_bank.py; boundary points found by rays, checked free,
 with clearance-gradient normals) that supplies a small share of every batch of the fine-tuning.
@@ -35,8 +40,36 @@ from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.results import DescentConfig, PlanResult
 from cspace_geodesic.samples.banked_domain import BankedDomain
 from cspace_geodesic.samples.descent_bank import DescentBankConfig, descent_bank, merge_banks
+from cspace_geodesic.training.convergence import PlateauEscape
 from cspace_geodesic.training.robot import RobotRun
-from cspace_geodesic.training.trainer import train_field
+from cspace_geodesic.training.trainer import TrainResult, train_field
+
+
+@dataclass(frozen=True)
+class TrainingEnd:
+    """Where a training ended, so that a fine-tuning continues it rather than restarting it."""
+
+    data_scale: float = 1.0
+    """The factor on the data term that the fit rule's plateau escapes left."""
+    learning_rate: float | None = None
+    """The learning rate in effect at the end (restores and rollbacks halve it); None: the
+    configured one."""
+
+    @classmethod
+    def of(cls, result: TrainResult | dict, train: TrainConfig) -> TrainingEnd:
+        """The end of a training of ``train`` that gave ``result`` (a TrainResult or its
+        JSON, ``train.json``'s ``train_result``)."""
+        get = result.get if isinstance(result, dict) else lambda k, d=None: getattr(result, k, d)
+        escapes = get("escapes") or ()
+        rate = get("learning_rate")
+        return cls(PlateauEscape(train.escape_factor).data_scale(len(escapes)),
+                   None if rate is None else float(rate))
+
+    def config(self, train: TrainConfig) -> TrainConfig:
+        """``train`` as this end left it: the data weight scaled, the learning rate in effect."""
+        return train.replace(weight_data=train.weight_data * self.data_scale,
+                             learning_rate=(train.learning_rate if self.learning_rate is None
+                                            else self.learning_rate))
 
 
 @dataclass(frozen=True)
@@ -73,11 +106,16 @@ def starts_rng(seed: int) -> np.random.Generator:
 
 def refine_field(field: Field, training_domain: Domain, data: Dataset, train: TrainConfig,
                  config: RefineConfig = RefineConfig(), descent: DescentConfig | None = None,
-                 progress: bool = True) -> tuple[Field, Dataset, list[dict]]:
+                 progress: bool = True, end: TrainingEnd | None = None
+                 ) -> tuple[Field, Dataset, list[dict]]:
     """``field`` refined on ``training_domain`` (the banked domain it was trained on, so the
-    physics points are the same) from ``data`` plus the paths from its failed starts. Returns
-    the refined field (on ``field.domain``), all data, and per round {starts, failed, paths,
-    points, raw_success, iterations (of its fine-tuning, 0 when it found no path), seed}."""
+    physics points are the same) from ``data`` plus the paths from its failed starts, each
+    fine-tuning continuing where the training before it ended (``end``: the field's training;
+    None: ``train`` as given, the behaviour before issue 43). Returns the refined field (on
+    ``field.domain``), all data, and per round {starts, failed, paths, points, raw_success,
+    iterations (of its fine-tuning, 0 when it found no path), seed, and the data weight and
+    learning rate its fine-tuning ended with}."""
+    tune = train if end is None else end.config(train)
     goal = field.goal
     planner = NeuralPlanner(field, descent)
     repair = planner.roadmap_repair(goal)
@@ -112,19 +150,23 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
                        "iterations": config.iterations if paths else 0, "seed": config.seed})
         if not paths:
             break
-        field = fine_tune(field, tuning_domain, data, train, config.iterations, progress)
+        field, result = fine_tune(field, tuning_domain, data, tune, config.iterations, progress)
+        tune = TrainingEnd.of(result, tune).config(tune)  # the next round continues this one
+        rounds[-1].update(weight_data=tune.weight_data, learning_rate=tune.learning_rate)
         planner = NeuralPlanner(field, descent, repairs=planner)  # the roadmap carries over
     return field, data, rounds
 
 
 def fine_tune(field: Field, training_domain: Domain, data: Dataset, train: TrainConfig,
-              iterations: int, progress: bool = True) -> Field:
+              iterations: int, progress: bool = True) -> tuple[Field, TrainResult]:
     """``field`` trained on for exactly ``iterations`` from its own weights (``train``'s
-    losses, batches and seed) on ``training_domain`` and ``data``; on ``field.domain``."""
+    losses, batches and seed; ``TrainingEnd.config`` continues a training) on
+    ``training_domain`` and ``data``; on ``field.domain``, with the fine-tuning's result."""
     tune = train.replace(min_iterations=iterations, max_iterations=iterations, select_every=0)
-    tuned, _ = train_field(training_domain, field.goal, FixedData(data), tune,
-                           progress=progress, initial=field.model)
-    return Field(model=tuned.model, domain=field.domain, goal=field.goal, config=field.config)
+    tuned, result = train_field(training_domain, field.goal, FixedData(data), tune,
+                                progress=progress, initial=field.model)
+    return Field(model=tuned.model, domain=field.domain, goal=field.goal,
+                 config=field.config), result
 
 
 LEARN_ITERATIONS = 300
@@ -145,10 +187,12 @@ def repair_segment(raw: PlanResult, hybrid: PlanResult) -> np.ndarray | None:
 
 def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: np.ndarray,
                     train: TrainConfig, iterations: int = LEARN_ITERATIONS,
-                    spacing: float = 0.05, progress: bool = True) -> tuple[Field, Dataset, int]:
+                    spacing: float = 0.05, progress: bool = True,
+                    end: TrainingEnd | None = None) -> tuple[Field, Dataset, int]:
     """``path`` [K, dof] (a certified path to the field's goal, e.g. a repair) labelled every
     ``spacing`` rad (``label_path``) and added to ``data``, then ``field`` fine-tuned from its
-    weights for ``iterations`` on all of it. Returns the field, all data and the new points."""
+    weights for ``iterations`` on all of it, continuing ``end`` (as ``refine_field``). Returns
+    the field, all data and the new points."""
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise InputError(f"fine-tuning iterations must be an integer >= 1, got {iterations!r}")
     if not np.allclose(path[-1], field.goal, atol=1e-6):
@@ -156,8 +200,9 @@ def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: 
                          f"field's goal {np.round(field.goal, 4).tolist()}")
     labelled = label_path(path, spacing)
     data = Dataset.concatenate([data, labelled], field.dim)
-    return fine_tune(field, training_domain, data, train, iterations, progress), data, \
-        len(labelled)
+    tuned, _ = fine_tune(field, training_domain, data,
+                         train if end is None else end.config(train), iterations, progress)
+    return tuned, data, len(labelled)
 
 
 def refined_run(run: RobotRun, train: TrainConfig, config: RefineConfig,
@@ -168,7 +213,8 @@ def refined_run(run: RobotRun, train: TrainConfig, config: RefineConfig,
     t0 = time.perf_counter()
     trained_on = run.trained_on  # the paths' tuples and the goal graph's labels
     field, dataset, rounds = refine_field(run.field, run.training_domain, trained_on, train,
-                                          config, descent, progress=progress)
+                                          config, descent, progress=progress,
+                                          end=TrainingEnd.of(run.result, train))
     new = dataset.subset(np.arange(len(trained_on), len(dataset)))  # the rounds' points
     paths = Dataset.concatenate([run.data.dataset, new], field.dim)
     return replace(run, field=field, data=replace(run.data, dataset=paths), refine=rounds,

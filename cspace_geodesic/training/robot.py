@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.errors import InputError
@@ -270,11 +271,13 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
                 goal: np.ndarray | None = None, workers: int = 1, ray_address: str | None = None,
                 cache_dir: str | Path | None = None, progress: bool = True,
                 checkpoint_dir: str | Path | None = None, resume: bool = False,
-                validator: Validator | None = None) -> RobotRun:
+                validator: Validator | None = None,
+                initial: torch.nn.Module | None = None) -> RobotRun:
     """Banks, OMPL data and training for ``domain``'s goal (default: the robot's); with
     ``train.all_pairs``, d(x, y) from paths between random free pairs (``goal`` is the field's
-    default goal); ``checkpoint_dir`` / ``resume`` / ``validator``: as ``train_field`` (the
-    validator for ``train.select_every``: planning/descent_check.py ``validator_for``)."""
+    default goal); ``checkpoint_dir`` / ``resume`` / ``validator`` / ``initial``: as
+    ``train_field`` (the validator for ``train.select_every``: planning/descent_check.py
+    ``validator_for``; ``initial`` the weights to start from, e.g. training/prior.py's)."""
     goal = domain.robot.goal if goal is None else np.asarray(goal, dtype=np.float64)
     if train.all_pairs and config.region is not None:
         raise InputError("goal-region banks are for a goal-conditioned field, not all-pairs")
@@ -328,7 +331,7 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     field, result = train_field(banked, goal, FixedData(noisy),
                                 train, progress=progress, checkpoint_dir=checkpoint_dir,
                                 resume=resume, label_noise=label_noise(config),
-                                validator=validator)
+                                validator=validator, initial=initial)
     t3 = time.perf_counter()
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, banked.bank, domain_hash(domain),

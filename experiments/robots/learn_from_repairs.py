@@ -207,8 +207,8 @@ def main(argv: list[str] | None = None) -> None:
     learn = learns[args.labels[0]]
     if learn["iterations"]:  # the control: as many iterations, no new data
         t0 = time.perf_counter()
-        field = fine_tune(run.field, run.training_domain, run.data.dataset, run.field.config,
-                          learn["iterations"], progress=False)
+        field, _ = fine_tune(run.field, run.training_domain, run.data.dataset,
+                             run.field.config, learn["iterations"], progress=False)
         success = held_out(field, queries)
         print(f"[{domain.name}] trained on, no new data: held-out raw {100 * success:.0f}%",
               flush=True)

@@ -119,6 +119,7 @@ def test_corrupted_checkpoint(trained, tmp_path, capsys):
     (["--workers", "1"], "--workers"),
     (["--ray", "local"], "--ray"),
     (["--cache-dir", "cache"], "--cache-dir"),
+    (["--warm-start"], "--warm-start"),
 ])
 def test_robot_only_flags_are_refused_on_a_polygon(tmp_path, capsys, extra, flag):
     out = tmp_path / "out"

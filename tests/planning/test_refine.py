@@ -134,3 +134,43 @@ def test_learn_from_path_refuses_bad_input(weak_run):
     tuned, more, n = learn_from_path(field, domain, data, path, TrainConfig(seed=0), 1,
                                      progress=False)
     assert n == len(label_path(path, 0.05)) and len(more) == len(data) + n
+
+
+def test_the_end_of_a_training_is_read_from_its_result():
+    """Two plateau escapes of factor 4 weigh the data ×16; the learning rate in effect at the
+    end replaces the configured one; a result without escapes or rate changes nothing."""
+    from cspace_geodesic.planning.refine import TrainingEnd
+
+    train = TrainConfig(weight_data=2.0, learning_rate=1e-3, escape_factor=4.0)
+    end = TrainingEnd.of({"escapes": [600, 2600], "learning_rate": 1.25e-4}, train)
+    assert end == TrainingEnd(16.0, 1.25e-4)
+    tuned = end.config(train)
+    assert tuned.weight_data == 32.0 and tuned.learning_rate == 1.25e-4
+    assert TrainingEnd.of({}, train).config(train) == train
+
+
+def test_refinement_continues_where_training_ended(weak_run, monkeypatch):
+    """``refined_run`` fine-tunes with the data weight and learning rate the training ended
+    with (before issue 43 it restarted from ×1 and the initial rate), and the next round
+    continues the one before."""
+    from dataclasses import replace
+
+    import cspace_geodesic.planning.refine as refine
+
+    seen = []
+    real = refine.train_field
+
+    def spy(domain, goal, data, config, **kw):
+        seen.append((config.weight_data, config.learning_rate))
+        return real(domain, goal, data, config, **kw)
+
+    monkeypatch.setattr(refine, "train_field", spy)
+    train = TrainConfig(seed=0, min_iterations=40, max_iterations=40, learning_rate=1e-3)
+    ended = replace(weak_run, result=replace(weak_run.result, escapes=(10, 20),
+                                             learning_rate=2.5e-4))
+    run = refine.refined_run(ended, train, RefineConfig(rounds=2, starts=20, iterations=10,
+                                                        seed=1), progress=False)
+    assert len(seen) == len(run.refine) == 2
+    assert seen[0] == (16.0 * train.weight_data, 2.5e-4)
+    assert seen[1][0] >= seen[0][0] and seen[1][1] <= seen[0][1]
+    assert run.refine[0]["weight_data"] == seen[1][0]
