@@ -79,6 +79,9 @@ class QueryConfig:
     since issue 42; off before)."""
     select_patience: int | None = None
     """Checks without a new best after which training stops (None: train's default)."""
+    warm_start: bool | None = None
+    """Start training from the robot's prior (training/prior.py; None: cold, train's
+    default)."""
     free: int | None = None
     """Free configurations in the bank (None: 20 000)."""
     boundary: int | None = None
@@ -221,8 +224,16 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     if config.iterations is not None:
         train = train.replace(min_iterations=config.iterations, max_iterations=config.iterations)
     try:
+        initial = None
+        if config.warm_start:
+            from cspace_geodesic.training.prior import check_initial, robot_prior
+
+            prior = robot_prior(domain, cache_dir=cache_dir)
+            check_initial(prior, train)
+            initial = prior.model
         run = train_robot(domain, data, train, cache_dir=cache_dir, progress=True,
-                          validator=validator_for(domain, domain.robot.goal, train))
+                          validator=validator_for(domain, domain.robot.goal, train),
+                          initial=initial)
     except InputError as exc:
         return {**row, "status": "data_failure", "message": str(exc)}
     if config.refine_rounds:

@@ -104,6 +104,7 @@ def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
     # the selection's patience is keyed only when on (the rows made before it stay valid)
     assert default == rq.problem_key(QueryConfig(queries=10, select_patience=0), problem)
     assert default != rq.problem_key(QueryConfig(queries=10, select_patience=4), problem)
+    assert default != rq.problem_key(QueryConfig(queries=10, warm_start=True), problem)
     # the default stopping rule is named too: rows made under the paper's default are stale
     assert default != rq.problem_key(QueryConfig(queries=10, convergence="paper"), problem)
     monkeypatch.setattr(rq, "DEFAULT_CONVERGENCE_TAG", "default:paper")
