@@ -80,9 +80,7 @@ def command_refine(args: argparse.Namespace) -> None:
     banked = run.training_domain(args.cache_dir, progress=not args.quiet)
     t0 = time.perf_counter()
     field, dataset, rounds = refine_field(run.field, banked, run.dataset, run.field.config,
-                                          config, progress=not args.quiet,
-                                          end=training_end(run.summary, earlier,
-                                                           run.field.config))
+                                          config, progress=not args.quiet)
     seconds = time.perf_counter() - t0
     for r in rounds:
         r["round"] += len(earlier)
@@ -114,10 +112,8 @@ def learn_from_plan(args: argparse.Namespace, run: Any, raw: Any, hybrid: Any) -
     iterations = args.learn_iterations or LEARN_ITERATIONS
     banked = run.training_domain(args.cache_dir, progress=True)
     t0 = time.perf_counter()
-    refined = _records(run.summary, "refine", run.directory / SUMMARY_FILE)
-    field, dataset, points = learn_from_path(
-        run.field, banked, run.dataset, segment, run.field.config, iterations,
-        end=training_end(run.summary, refined, run.field.config))
+    field, dataset, points = learn_from_path(run.field, banked, run.dataset, segment,
+                                             run.field.config, iterations)
     seconds = time.perf_counter() - t0
     record = {"start": [float(v) for v in raw.path[0]], "repaired_by": hybrid.repaired_by,
               "descent_failure": raw.failure.value, "repair_length": _length(segment),
@@ -126,20 +122,6 @@ def learn_from_plan(args: argparse.Namespace, run: Any, raw: Any, hybrid: Any) -
     out = _save(run, field, dataset, summary, None)
     print(f"learned from the {hybrid.repaired_by} repair: +{points} points, fine-tuned "
           f"{iterations} iterations ({seconds:.0f} s) -> {out}")
-
-
-def training_end(summary: dict, refined: list[dict], train: Any) -> Any:
-    """Where the field's training stopped: the last refinement round's fine-tuning (its data
-    weight and learning rate) when there was one, else train.json's ``train_result``; None
-    for a field saved without either (a fine-tuning then starts from ``train`` as given)."""
-    from cspace_geodesic.planning.refine import TrainingEnd
-
-    for r in reversed(refined):
-        if r.get("weight_data") is not None:
-            return TrainingEnd(float(r["weight_data"]) / train.weight_data,
-                               r.get("learning_rate"))
-    result = summary.get("train_result")
-    return TrainingEnd.of(result, train) if isinstance(result, dict) else None
 
 
 def _records(summary: dict, key: str, source: Path) -> list[dict]:

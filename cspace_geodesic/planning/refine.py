@@ -5,11 +5,12 @@ queries of an evaluation) by raw batched descent; from every start whose descent
 goal roadmap (the hybrid repair's, planning/roadmap_repair.py) gives a near-shortest certified
 path, labelled like every data path (``label_path``: d = arc length left, ∇d = the tangent away
 from the goal); the field is then fine-tuned from its current weights for ``iterations`` on the
-old data plus the new, *where its training ended* (``TrainingEnd``): with the data term weighted
-as the fit rule's plateau escapes left it and at the learning rate its restores left. Before
-issue 43 the fine-tuning started from ``train`` as configured: the data weight ×1 where the
-training had raised it to ×16–×64, and the initial learning rate where restores had halved it
-(measured: experiments/mbm/refine_repair.py). The paths come from the same shortest-path tree,
+old data plus the new, from ``train`` as configured: the data weight ×1 although the fit rule's
+plateau escapes may have raised it to ×16–×64 during training, and the initial learning rate
+although restores may have halved it. Continuing where the training ended instead
+(``TrainingEnd``, ``refine_field``'s ``end``) was measured against this on five MotionBenchMaker
+fields and did worse (experiments/results/mbm/refine_repair/summary.md, docs/raw-success.md), so
+it is not the default. The paths come from the same shortest-path tree,
 so they agree with each other and with the roadmap data paths where they meet; no point of a
 failed descent becomes a boundary point by itself (that naive leak mining made raw success
 worse: issue 15).
@@ -110,8 +111,9 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
                  ) -> tuple[Field, Dataset, list[dict]]:
     """``field`` refined on ``training_domain`` (the banked domain it was trained on, so the
     physics points are the same) from ``data`` plus the paths from its failed starts, each
-    fine-tuning continuing where the training before it ended (``end``: the field's training;
-    None: ``train`` as given, the behaviour before issue 43). Returns the refined field (on
+    fine-tuning from ``train`` as given (``end``: continue where that training ended instead,
+    each round then continuing the one before; measured worse, see the module). Returns the
+    refined field (on
     ``field.domain``), all data, and per round {starts, failed, paths, points, raw_success,
     iterations (of its fine-tuning, 0 when it found no path), seed, and the data weight and
     learning rate its fine-tuning ended with}."""
@@ -151,8 +153,9 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
         if not paths:
             break
         field, result = fine_tune(field, tuning_domain, data, tune, config.iterations, progress)
-        tune = TrainingEnd.of(result, tune).config(tune)  # the next round continues this one
-        rounds[-1].update(weight_data=tune.weight_data, learning_rate=tune.learning_rate)
+        if end is not None:  # the next round continues this one
+            tune = TrainingEnd.of(result, tune).config(tune)
+            rounds[-1].update(weight_data=tune.weight_data, learning_rate=tune.learning_rate)
         planner = NeuralPlanner(field, descent, repairs=planner)  # the roadmap carries over
     return field, data, rounds
 
@@ -187,12 +190,11 @@ def repair_segment(raw: PlanResult, hybrid: PlanResult) -> np.ndarray | None:
 
 def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: np.ndarray,
                     train: TrainConfig, iterations: int = LEARN_ITERATIONS,
-                    spacing: float = 0.05, progress: bool = True,
-                    end: TrainingEnd | None = None) -> tuple[Field, Dataset, int]:
+                    spacing: float = 0.05, progress: bool = True) -> tuple[Field, Dataset, int]:
     """``path`` [K, dof] (a certified path to the field's goal, e.g. a repair) labelled every
     ``spacing`` rad (``label_path``) and added to ``data``, then ``field`` fine-tuned from its
-    weights for ``iterations`` on all of it, continuing ``end`` (as ``refine_field``). Returns
-    the field, all data and the new points."""
+    weights for ``iterations`` on all of it. Returns the field, all data and the new
+    points."""
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise InputError(f"fine-tuning iterations must be an integer >= 1, got {iterations!r}")
     if not np.allclose(path[-1], field.goal, atol=1e-6):
@@ -200,8 +202,7 @@ def learn_from_path(field: Field, training_domain: Domain, data: Dataset, path: 
                          f"field's goal {np.round(field.goal, 4).tolist()}")
     labelled = label_path(path, spacing)
     data = Dataset.concatenate([data, labelled], field.dim)
-    tuned, _ = fine_tune(field, training_domain, data,
-                         train if end is None else end.config(train), iterations, progress)
+    tuned, _ = fine_tune(field, training_domain, data, train, iterations, progress)
     return tuned, data, len(labelled)
 
 
@@ -213,8 +214,7 @@ def refined_run(run: RobotRun, train: TrainConfig, config: RefineConfig,
     t0 = time.perf_counter()
     trained_on = run.trained_on  # the paths' tuples and the goal graph's labels
     field, dataset, rounds = refine_field(run.field, run.training_domain, trained_on, train,
-                                          config, descent, progress=progress,
-                                          end=TrainingEnd.of(run.result, train))
+                                          config, descent, progress=progress)
     new = dataset.subset(np.arange(len(trained_on), len(dataset)))  # the rounds' points
     paths = Dataset.concatenate([run.data.dataset, new], field.dim)
     return replace(run, field=field, data=replace(run.data, dataset=paths), refine=rounds,

@@ -149,10 +149,10 @@ def test_the_end_of_a_training_is_read_from_its_result():
     assert TrainingEnd.of({}, train).config(train) == train
 
 
-def test_refinement_continues_where_training_ended(weak_run, monkeypatch):
-    """``refined_run`` fine-tunes with the data weight and learning rate the training ended
-    with (before issue 43 it restarted from ×1 and the initial rate), and the next round
-    continues the one before."""
+def test_refinement_restarts_by_default_and_continues_when_asked(weak_run, monkeypatch):
+    """``refined_run`` fine-tunes from the configuration as given (continuing where training
+    ended was measured worse: experiments/mbm/refine_repair.py); with ``end`` each round's
+    fine-tuning continues that end and the next round continues the one before."""
     from dataclasses import replace
 
     import cspace_geodesic.planning.refine as refine
@@ -166,11 +166,16 @@ def test_refinement_continues_where_training_ended(weak_run, monkeypatch):
 
     monkeypatch.setattr(refine, "train_field", spy)
     train = TrainConfig(seed=0, min_iterations=40, max_iterations=40, learning_rate=1e-3)
+    config = RefineConfig(rounds=2, starts=20, iterations=10, seed=1)
     ended = replace(weak_run, result=replace(weak_run.result, escapes=(10, 20),
                                              learning_rate=2.5e-4))
-    run = refine.refined_run(ended, train, RefineConfig(rounds=2, starts=20, iterations=10,
-                                                        seed=1), progress=False)
-    assert len(seen) == len(run.refine) == 2
+    run = refine.refined_run(ended, train, config, progress=False)
+    assert seen == [(train.weight_data, 1e-3)] * len(run.refine) and len(seen) == 2
+    seen.clear()
+    _, _, rounds = refine.refine_field(
+        weak_run.field, weak_run.training_domain, weak_run.data.dataset, train, config,
+        progress=False, end=refine.TrainingEnd.of(ended.result, train))
+    assert len(seen) == len(rounds) == 2
     assert seen[0] == (16.0 * train.weight_data, 2.5e-4)
     assert seen[1][0] >= seen[0][0] and seen[1][1] <= seen[0][1]
-    assert run.refine[0]["weight_data"] == seen[1][0]
+    assert rounds[0]["weight_data"] == seen[1][0]
