@@ -25,7 +25,7 @@ REPRODUCTION = (
     "planning/test_certified_plans.py", "planning/test_planner.py", "planning/test_refine.py",
     "planning/test_steps.py", "robot/test_independent_engine.py",
     "training/test_all_pairs.py", "training/test_checkpoint.py",
-    "training/test_descent_selection.py",
+    "training/test_descent_selection.py", "training/test_prior.py",
     "training/test_determinism.py", "training/test_moved_field.py",
     "training/test_run_folder.py", "training/test_trainer.py",
 )
