@@ -205,6 +205,20 @@ def add_mplib(config: QueryConfig, problem: dict, row: dict, command: str, work:
     return {**row, "queries": queries, "mplib_command": command}
 
 
+def query_starts(domain: CSpaceDomain, queries: int, seed: int = 0, extra: int = 0
+                 ) -> np.ndarray:
+    """A problem's query starts [1 + queries + extra, dof]: the request's start, ``queries``
+    random free starts (the benchmark's stream of ``seed``) and ``extra`` more from a stream of
+    their own (the experiments' larger held-out sets; the first rows stay the benchmark's)."""
+    start = np.array(domain.robot.config.named("start"))
+    rows = [start[None], domain.sample_interior(
+        queries, np.random.default_rng(np.random.SeedSequence([seed, 14])))]
+    if extra:
+        rows.append(domain.sample_interior(
+            extra, np.random.default_rng(np.random.SeedSequence([seed, 15]))))
+    return np.concatenate(rows)
+
+
 def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
                 cache_dir: Path, workers: int = 1, ray: str | None = None) -> dict:
     """Import (into ``work``), train (banks and data cached in ``cache_dir``) and plan one
@@ -240,9 +254,7 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
         run = refined_run(run, train, RefineConfig(rounds=config.refine_rounds, seed=config.seed))
     run.save(work / "field", data)
     goal = run.field.goal
-    start = np.array(domain.robot.config.named("start"))
-    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 14]))
-    starts = np.concatenate([start[None], domain.sample_interior(config.queries, rng)])
+    starts = query_starts(domain, config.queries, config.seed)
     planner = NeuralPlanner(run.field)
     t0 = time.perf_counter()
     raw = planner.plan_batch(starts)

@@ -34,7 +34,12 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.evaluation.problem_queries import QueryConfig, data_config, import_problem
+from cspace_geodesic.evaluation.problem_queries import (
+    QueryConfig,
+    data_config,
+    import_problem,
+    query_starts,
+)
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.robot.moveit_import import find_problems
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
@@ -105,11 +110,7 @@ def measure(task: tuple) -> dict:
     seconds = time.perf_counter() - t0
     stop.set()
     watcher.join()
-    start = np.array(domain.robot.config.named("start"))
-    bench = np.concatenate([start[None], domain.sample_interior(
-        10, np.random.default_rng(np.random.SeedSequence([0, 14])))])
-    test = np.concatenate([bench, domain.sample_interior(
-        args.test, np.random.default_rng(np.random.SeedSequence([0, 15])))])
+    test = query_starts(domain, 10, 0, args.test)
     validation = domain.sample_interior(args.validation,
                                         np.random.default_rng(np.random.SeedSequence([0, 16])))
     own = np.array([p[0] for p in run.data.paths[:10]])

@@ -27,6 +27,7 @@ import torch
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.evaluation.problem_queries import query_starts
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, TrainingEnd, refine_field
 from cspace_geodesic.training.run_folder import load_run_folder
@@ -65,10 +66,7 @@ def measure(name: str, args: argparse.Namespace) -> dict:
     """Both arms on one field: the test success after each round."""
     run = load_run_folder(args.work / name / "field")
     domain = run.field.domain
-    start = np.array(domain.robot.config.named("start"))
-    test = np.concatenate([start[None], domain.sample_interior(
-        10, np.random.default_rng(np.random.SeedSequence([0, 14]))), domain.sample_interior(
-        args.test, np.random.default_rng(np.random.SeedSequence([0, 15])))])
+    test = query_starts(domain, 10, 0, args.test)
     banked = run.training_domain(args.work / "cache", progress=False)
     train = run.field.config
     end = TrainingEnd.of(run.summary["train_result"], train)

@@ -27,7 +27,12 @@ import torch
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
-from cspace_geodesic.evaluation.problem_queries import QueryConfig, data_config, import_problem
+from cspace_geodesic.evaluation.problem_queries import (
+    QueryConfig,
+    data_config,
+    import_problem,
+    query_starts,
+)
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.robot.moveit_import import find_problems
@@ -70,10 +75,7 @@ def measure(problem: dict, args: argparse.Namespace) -> dict:
                                        select_every=args.every, max_iterations=args.cap)
     prior = robot_prior(domain, cache_dir=args.work / "cache", progress=False)
     check_initial(prior, train)
-    start = np.array(domain.robot.config.named("start"))
-    test = np.concatenate([start[None], domain.sample_interior(
-        10, np.random.default_rng(np.random.SeedSequence([0, 14]))), domain.sample_interior(
-        args.test, np.random.default_rng(np.random.SeedSequence([0, 15])))])
+    test = query_starts(domain, 10, 0, args.test)
     row = {"problem": problem["name"], "scenario": problem["scenario"], "status": "ok",
            "test_starts": len(test)}
     for arm in ARMS:
