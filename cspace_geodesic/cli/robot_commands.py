@@ -203,11 +203,9 @@ def train_robot_command(args: argparse.Namespace, train: TrainConfig) -> None:
     validator = validator_for(domain, domain.robot.goal if goal is None else goal, train)
     initial = None
     if getattr(args, "warm_start", False):
-        from cspace_geodesic.training.prior import check_initial, robot_prior
+        from cspace_geodesic.training.prior import prior_weights
 
-        prior = robot_prior(domain, args.cache_dir, progress=not args.quiet)
-        check_initial(prior, train)
-        initial = prior.model
+        initial = prior_weights(domain, train, args.cache_dir, progress=not args.quiet)
     run = train_robot(domain, config, train, goal, args.workers or 1, args.ray, args.cache_dir,
                       progress=not args.quiet, checkpoint_dir=checkpoints, resume=args.resume,
                       validator=validator, initial=initial)

@@ -240,11 +240,9 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     try:
         initial = None
         if config.warm_start:
-            from cspace_geodesic.training.prior import check_initial, robot_prior
+            from cspace_geodesic.training.prior import prior_weights
 
-            prior = robot_prior(domain, cache_dir=cache_dir)
-            check_initial(prior, train)
-            initial = prior.model
+            initial = prior_weights(domain, train, cache_dir)
         run = train_robot(domain, data, train, cache_dir=cache_dir, progress=True,
                           validator=validator_for(domain, domain.robot.goal, train),
                           initial=initial)

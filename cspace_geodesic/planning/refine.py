@@ -57,14 +57,11 @@ class TrainingEnd:
     configured one."""
 
     @classmethod
-    def of(cls, result: TrainResult | dict, train: TrainConfig) -> TrainingEnd:
-        """The end of a training of ``train`` that gave ``result`` (a TrainResult or its
-        JSON, ``train.json``'s ``train_result``)."""
-        get = result.get if isinstance(result, dict) else lambda k, d=None: getattr(result, k, d)
-        escapes = get("escapes") or ()
-        rate = get("learning_rate")
-        return cls(PlateauEscape(train.escape_factor).data_scale(len(escapes)),
-                   None if rate is None else float(rate))
+    def of(cls, escapes: int, learning_rate: float | None, train: TrainConfig) -> TrainingEnd:
+        """The end of a training of ``train`` that took ``escapes`` plateau escapes and ended at
+        ``learning_rate`` (a TrainResult's, or ``train.json``'s ``train_result``'s)."""
+        return cls(PlateauEscape(train.escape_factor).data_scale(escapes),
+                   None if learning_rate is None else float(learning_rate))
 
     def config(self, train: TrainConfig) -> TrainConfig:
         """``train`` as this end left it: the data weight scaled, the learning rate in effect."""
@@ -113,10 +110,9 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
     physics points are the same) from ``data`` plus the paths from its failed starts, each
     fine-tuning from ``train`` as given (``end``: continue where that training ended instead,
     each round then continuing the one before; measured worse, see the module). Returns the
-    refined field (on
-    ``field.domain``), all data, and per round {starts, failed, paths, points, raw_success,
-    iterations (of its fine-tuning, 0 when it found no path), seed, and the data weight and
-    learning rate its fine-tuning ended with}."""
+    refined field (on ``field.domain``), all data, and per round {starts, failed, paths,
+    points, raw_success, iterations (of its fine-tuning, 0 when it found no path), seed, and,
+    with ``end``, the data weight and learning rate its fine-tuning ended with}."""
     tune = train if end is None else end.config(train)
     goal = field.goal
     planner = NeuralPlanner(field, descent)
@@ -154,7 +150,7 @@ def refine_field(field: Field, training_domain: Domain, data: Dataset, train: Tr
             break
         field, result = fine_tune(field, tuning_domain, data, tune, config.iterations, progress)
         if end is not None:  # the next round continues this one
-            tune = TrainingEnd.of(result, tune).config(tune)
+            tune = TrainingEnd.of(len(result.escapes), result.learning_rate, tune).config(tune)
             rounds[-1].update(weight_data=tune.weight_data, learning_rate=tune.learning_rate)
         planner = NeuralPlanner(field, descent, repairs=planner)  # the roadmap carries over
     return field, data, rounds

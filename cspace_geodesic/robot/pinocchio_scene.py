@@ -113,12 +113,12 @@ class PinocchioScene:
                 f"obstacle:{name}", 0, 0, pin.SE3(np.asarray(pose, dtype=np.float64)), geom))
         n_obj = len(objects)
         robot_objects = self.geometry.geometryObjects[:n_obj] if n_obj else []
-        self._object_joint = np.array([g.parentJoint for g in robot_objects], dtype=np.int64)
+        object_joint = np.array([g.parentJoint for g in robot_objects], dtype=np.int64)
         self._object_placement = np.array([g.placement.homogeneous for g in robot_objects]
                                           ).reshape(n_obj, 4, 4)
         # the joints that carry an object, and each object's row among them (object_poses
         # reads only those joints' placements: reading one costs ten times the kinematics)
-        carriers, self._object_carrier = np.unique(self._object_joint, return_inverse=True)
+        carriers, self._object_carrier = np.unique(object_joint, return_inverse=True)
         self._carriers: list[int] = carriers.tolist()
         self.first = np.asarray(first, dtype=np.int64)
         self.other = np.asarray(other, dtype=np.int64)

@@ -25,6 +25,7 @@ from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
 from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.field.field import Field
+from cspace_geodesic.field.model import GeodesicModel
 from cspace_geodesic.robot.arm import Robot
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig, train_robot
 
@@ -56,7 +57,7 @@ def prior_folder(domain: CSpaceDomain, train: TrainConfig = PRIOR_TRAIN,
 def robot_prior(domain: CSpaceDomain, cache_dir: str | Path | None = None,
                 progress: bool = True, train: TrainConfig = PRIOR_TRAIN) -> Field:
     """The prior field of ``domain``'s robot: loaded from ``prior_folder``, else trained there
-    now (a few minutes, once per robot and configuration)."""
+    now (once per robot and configuration; 32 s for the MotionBenchMaker Panda here)."""
     folder = prior_folder(domain, train, cache_dir)
     if not (folder / "model.pt").is_file():
         free = scene_free(domain)
@@ -66,6 +67,15 @@ def robot_prior(domain: CSpaceDomain, cache_dir: str | Path | None = None,
         run = train_robot(free, PRIOR_DATA, train, cache_dir=cache_dir, progress=progress)
         run.save(folder, PRIOR_DATA)  # staged, then moved in: never half-written
     return Field.load(folder)
+
+
+def prior_weights(domain: CSpaceDomain, train: TrainConfig,
+                  cache_dir: str | Path | None = None, progress: bool = True) -> GeodesicModel:
+    """The weights a warm start of ``train`` on ``domain`` begins from: ``robot_prior``'s
+    model, checked to be the network ``train`` builds (``check_initial``)."""
+    prior = robot_prior(domain, cache_dir, progress)
+    check_initial(prior, train)
+    return prior.model
 
 
 def check_initial(prior: Field, train: TrainConfig) -> None:

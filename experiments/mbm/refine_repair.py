@@ -69,24 +69,24 @@ def measure(name: str, args: argparse.Namespace) -> dict:
     test = query_starts(domain, 10, 0, args.test)
     banked = run.training_domain(args.work / "cache", progress=False)
     train = run.field.config
-    end = TrainingEnd.of(run.summary["train_result"], train)
+    result = run.summary["train_result"]
+    ended = TrainingEnd.of(len(result.get("escapes") or ()), result.get("learning_rate"), train)
     row = {"problem": name, "status": "ok", "test_starts": len(test),
-           "end": {"data_scale": end.data_scale, "learning_rate": end.learning_rate},
+           "end": {"data_scale": ended.data_scale, "learning_rate": ended.learning_rate},
            "initial_learning_rate": train.learning_rate, "round_0": raw_success(run.field, test)}
     for arm in ARMS:
         field, data, success, rounds = run.field, run.dataset, [], []
+        end = None if arm == "restart" else ended
         for k in range(args.rounds):  # one round at a time: the test after each
             config = RefineConfig(rounds=1, starts=args.starts, iterations=args.iterations,
                                   seed=train.seed + k)
-            field, data, (record,) = refine_field(
-                field, banked, data, train, config, progress=False,
-                end=None if arm == "restart" else end)
-            if arm == "continue" and record.get("weight_data") is not None:
+            field, data, (record,) = refine_field(field, banked, data, train, config,
+                                                  progress=False, end=end)
+            if end is not None and record.get("weight_data") is not None:
                 end = TrainingEnd(record["weight_data"] / train.weight_data,
                                   record["learning_rate"])
             success.append(raw_success(field, test))
             rounds.append(record)
-        end = TrainingEnd.of(run.summary["train_result"], train)
         row[arm] = {"test": success, "rounds": rounds}
     return row
 

@@ -36,7 +36,7 @@ from cspace_geodesic.evaluation.problem_queries import (
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.robot.moveit_import import find_problems
-from cspace_geodesic.training.prior import check_initial, robot_prior
+from cspace_geodesic.training.prior import prior_weights
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,8 +73,7 @@ def measure(problem: dict, args: argparse.Namespace) -> dict:
     data = data_config(QueryConfig(), domain)
     train = ROBOT_TRAIN_CONFIG.replace(seed=0, convergence=default_convergence(data),
                                        select_every=args.every, max_iterations=args.cap)
-    prior = robot_prior(domain, cache_dir=args.work / "cache", progress=False)
-    check_initial(prior, train)
+    prior = prior_weights(domain, train, args.work / "cache", progress=False)
     test = query_starts(domain, 10, 0, args.test)
     row = {"problem": problem["name"], "scenario": problem["scenario"], "status": "ok",
            "test_starts": len(test)}
@@ -82,7 +81,7 @@ def measure(problem: dict, args: argparse.Namespace) -> dict:
         t0 = time.perf_counter()
         run = train_robot(domain, data, train, cache_dir=args.work / "cache", progress=False,
                           validator=validator_for(domain, domain.robot.goal, train),
-                          initial=prior.model if arm == "warm" else None)
+                          initial=prior if arm == "warm" else None)
         plans = NeuralPlanner(run.field).plan_batch(test)
         row[arm] = {"checks": [list(c) for c in run.result.selection],
                     "kept": run.result.selected_iteration,

@@ -142,11 +142,11 @@ def test_the_end_of_a_training_is_read_from_its_result():
     from cspace_geodesic.planning.refine import TrainingEnd
 
     train = TrainConfig(weight_data=2.0, learning_rate=1e-3, escape_factor=4.0)
-    end = TrainingEnd.of({"escapes": [600, 2600], "learning_rate": 1.25e-4}, train)
+    end = TrainingEnd.of(2, 1.25e-4, train)
     assert end == TrainingEnd(16.0, 1.25e-4)
     tuned = end.config(train)
     assert tuned.weight_data == 32.0 and tuned.learning_rate == 1.25e-4
-    assert TrainingEnd.of({}, train).config(train) == train
+    assert TrainingEnd.of(0, None, train).config(train) == train
 
 
 def test_refinement_restarts_by_default_and_continues_when_asked(weak_run, monkeypatch):
@@ -174,7 +174,8 @@ def test_refinement_restarts_by_default_and_continues_when_asked(weak_run, monke
     seen.clear()
     _, _, rounds = refine.refine_field(
         weak_run.field, weak_run.training_domain, weak_run.data.dataset, train, config,
-        progress=False, end=refine.TrainingEnd.of(ended.result, train))
+        progress=False, end=refine.TrainingEnd.of(len(ended.result.escapes),
+                                                  ended.result.learning_rate, train))
     assert len(seen) == len(rounds) == 2
     assert seen[0] == (16.0 * train.weight_data, 2.5e-4)
     assert seen[1][0] >= seen[0][0] and seen[1][1] <= seen[0][1]
