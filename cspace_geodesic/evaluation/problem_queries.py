@@ -27,8 +27,8 @@ from cspace_geodesic.evaluation.path_metrics import path_metrics
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, refined_run
-from cspace_geodesic.planning.results import DescentConfig
-from cspace_geodesic.planning.trajectory import robot_limits
+from cspace_geodesic.planning.results import DescentConfig, PlanResult
+from cspace_geodesic.planning.trajectory import TrajectoryLimits, robot_limits
 from cspace_geodesic.reference.ompl import PLANNERS, OmplConfig, plan_task
 from cspace_geodesic.robot.moveit_import import import_moveit
 from cspace_geodesic.samples.goal_region import GoalRegionConfig
@@ -219,6 +219,62 @@ def query_starts(domain: CSpaceDomain, queries: int, seed: int = 0, extra: int =
     return np.concatenate(rows)
 
 
+def sliding_planner(planner: NeuralPlanner) -> NeuralPlanner:
+    """The sliding descent (``DescentConfig.slide``) on ``planner``'s field: a planner beside
+    the pure descent, which stays the measure of the field (issue 43)."""
+    return NeuralPlanner(planner.field, replace(planner.config, slide=True), repairs=planner)
+
+
+def descent_record(domain: CSpaceDomain, r: PlanResult, goal: np.ndarray,
+                   limits: TrajectoryLimits) -> dict:
+    """A descent's query record: {ok, length, failure, cut_goal_distance (rad, a failure's
+    last waypoint to the goal)} and, where certified, its ``path_metrics``."""
+    return {"ok": r.success, "length": r.length if r.success else None,
+            "failure": r.failure.value if r.failure else None,
+            "cut_goal_distance": None if r.success
+            else float(np.linalg.norm(r.path[-1] - goal)),
+            **(path_metrics(domain, r.path, limits) if r.success else {})}
+
+
+def same_descent(record: dict, r: PlanResult, goal: np.ndarray) -> bool:
+    """Whether descent ``r`` is the one ``record`` holds: the same success, and the same length
+    (a failure: distance from its cut to the goal) to 1e-9 relative; False where the record
+    lacks that number."""
+    stored = record.get("length" if r.success else "cut_goal_distance")
+    value = r.length if r.success else float(np.linalg.norm(r.path[-1] - goal))
+    return (record["ok"] == r.success and stored is not None
+            and bool(np.isclose(value, stored, rtol=1e-9, atol=0.0)))
+
+
+def add_slide(row: dict, field_dir: Path) -> dict:
+    """A stored row with the sliding descent's records added on its own starts, from the field
+    in ``field_dir``, where that field still is the row's: its raw descents are re-planned and
+    must give the row's raw records (success, and the length or a failure's distance from its
+    cut to the goal, to 1e-9 relative); otherwise the row
+    gets ``slide_unavailable`` (why) instead, and is not tried again."""
+    from cspace_geodesic.training.robot import load_robot_field
+
+    if not (field_dir / "model.pt").is_file():
+        return {**row, "slide_unavailable": f"{field_dir}: no field"}
+    field = load_robot_field(field_dir)
+    starts = np.array([q["start"] for q in row["queries"]])
+    planner = NeuralPlanner(field)
+    again = planner.plan_batch(starts)
+    goal = field.goal
+    differ = [k for k, (q, r) in enumerate(zip(row["queries"], again, strict=True))
+              if not same_descent(q["raw"], r, goal)]
+    if differ:
+        return {**row, "slide_unavailable": f"{field_dir}: the field re-plans {len(differ)} of "
+                f"{len(again)} raw queries otherwise than the row (not its field)"}
+    limits = robot_limits(field.domain.robot)
+    t0 = time.perf_counter()
+    slid = sliding_planner(planner).plan_batch(starts)
+    seconds = (time.perf_counter() - t0) / len(starts)
+    queries = [{**q, "slide": descent_record(field.domain, r, goal, limits)}
+               for q, r in zip(row["queries"], slid, strict=True)]
+    return {**row, "queries": queries, "slide_seconds_per_query": seconds}
+
+
 def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
                 cache_dir: Path, workers: int = 1, ray: str | None = None) -> dict:
     """Import (into ``work``), train (banks and data cached in ``cache_dir``) and plan one
@@ -257,6 +313,9 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     t0 = time.perf_counter()
     raw = planner.plan_batch(starts)
     raw_seconds = (time.perf_counter() - t0) / len(starts)
+    t0 = time.perf_counter()
+    slid = sliding_planner(planner).plan_batch(starts)
+    slide_seconds = (time.perf_counter() - t0) / len(starts)
     hybrid = None if config.no_hybrid else [
         r if r.success else planner.plan_hybrid(s, raw=r)
         for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]
@@ -276,10 +335,8 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     for k, r in enumerate(raw):
         queries.append({
             "start": starts[k].tolist(), "request": k == 0,
-            "raw": {"ok": r.success, "length": r.length if r.success else None,
-                    "failure": r.failure.value if r.failure else None,
-                    "cut_goal_distance": None if r.success
-                    else float(np.linalg.norm(r.path[-1] - goal)), **metrics(r)},
+            "raw": descent_record(domain, r, goal, limits),
+            "slide": descent_record(domain, slid[k], goal, limits),
             "hybrid": None if hybrid is None else {
                 "ok": hybrid[k].success, "repaired": hybrid[k].repaired,
                 "repaired_by": hybrid[k].repaired_by,
@@ -289,6 +346,7 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
             "mplib": None if external is None else external[k]})
         queries[-1]["best_ompl"] = best_ompl(queries[-1])
     return {**row, "status": "ok", "queries": queries, "raw_seconds_per_query": raw_seconds,
+            "slide_seconds_per_query": slide_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
             "from_cache": {"bank": run.bank.from_cache, "data": run.data.from_cache},
             "data": run.data.summary(), "field": str(work / "field")}

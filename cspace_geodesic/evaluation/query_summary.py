@@ -64,7 +64,7 @@ def pct(v: float | None) -> str:
     return f"{p:.0f}%" if abs(p - round(p)) < 1e-9 else f"{p:.1f}%"
 
 
-PLANNER_NAMES = {"raw": "neural, raw descent",
+PLANNER_NAMES = {"raw": "neural, raw descent", "slide": "neural, sliding descent",
                  "hybrid": "neural hybrid (descent + certified repair)",
                  "rrtconnect": "OMPL RRTConnect", "ao": "OMPL AO planner",
                  "mplib": "mplib RRTConnect"}
@@ -141,7 +141,7 @@ def best_ompl_duration(q: dict) -> float | None:
 def log_planner_name(method: str, row: dict) -> str:
     """A planner's name in the OMPL benchmark log (OMPL's ``geometric_`` prefix for its own)."""
     ao = (row.get("provenance") or {}).get("config", {}).get("ao_planner", "AORRTC")
-    return {"raw": "neural_raw", "hybrid": "neural_hybrid",
+    return {"raw": "neural_raw", "slide": "neural_slide", "hybrid": "neural_hybrid",
             "rrtconnect": "geometric_RRTConnect", "ao": f"geometric_{ao}",
             "mplib": "mplib_RRTConnect"}[method]
 
@@ -162,7 +162,7 @@ def benchmark_experiment(row: dict) -> Experiment:
         for q in qs:
             rec = q[method]
             runs.append({
-                "time": row["raw_seconds_per_query"] if method == "raw" else rec.get("seconds"),
+                "time": row.get(f"{method}_seconds_per_query", rec.get("seconds")),
                 "solved": _found(q, method), "certified": query_ok(q, method),
                 "approximate solution": rec.get("approximate"),
                 "solution length": rec.get("length") if query_ok(q, method) else None,
@@ -208,6 +208,14 @@ def first_plan_seconds(row: dict) -> float:
     return minutes(row) * 60 + float(query)
 
 
+def clearance_quantiles(qs: list[dict]) -> dict | None:
+    """The median and 5 % quantile (mm) of the raw descents' path clearance (the smallest
+    arm-to-scene distance along each certified raw path), over the queries that record it."""
+    c = [1000 * q["raw"]["clearance"] for q in qs
+         if q["raw"]["ok"] and q["raw"].get("clearance") is not None]
+    return {"median": float(np.median(c)), "q05": float(np.percentile(c, 5))} if c else None
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     """Per-scenario and overall figures of the problem rows."""
     groups: dict[str, list[dict]] = {}
@@ -225,7 +233,9 @@ def summarise(rows: list[dict]) -> list[dict]:
             "request_hybrid": sum(bool(q["hybrid"] and q["hybrid"]["ok"]) for q in request),
             "request_rrtconnect": sum(query_ok(q, "rrtconnect") for q in request),
             "request_ao": sum(query_ok(q, "ao") for q in request), "requests": len(request),
-            "random_queries": len(rand), "raw": rate(rand, "raw"),
+            "random_queries": len(rand), "raw": rate(rand, "raw"), "slide": rate(rand, "slide"),
+            "slide_raw": rate([q for q in rand if q.get("slide") is not None], "raw"),
+            "raw_clearance_mm": clearance_quantiles(rand + request),
             "hybrid": rate(rand, "hybrid"), "rrtconnect": rate(rand, "rrtconnect"),
             "ao": rate(rand, "ao"), "length_ratio": _ratio(rand + request),
             "mplib": rate(rand, "mplib"), "request_mplib": sum(
@@ -233,8 +243,10 @@ def summarise(rows: list[dict]) -> list[dict]:
             "mplib_requests": sum(q.get("mplib") is not None for q in request),
             "mplib_refused": sum(bool(q.get("mplib") and q["mplib"]["refused"])
                                  for q in rand + request),
-            "planners": planner_counts([  # the descent's time is the batch's, per query
-                {**q, "raw": {**q["raw"], "seconds": r["raw_seconds_per_query"]}}
+            "planners": planner_counts([  # the descents' time is their batch's, per query
+                {**q, **{m: {**q[m], "seconds": r[f"{m}_seconds_per_query"]}
+                         for m in ("raw", "slide") if q.get(m) is not None
+                         and f"{m}_seconds_per_query" in r}}
                 for r in ok for q in r["queries"]]),
             "cut_goal_distance": median([q["raw"]["cut_goal_distance"] for q in rand + request
                                       if not q["raw"]["ok"]]),
@@ -262,17 +274,23 @@ def markdown(summary: list[dict], commands: list[str], queries: int) -> str:
              "request's certified plan, the field's data + training then its request query "
              "(hybrid), against RRTConnect's certified request query (no training).", "",
              "| scenario | problems (fields) | request raw / hybrid / RRTC / AO | random raw | "
-             "hybrid | RRTConnect | AO | median len / best OMPL | median cut: distance to goal "
-             "(rad) | neural s/query | RRTC s/query | data + train (min): median, max | "
-             "time to first plan: neural (min) / RRTC (s), medians |",
-             "|---" * 13 + "|"]
+             "sliding (raw on its queries) | hybrid | RRTConnect | AO | median len / best OMPL "
+             "| raw clearance (mm): median, 5 % | median cut: distance to goal (rad) | "
+             "neural s/query | RRTC s/query | data + train (min): median, max | time to first "
+             "plan: neural (min) / RRTC (s), medians |",
+             "|---" * 15 + "|"]
     for s in summary:
         n = s["requests"]
+        c = s.get("raw_clearance_mm")
+        sliding = ("–" if s.get("slide") is None
+                   else f"{pct(s['slide'])} ({pct(s['slide_raw'])})")
+        clearance = "–" if c is None else f"{c['median']:.1f}, {c['q05']:.1f}"
         lines.append(
             f"| {s['scenario']} | {s['problems']} ({s['fields']}) | {s['request_raw']}/{n} / "
             f"{s['request_hybrid']}/{n} / {s['request_rrtconnect']}/{n} / {s['request_ao']}/{n} "
-            f"| {pct(s['raw'])} | {pct(s['hybrid'])} | {pct(s['rrtconnect'])} | "
-            f"{pct(s['ao'])} | {_num(s['length_ratio'], 3)} | "
+            f"| {pct(s['raw'])} | {sliding} | {pct(s['hybrid'])} | "
+            f"{pct(s['rrtconnect'])} | {pct(s['ao'])} | {_num(s['length_ratio'], 3)} | "
+            f"{clearance} | "
             f"{_num(s['cut_goal_distance'])} | {_num(s['raw_seconds'], 3)} | "
             f"{_num(s['rrtconnect_seconds'])} | {_num(s['minutes'], 1)}, "
             f"{_num(s['max_minutes'], 1)} | {_num(s.get('first_plan_minutes'), 1)} / "

@@ -3,8 +3,10 @@
 is the folder less a trailing ``_panda``), a field trained with ``train``'s defaults and its
 queries planned against OMPL (evaluation/problem_queries.py). One JSON per problem in
 ``OUT/problems/`` is written as it finishes and reused while its key (the problem's files and
-the ``plan`` settings) is unchanged; ``OUT/summary.{md,json}``, ``OUT/success.png`` and the OMPL
-benchmark logs ``OUT/ompl/`` sum every row in OUT (evaluation/query_summary.py)."""
+the ``plan`` settings) is unchanged (a stored row without the sliding descent's records gets
+them where its field is still in WORK: ``add_slide``); ``OUT/summary.{md,json}``,
+``OUT/success.png`` and the OMPL benchmark logs ``OUT/ompl/`` sum every row in OUT
+(evaluation/query_summary.py)."""
 
 from __future__ import annotations
 
@@ -21,7 +23,12 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.provenance import capture, cli_rerun_command, stamped
 from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.evaluation.installed_command import run_command
-from cspace_geodesic.evaluation.problem_queries import QueryConfig, add_mplib, run_problem
+from cspace_geodesic.evaluation.problem_queries import (
+    QueryConfig,
+    add_mplib,
+    add_slide,
+    run_problem,
+)
 from cspace_geodesic.evaluation.query_summary import (
     figure,
     markdown,
@@ -157,6 +164,11 @@ def run_rows(config: Config, out: Path, command: str, workers: int,
                     q.get("mplib") is None for q in row["queries"]):
                 print(f"[mbm] {problem['name']}: adding mplib ...", flush=True)
                 row = add_mplib(config.plan, problem, row, command, work / problem["name"])
+                write_json(file, row)
+            if row["status"] == "ok" and not any("slide" in q for q in row["queries"]) \
+                    and "slide_unavailable" not in row:
+                print(f"[mbm] {problem['name']}: adding the sliding descent ...", flush=True)
+                row = add_slide(row, ROOT / row["field"])
                 write_json(file, row)
         else:
             print(f"[mbm] {problem['name']} ...", flush=True)

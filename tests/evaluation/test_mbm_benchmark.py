@@ -51,6 +51,8 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
         for method in ("rrtconnect", "ao"):
             assert set(q[method]) >= {"ok", "length", "seconds"}
         assert q["raw"]["ok"] == (q["raw"]["length"] is not None)
+        assert set(q["slide"]) >= {"ok", "length", "failure", "cut_goal_distance"}
+        assert q["slide"]["ok"] == (q["slide"]["length"] is not None)
     bad = json.loads((out / "problems" / "box-0002.json").read_text())
     assert bad["status"] == "infeasible"
     assert "panda_joint1" in bad["message"] and "limits" in bad["message"]
@@ -67,14 +69,34 @@ def test_one_problem_smoke_run_and_an_infeasible_request(tmp_path):
     assert box["rrtconnect"] == sum(bool(q["rrtconnect"]["ok"] and q["rrtconnect"]["length"])
                                     for q in random) / 2
     assert box["request_raw"] == int(ok["queries"][0]["raw"]["ok"])
+    assert box["slide"] == sum(q["slide"]["ok"] for q in random) / 2
+    assert box["slide_raw"] == box["raw"]  # every query has both
     # resumable: a second run reuses both rows (same keys), nothing is trained again
     before = {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()}
     rq.run(config, out)
     assert {f.name: f.stat().st_mtime_ns for f in (out / "problems").iterdir()} == before
+    # a stored row without the sliding descent's records gets them from its field, the same
+    row_file = out / "problems" / "box-0001.json"
+    row_file.write_text(json.dumps({**ok, "queries": [
+        {k: v for k, v in q.items() if k != "slide"} for q in ok["queries"]]}))
+    rq.run(config, out)
+    assert json.loads(row_file.read_text())["queries"] == ok["queries"]
+    # ... unless the field no longer re-plans the row's raw records: then it is not the row's
+    tampered = [{k: v for k, v in q.items() if k != "slide"} for q in ok["queries"]]
+    was_ok = tampered[1]["raw"]["ok"]
+    tampered[1]["raw"] = {**tampered[1]["raw"], "ok": not was_ok,
+                          "length": None if was_ok else 1.0}
+    row_file.write_text(json.dumps({**ok, "queries": tampered}))
+    rq.run(config, out)
+    refused = json.loads(row_file.read_text())
+    assert "re-plans 1 of 3 raw queries otherwise" in refused["slide_unavailable"]
+    assert not any("slide" in q for q in refused["queries"])
+    row_file.write_text(json.dumps(ok))
+    rq.write_summary(out, config.plan.queries)
     # the per-planner table counts found / certified / refused from the rows
     counts = {r["scenario"]: r for r in json.loads((out / "summary.json").read_text())[
         "scenarios"]}["all"]["planners"]
-    for method in ("raw", "rrtconnect", "ao"):
+    for method in ("raw", "slide", "rrtconnect", "ao"):
         assert counts[method]["certified"] == sum(query_ok(q, method)
                                                   for q in ok["queries"])
     assert counts["rrtconnect"]["found"] == sum(q["rrtconnect"]["exact"] for q in ok["queries"])

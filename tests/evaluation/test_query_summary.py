@@ -7,7 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cspace_geodesic.evaluation.query_summary import first_plan_seconds, markdown, summarise
+from cspace_geodesic.evaluation.query_summary import (
+    clearance_quantiles,
+    first_plan_seconds,
+    markdown,
+    summarise,
+)
 
 ROWS = Path(__file__).resolve().parents[2] / "experiments" / "results" / "mbm" / "problems"
 
@@ -37,3 +42,14 @@ def test_the_summary_takes_the_median_over_problems_and_rrtconnect_over_its_plan
     assert overall["rrtconnect_first_plan_seconds"] == float(np.median(certified))
     text = markdown(summarise(rows), ["CMD"], 10)
     assert f"| {overall['first_plan_minutes']:.1f} / " in text
+
+
+def test_the_raw_clearance_is_the_certified_raw_paths_in_millimetres():
+    qs = [q for r in _rows() if r["status"] == "ok" for q in r["queries"]]
+    metres = sorted(q["raw"]["clearance"] for q in qs if q["raw"]["ok"])
+    assert len(metres) > 20
+    got = clearance_quantiles(qs)
+    assert got["median"] == pytest.approx(1000 * float(np.median(metres)))
+    assert got["q05"] == pytest.approx(1000 * float(np.percentile(metres, 5)))
+    assert got["q05"] <= got["median"]
+    assert clearance_quantiles([{**q, "raw": {**q["raw"], "ok": False}} for q in qs]) is None
