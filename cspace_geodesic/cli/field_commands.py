@@ -60,6 +60,11 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--margin", type=float, default=None, metavar="METRES",
                     help="robot: learn the free space shrunk by this workspace clearance (0: "
                          "none; default: RobotDataConfig's)")
+    tr.add_argument("--clearance-cost", default=None, metavar="QUANTILE,S_MIN",
+                    help="robot: learn the clearance-aware travel cost ∫ 1/S ds instead of the "
+                         "length, S = clip(clearance / c_max, S_MIN, 1), c_max the QUANTILE of "
+                         "the free bank's clearance, e.g. 0.5,0.2 or 'default' (docs/"
+                         "raw-success.md; default: off)")
     tr.add_argument("--refine-rounds", type=int, default=None, metavar="K",
                     help="robot: after training, K rounds of refinement from failures: 100 "
                          "fresh random starts planned, roadmap paths from the failed ones "
@@ -138,6 +143,7 @@ def command_train(args: argparse.Namespace) -> None:
                         ("--workers", args.workers), ("--ray", args.ray),
                         ("--cache-dir", args.cache_dir), ("--goal-region", args.goal_region),
                         ("--shell-paths", args.shell_paths), ("--margin", args.margin),
+                        ("--clearance-cost", args.clearance_cost),
                         ("--goal-graph", args.goal_graph), ("--refine-rounds", args.refine_rounds),
                         ("--all-pairs", args.all_pairs or None),
                         ("--warm-start", args.warm_start or None)):

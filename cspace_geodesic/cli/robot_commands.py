@@ -94,8 +94,9 @@ def _robot_goal(domain, text: str | None) -> np.ndarray:
 
 
 def with_lever_flags(config, args: argparse.Namespace):
-    """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths``, ``--margin``
-    and ``--goal-graph`` applied where given."""
+    """``config`` (a RobotDataConfig) with ``--goal-region``, ``--shell-paths``, ``--margin``,
+    ``--goal-graph`` and ``--clearance-cost`` applied where given."""
+    from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
     from cspace_geodesic.data.goal_graph import GoalGraphConfig
     from cspace_geodesic.data.goal_paths import shell_paths_config
     from cspace_geodesic.samples.goal_region import GoalRegionConfig
@@ -130,6 +131,18 @@ def with_lever_flags(config, args: argparse.Namespace):
         config = replace(config, goal_graph=replace(
             config.goal_graph or GoalGraphConfig(seed=config.data.seed),
             nodes=args.goal_graph) if args.goal_graph else None)
+    text = getattr(args, "clearance_cost", None)
+    if text is not None:
+        if text.strip().lower() == "default":
+            cost = ClearanceCostConfig()
+        else:
+            try:
+                quantile, s_min = (float(v) for v in text.split(","))
+            except ValueError:
+                raise InputError(f"--clearance-cost: expected QUANTILE,S_MIN (e.g. 0.5,0.2) or "
+                                 f"'default', got {text!r}") from None
+            cost = ClearanceCostConfig(quantile=quantile, s_min=s_min)  # bad values: InputError
+        config = replace(config, clearance_cost=cost)
     return config
 
 

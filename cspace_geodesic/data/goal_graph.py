@@ -28,6 +28,7 @@ from scipy.spatial import cKDTree
 from tqdm.auto import tqdm
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.clearance_cost import ClearanceCost
 from cspace_geodesic.data.dataset import Dataset
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.certification import checked_segments
@@ -102,9 +103,11 @@ def sample_goal_ball(domain: Domain, goal: np.ndarray, radius: float, n: int,
 
 
 def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalGraphConfig(),
-               progress: bool = False) -> GoalGraph:
+               progress: bool = False, cost: ClearanceCost | None = None) -> GoalGraph:
     """Build the graph and its labels (module docstring), the stages on a progress bar.
-    goal: [dim]."""
+    goal: [dim]. ``cost``: the labels are clearance-aware costs (data/clearance_cost.py): a
+    segment a → b costs ‖a − b‖ times the mean of 1/S at its ends (edges, the straight
+    segments to the goal and to ancestors alike); None: lengths."""
     goal = np.asarray(goal, dtype=np.float64)
     bar = tqdm(total=4, desc="goal graph", unit="stage", disable=not progress, leave=False)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
@@ -120,7 +123,8 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     a = np.repeat(np.arange(n), k - 1)
     b = np.asarray(idx)[:, 1:].reshape(-1)
     pairs = np.unique(np.sort(np.stack([a, b], axis=1), axis=1), axis=0)
-    distance, pred, checked = lazy_shortest_paths(domain, nodes, pairs)
+    rate = None if cost is None else cost.slowness(domain, nodes)
+    distance, pred, checked = lazy_shortest_paths(domain, nodes, pairs, rate)
     bar.update()
     visible = checked_segments(domain, nodes, np.broadcast_to(goal, nodes.shape))
     visible[0] = True
@@ -128,25 +132,38 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     checked += n
     label = distance.copy()
     if config.shortcut:
-        label, extra = shortcut_labels(domain, nodes, distance, pred, visible)
+        label, extra = shortcut_labels(domain, nodes, distance, pred, visible, rate)
         checked += extra
     bar.update()
     bar.close()
     return GoalGraph(nodes, distance, label, visible, checked)
 
 
-def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray, int]:
+def segment_cost(a: np.ndarray, b: np.ndarray, rate_a: np.ndarray | float | None = None,
+                 rate_b: np.ndarray | float | None = None) -> np.ndarray:
+    """Cost of the segments a → b ([..., dim] each): their length, times the mean of the cost
+    rates 1/S at their ends where given (the trapezoid rule; None: lengths)."""
+    length = np.linalg.norm(a - b, axis=-1)
+    if rate_a is None or rate_b is None:
+        return length
+    return length * 0.5 * (np.asarray(rate_a) + np.asarray(rate_b))
+
+
+def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray,
+                        rate: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """Dijkstra from node 0 over the free edges among ``pairs`` (int [E, 2], rows sorted and
     unique), checking only the edges a shortest-path tree uses (LazyPRM's idea, for a whole
     tree): Dijkstra over every edge not yet refused, check the tree's unchecked edges in one
     batched call, drop the refused ones, repeat until the tree is all checked free. The
     distances are those of the fully checked graph (every free path is in each round's graph,
     and the last tree's paths are free), from a fraction of the checks (box-0001: 28 600 of
-    73 920 edges in 13 rounds). Returns distance [N], predecessors [N] (< 0:
-    none) and the number of edges checked."""
+    73 920 edges in 13 rounds). ``rate``: the nodes' cost rates 1/S [N] (``segment_cost``;
+    None: lengths). Returns distance [N], predecessors [N] (< 0: none) and the number of edges
+    checked."""
     n = len(nodes)
-    length = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
+    a, b = pairs[:, 0], pairs[:, 1]
+    length = segment_cost(nodes[a], nodes[b], None if rate is None else rate[a],
+                          None if rate is None else rate[b])
     key = pairs[:, 0] * n + pairs[:, 1]  # ascending: the rows are sorted and unique
     state = np.zeros(len(pairs), dtype=np.int8)  # 0 unchecked, 1 free, -1 refused
     while True:
@@ -164,9 +181,12 @@ def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray
 
 
 def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pred: np.ndarray,
-                    visible: np.ndarray) -> tuple[np.ndarray, int]:
+                    visible: np.ndarray, rate: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, int]:
     """Labels [N] shortened through the ancestors each node sees (module docstring), and the
-    number of segments checked. pred: Dijkstra predecessors from node 0 (< 0: none)."""
+    number of segments checked. pred: Dijkstra predecessors from node 0 (< 0: none); ``rate``:
+    the nodes' cost rates 1/S [N] (``segment_cost``; None: lengths)."""
+    r = np.ones(len(nodes)) if rate is None else rate
     n = len(nodes)
     reach = np.isfinite(distance)
     parent = np.where(pred >= 0, pred, 0)
@@ -180,7 +200,7 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
         ancestors.append(jump)
         jump = jump[jump]
     label = distance.copy()
-    direct = np.linalg.norm(nodes - nodes[0], axis=1)
+    direct = segment_cost(nodes, nodes[0], None if rate is None else r, r[0])
     label[visible & reach] = direct[visible & reach]
     tries = np.stack(ancestors, axis=1)  # [N, J]: depths 1, 2, 4, ... above (0: the goal)
     rows = np.nonzero(reach & ~visible)[0]
@@ -200,7 +220,8 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
         at = rows[depth[rows] == level]
         if not len(at):
             continue
-        through = np.where(ok[at], np.linalg.norm(
-            nodes[at, None, :] - nodes[tries[at]], axis=2) + label[tries[at]], np.inf)
+        through = np.where(ok[at], segment_cost(
+            nodes[at, None, :], nodes[tries[at]], None if rate is None else r[at, None],
+            None if rate is None else r[tries[at]]) + label[tries[at]], np.inf)
         label[at] = np.minimum(label[at], through.min(axis=1))
     return label, extra

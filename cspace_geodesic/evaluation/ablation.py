@@ -22,7 +22,7 @@ from cspace_geodesic.core.atomic_io import file_lock, write_json
 from cspace_geodesic.core.parallel import run_parallel
 from cspace_geodesic.core.provenance import config_hash, provenance
 from cspace_geodesic.domains.loading import load_domain
-from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.config import TrainConfig, run_defining
 from cspace_geodesic.training.polygon import train_polygon
 
 GOAL_REGION = np.array([[-1.0, 0.0], [0.0, 1.0]])
@@ -107,7 +107,8 @@ def trial_config(trial: Trial) -> dict[str, Any]:
     if train["select_every"] == 0:       # and the descent selection's (issue 42)
         for name in SELECTION_FIELDS:
             del train[name]
-    return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(), "train": train}
+    return {"trial": asdict(trial), "goal_region": GOAL_REGION.tolist(),
+            "train": run_defining(train)}
 
 
 FIT_RULE_FIELDS = ("convergence", "fit_tolerance", "escape_factor")

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.parallel import run_parallel
+from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
 from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.data.roadmap import RoadmapConfig
@@ -82,6 +83,9 @@ class QueryConfig:
     warm_start: bool | None = None
     """Start training from the robot's prior (training/prior.py; None: cold, train's
     default)."""
+    clearance_cost: bool | None = None
+    """Learn the clearance-aware cost with ``ClearanceCostConfig``'s defaults
+    (data/clearance_cost.py; None: the length, train's default)."""
     free: int | None = None
     """Free configurations in the bank (None: 20 000)."""
     boundary: int | None = None
@@ -124,6 +128,8 @@ def data_config(config: QueryConfig, domain: CSpaceDomain) -> RobotDataConfig:
         out = replace(out, shell=replace(out.shell, roadmap=roadmap,
                                          paths=out.shell.paths if config.paths is None
                                          else max(1, 4 * config.paths)))
+    if config.clearance_cost:
+        out = replace(out, clearance_cost=ClearanceCostConfig())
     if out.region is not None and config.region_free is not None:
         out = replace(out, region=GoalRegionConfig(
             radii=out.region.radii, share=out.region.share,
@@ -349,6 +355,7 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
             "slide_seconds_per_query": slide_seconds,
             "seconds": run.seconds, "iterations": run.result.iterations, "refine": run.refine,
             "from_cache": {"bank": run.bank.from_cache, "data": run.data.from_cache},
+            **({} if run.cost is None else {"cost": asdict(run.cost)}),
             "data": run.data.summary(), "field": str(work / "field")}
 
 

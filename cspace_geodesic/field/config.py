@@ -128,6 +128,12 @@ class TrainConfig:
     """Descent selection: stop training after this many checks in a row without a new best
     (the best state is kept); 0: train to the stopping rule or the cap. Like
     ``select_starts``, read only while ``select_every`` > 0."""
+    cost_c_max: float = 0.0
+    """Clearance-aware cost (data/clearance_cost.py), for the Soner methods: with c_max > 0 (m)
+    the Eikonal term is ‖∇T‖ = 1/S, S = clip(clearance / c_max, cost_s_min, 1) at each
+    interior point; 0: the paper's ‖∇d‖ = 1."""
+    cost_s_min: float = 0.2
+    """Clearance-aware cost: the speed at contact (read only while ``cost_c_max`` > 0)."""
     all_pairs: bool = False
     """Learn d(x, y) for every pair: y drawn per point from the free samples, each data tuple
     carrying its own goal (False: goal-conditioned, y = the goal)."""
@@ -181,6 +187,13 @@ class TrainConfig:
             raise InputError(f"config fields speed_s_const > 0 and 0 < speed_d_min < "
                              f"speed_d_max expected, got {self.speed_s_const}, "
                              f"{self.speed_d_min}, {self.speed_d_max}")
+        if not (np.isfinite(self.cost_c_max) and self.cost_c_max >= 0
+                and 0 < self.cost_s_min < 1):
+            raise InputError(f"config fields cost_c_max >= 0 (m) and 0 < cost_s_min < 1 "
+                             f"expected, got {self.cost_c_max}, {self.cost_s_min}")
+        if self.cost_c_max > 0 and METHODS[self.method].uses_speed:
+            raise InputError(f"config field 'cost_c_max' is for the Soner methods; method "
+                             f"{self.method!r} has its own speed")
         if not 0.0 <= self.adaptive_fraction <= 1.0:
             raise InputError(f"config field 'adaptive_fraction' must be in [0, 1], got "
                              f"{self.adaptive_fraction}")
@@ -212,3 +225,15 @@ def load_train_config(path: str | Path) -> TrainConfig:
     if not isinstance(table, dict):
         raise InputError(f"{path}: [train] must be a table")
     return dataclass_from_mapping(TrainConfig, table, str(path))
+
+
+COST_FIELDS = ("cost_c_max", "cost_s_min")
+"""TrainConfig fields that only the clearance-aware cost reads."""
+
+
+def run_defining(config: dict) -> dict:
+    """A TrainConfig's ``asdict`` without the fields of options that are off and were added
+    after records were keyed by it (the clearance-aware cost's), so those keys stay valid."""
+    if config.get("cost_c_max", 0.0) == 0.0:
+        config = {k: v for k, v in config.items() if k not in COST_FIELDS}
+    return config

@@ -74,10 +74,15 @@ class FieldMethod:
 
 def _soner_terms(fields: Fields, batch: TrainingBatch, config: LossWeights
                  ) -> dict[str, torch.Tensor]:
-    """Eikonal ‖∇d‖ = 1 at the interior points, Soner ReLU(∇d · n) = 0 at the boundary ones."""
+    """Eikonal ‖∇d‖ = 1 at the interior points (‖∇T‖ = 1/S where the batch carries the
+    clearance-aware cost's speed S: ``TrainConfig.cost_c_max``), Soner ReLU(∇d · n) = 0 at the
+    boundary ones."""
     terms = {}
     if "interior" in fields:
-        terms["eikonal"] = config.weight_eikonal * eikonal_loss(fields["interior"][1])
+        grad = fields["interior"][1]
+        terms["eikonal"] = config.weight_eikonal * (
+            eikonal_loss(grad) if batch.speed is None
+            else speed_eikonal_loss(grad, batch.speed[:len(grad)]))
     if "boundary" in fields:
         terms["soner"] = config.weight_soner * soner_loss(fields["boundary"][1], batch.normals)
     return terms

@@ -74,7 +74,8 @@ class Config:
 
 
 KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence",
-                  "max_iterations", "select_every", "select_patience", "warm_start"}
+                  "max_iterations", "select_every", "select_patience", "warm_start",
+                  "clearance_cost"}
 """Settings added after rows were recorded: in the key only when set, so that the rows made
 without them stay valid."""
 NOT_KEYED = {"mplib"}

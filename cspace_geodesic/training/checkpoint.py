@@ -27,7 +27,7 @@ from cspace_geodesic.core.atomic_io import file_lock, write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.domains.base import Domain
-from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.config import TrainConfig, run_defining
 from cspace_geodesic.training.adaptive_sampling import ResidualResampler
 
 log = logging.getLogger(__name__)
@@ -80,7 +80,7 @@ def run_identity(domain: Domain, goal: np.ndarray, data: DataSource,
 
     banked = isinstance(domain, BankedDomain)  # the robot's domain and its bank
     inner, bank = (domain.inner, domain.bank) if banked else (domain, None)
-    cfg = {k: v for k, v in asdict(config).items() if k not in _NOT_RUN_DEFINING}
+    cfg = {k: v for k, v in run_defining(asdict(config)).items() if k not in _NOT_RUN_DEFINING}
     if not cfg["all_pairs"]:  # goal runs keep the identity they had before all-pairs mode
         del cfg["all_pairs"]
     return {"config": cfg, "goal": [float(v) for v in np.asarray(goal).ravel()],

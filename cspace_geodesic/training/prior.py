@@ -23,7 +23,7 @@ from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.data.goal_paths import PathDataConfig
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.domains.hashing import domain_hash
-from cspace_geodesic.field.config import TrainConfig
+from cspace_geodesic.field.config import TrainConfig, run_defining
 from cspace_geodesic.field.field import Field
 from cspace_geodesic.field.model import GeodesicModel
 from cspace_geodesic.robot.arm import Robot
@@ -47,8 +47,8 @@ def scene_free(domain: CSpaceDomain) -> CSpaceDomain:
 def prior_folder(domain: CSpaceDomain, train: TrainConfig = PRIOR_TRAIN,
                  cache_dir: str | Path | None = None) -> Path:
     """Where the prior of ``domain``'s robot lies: CACHE/prior-<robot without scene>-<config>."""
-    settings = json.dumps({"train": asdict(train), "data": asdict(PRIOR_DATA)}, sort_keys=True,
-                          default=str)
+    settings = json.dumps({"train": run_defining(asdict(train)), "data": asdict(PRIOR_DATA)},
+                          sort_keys=True, default=str)
     key = hashlib.sha256(settings.encode()).hexdigest()[:12]
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     return cache / f"prior-{domain_hash(scene_free(domain))}-{key}"

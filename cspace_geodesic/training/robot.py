@@ -20,6 +20,11 @@ import torch
 
 from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.clearance_cost import (
+    ClearanceCost,
+    ClearanceCostConfig,
+    cost_path_labels,
+)
 from cspace_geodesic.data.dataset import Dataset, add_noise
 from cspace_geodesic.data.goal_graph import GoalGraphConfig, goal_graph
 from cspace_geodesic.data.goal_paths import (
@@ -91,6 +96,10 @@ class RobotDataConfig:
     goal_graph: GoalGraphConfig | None = None
     """Dense distance-only labels near the goal from a checked graph, shortened through
     visible ancestors (data/goal_graph.py), added to the data tuples (None: none)."""
+    clearance_cost: ClearanceCostConfig | None = None
+    """Learn the clearance-aware travel cost instead of the length (data/clearance_cost.py):
+    c_max from the free bank's clearance, the Eikonal term ‖∇T‖ = 1/S, the data paths and the
+    goal graph labelled with ∫ 1/S ds (None: the geodesic length, the paper's)."""
 
     def __post_init__(self) -> None:
         for name in ("n_free", "n_boundary"):
@@ -125,6 +134,9 @@ class RobotRun:
     labels: Dataset | None = None
     """The goal graph's distance-only labels trained on besides the paths' tuples
     (``RobotDataConfig.goal_graph``), or None."""
+    cost: ClearanceCost | None = None
+    """The clearance-aware cost the labels and the Eikonal term use
+    (``RobotDataConfig.clearance_cost``), or None (lengths)."""
 
     @property
     def trained_on(self) -> Dataset:
@@ -154,6 +166,7 @@ class RobotRun:
                    "data": {**self.data.summary(), "held_out_points":
                             0 if self.held_out is None else len(self.held_out),
                             "goal_graph_labels": 0 if self.labels is None else len(self.labels)},
+                   "cost": None if self.cost is None else asdict(self.cost),
                    "train_result": self.result.to_json(),
                    "data_fit": self.data_fit(config).to_json(), "seconds": self.seconds}
         if self.refine is not None:
@@ -286,6 +299,9 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     if train.all_pairs and config.margin is not None:
         raise InputError("a margin tapering to the goal is for a goal-conditioned field, "
                          "not all-pairs")
+    if config.clearance_cost is not None and (train.all_pairs or config.margin is not None):
+        raise InputError("the clearance-aware cost is for a goal-conditioned field on the free "
+                         "space itself: not with all_pairs or a margin")
     t0 = time.perf_counter()
     announce = stage_announcer(progress, 3)
     announce("sample banks (free configurations, boundary points and normals)")
@@ -297,20 +313,36 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
                 if config.goal_graph is not None and not train.all_pairs else "")
              + f" ({t1 - t0:.0f} s so far)")
     held: Dataset | None = None
+    cost = (None if config.clearance_cost is None
+            else config.clearance_cost.calibrate(banked, banked.bank.free))
+    if cost is not None:
+        train = train.replace(cost_c_max=cost.c_max, cost_s_min=cost.s_min)
+        if progress:
+            print(f"clearance cost: c_max {1000 * cost.c_max:.1f} mm (the free bank's "
+                  f"clearance quantile {config.clearance_cost.quantile:g}), speed at contact "
+                  f"{cost.s_min:g}", file=sys.stderr, flush=True)
+
+    def labelled_paths(part: PathData, spacing: float) -> PathData:  # the cost's labels
+        return part if cost is None else replace(
+            part, dataset=cost_path_labels(banked, part.paths, spacing, cost))
+
     if train.all_pairs:
         data = ompl_pair_data(domain, config.data, workers, ray_address, cache_dir)
     else:
-        parts = [ompl_path_data(domain, goal, config.data, workers, ray_address, cache_dir)]
+        parts = [labelled_paths(ompl_path_data(domain, goal, config.data, workers,
+                                               ray_address, cache_dir), config.data.spacing)]
         if config.shell is not None:
-            parts.append(ompl_path_data(domain, goal, config.shell, workers, ray_address,
-                                        cache_dir))
+            parts.append(labelled_paths(ompl_path_data(domain, goal, config.shell, workers,
+                                                       ray_address, cache_dir),
+                                        config.shell.spacing))
         data = merge_path_data(parts)
         if config.data.paths:
-            held = ompl_path_data(domain, goal, held_out_config(config.data), workers,
-                                  ray_address, cache_dir).dataset
+            held = labelled_paths(ompl_path_data(domain, goal, held_out_config(config.data),
+                                                 workers, ray_address, cache_dir),
+                                  config.data.spacing).dataset
     labelled = data.dataset
     labels = (None if config.goal_graph is None else
-              goal_graph(banked, goal, config.goal_graph, progress).dataset())
+              goal_graph(banked, goal, config.goal_graph, progress, cost).dataset())
     if config.margin is not None:
         labelled = drop_within_margin(domain, labelled, goal, config.margin)
         held = None if held is None else drop_within_margin(domain, held, goal, config.margin)
@@ -336,7 +368,7 @@ def train_robot(domain: CSpaceDomain, config: RobotDataConfig, train: TrainConfi
     field = Field(model=field.model, domain=domain, goal=field.goal, config=field.config)
     return RobotRun(field, result, data, banked.bank, domain_hash(domain),
                     {"bank": t1 - t0, "data": t2 - t1, "train": t3 - t2}, banked,
-                    held_out=held, labels=labels)
+                    held_out=held, labels=labels, cost=cost)
 
 
 def load_robot_field(directory: str | Path, robot: str | Path | None = None,

@@ -132,9 +132,12 @@ class BatchSampler:
             np.random.default_rng(np.random.SeedSequence([config.seed, 4])))
         self.resampler = (ResidualResampler(domain, self.goal, config.adaptive_fraction)
                           if config.adaptive_fraction > 0 else None)
-        self.speed_target = (SpeedTarget(config.speed_s_const, config.speed_d_min,
-                                         config.speed_d_max)
-                             if field_method(config.method).uses_speed else None)
+        self.speed_target = (
+            SpeedTarget(config.speed_s_const, config.speed_d_min, config.speed_d_max)
+            if field_method(config.method).uses_speed
+            # the clearance-aware cost: S = clip(c / c_max, s_min, 1), the same form
+            else SpeedTarget(1.0, config.cost_s_min * config.cost_c_max, config.cost_c_max)
+            if config.cost_c_max > 0 else None)
         self.pool = (StepPool(domain, goal, config.bellman_pool, config.bellman_directions,
                               config.bellman_step, config.bellman_refresh, config.seed,
                               self.device, config.bellman_reach)

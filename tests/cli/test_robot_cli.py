@@ -258,6 +258,14 @@ def test_train_lever_flags_reach_the_run(tmp_path):
     assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--goal-graph", "200",
                  "--convergence", "paper", "--out", str(told)]) == 0
     assert json.loads((told / "train.json").read_text())["train_result"]["rule"] == "paper"
+    cost = tmp_path / "cost"
+    assert main(["train", str(ROBOTS_DIR / "planar2.toml"), *TRAIN, "--clearance-cost",
+                 "0.4,0.3", "--out", str(cost)]) == 0
+    summary = json.loads((cost / "train.json").read_text())
+    assert summary["robot_config"]["clearance_cost"]["quantile"] == 0.4
+    assert summary["cost"]["s_min"] == 0.3 and summary["cost"]["c_max"] > 0
+    model = json.loads((cost / "model.json").read_text())["config"]
+    assert model["cost_c_max"] == summary["cost"]["c_max"] and model["cost_s_min"] == 0.3
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -266,6 +274,8 @@ def test_train_lever_flags_reach_the_run(tmp_path):
     (["--shell-paths", "-2"], "--shell-paths: expected a count"),
     (["--margin", "-0.1"], "--margin: expected a workspace clearance"),
     (["--goal-graph", "-5"], "--goal-graph: expected a node count"),
+    (["--clearance-cost", "0.5"], "--clearance-cost: expected QUANTILE,S_MIN"),
+    (["--clearance-cost", "0.5,1.5"], "s_min must be in"),
 ])
 def test_bad_lever_flags_write_nothing(tmp_path, capsys, extra, message):
     out = tmp_path / "out"
@@ -276,7 +286,7 @@ def test_bad_lever_flags_write_nothing(tmp_path, capsys, extra, message):
 
 def test_lever_flags_are_for_robots(tmp_path, capsys):
     for extra in (["--goal-region", "0.5"], ["--shell-paths", "3"], ["--margin", "0.02"],
-                  ["--goal-graph", "100"]):
+                  ["--goal-graph", "100"], ["--clearance-cost", "default"]):
         run_fails(["train", "convex", "--goal", "0,0", *extra, "--out", str(tmp_path / "o")],
                   capsys, "robot configs")
 

@@ -1,0 +1,163 @@
+"""The clearance-aware cost against the length on MotionBenchMaker problems (issue 43, item 1):
+does a field taught T = min ∫ 1/S ds, S = clip(clearance / c_max, s_min, 1)
+(data/clearance_cost.py), plan more raw descents than one taught the geodesic length?
+
+Per problem and arm: import, banks and data paths from the benchmark's cache (WORK/cache), then
+``train``'s default training to ``--cap`` iterations with the descent selection every
+``--every``; the 'length' arm is ``train``'s default, the 'cost' arm adds
+``RobotDataConfig.clearance_cost`` (c_max the ``--quantile`` of the free bank's clearance,
+``--s-min``). The kept state plans the benchmark's 11 queries and ``--test`` more random starts:
+raw certified success, failure reasons, and the raw paths' smallest clearance (median, 5 %).
+One JSON per problem and arm in OUT, so the arms can run as two processes on the two cores.
+
+Run (the committed table; seed 0, problem 1 of four scenarios: chosen on the development row):
+    .venv/bin/python experiments/mbm/clearance_cost.py --arm length &
+    .venv/bin/python experiments/mbm/clearance_cost.py --arm cost; wait
+    .venv/bin/python experiments/mbm/clearance_cost.py --summary-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import Counter
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.path_metrics import path_clearance
+from cspace_geodesic.evaluation.problem_queries import (
+    QueryConfig,
+    data_config,
+    import_problem,
+    query_starts,
+)
+from cspace_geodesic.planning.descent_check import validator_for
+from cspace_geodesic.planning.planner import NeuralPlanner
+from cspace_geodesic.robot.moveit_import import find_problems
+from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
+
+ROOT = Path(__file__).resolve().parents[2]
+ARMS = ("length", "cost")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--arm", choices=ARMS, help="the arm to run (both: one after the other)")
+    p.add_argument("--scenarios", nargs="+",
+                   default=["box", "bookshelf_small", "table_pick", "cage"])
+    p.add_argument("--number", default="0001", help="problem number of each scenario")
+    p.add_argument("--folder", type=Path, default=ROOT / "benchmarks" / "mbm" / "panda")
+    p.add_argument("--every", type=int, default=500, help="iterations between the checks")
+    p.add_argument("--cap", type=int, default=6000, help="training iterations of each arm")
+    p.add_argument("--quantile", type=float, default=0.5, help="c_max's clearance quantile")
+    p.add_argument("--s-min", type=float, default=0.2, help="the speed at contact")
+    p.add_argument("--test", type=int, default=40, help="more held-out random starts")
+    p.add_argument("--seed", type=int, default=0, help="seed of banks, data and training")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
+    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm" /
+                   "clearance_cost")
+    p.add_argument("--summary-only", action="store_true", help="tabulate OUT's rows")
+    args = p.parse_args(argv)
+    if args.every < 1 or args.cap < args.every or args.test < 0 or args.threads < 1:
+        p.error("--every >= 1, --cap >= --every, --test >= 0 and --threads >= 1 expected")
+    return args
+
+
+def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:
+    """One arm of one problem: its checks, the kept state's test descents and their paths'
+    clearance."""
+    toml, message = import_problem(QueryConfig(), problem, args.work / problem["name"])
+    if toml is None:
+        return {"problem": problem["name"], "arm": arm, "status": message}
+    domain = CSpaceDomain.from_toml(toml)
+    data = data_config(QueryConfig(seed=args.seed), domain)
+    if arm == "cost":
+        data = replace(data, clearance_cost=ClearanceCostConfig(args.quantile, args.s_min))
+    train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, convergence=default_convergence(data),
+                                       select_every=args.every, max_iterations=args.cap)
+    t0 = time.perf_counter()
+    run = train_robot(domain, data, train, cache_dir=args.work / "cache", progress=False,
+                      validator=validator_for(domain, domain.robot.goal, train))
+    plans = NeuralPlanner(run.field).plan_batch(query_starts(domain, 10, args.seed, args.test))
+    return {"problem": problem["name"], "scenario": problem["scenario"], "arm": arm,
+            "status": "ok", "cost": None if run.cost is None else
+            {"c_max": run.cost.c_max, "s_min": run.cost.s_min},
+            "checks": [list(c) for c in run.result.selection],
+            "kept": run.result.selected_iteration, "test_starts": len(plans),
+            "test": float(np.mean([r.success for r in plans])),
+            "failures": dict(Counter(r.failure.value for r in plans if r.failure)),
+            "clearance_mm": [1000 * path_clearance(domain, r.path) for r in plans if r.success],
+            "lengths": [r.length if r.success else None for r in plans],
+            "seconds": run.seconds, "wall_seconds": time.perf_counter() - t0}
+
+
+def summary(rows: list[dict]) -> tuple[dict, str]:
+    """Per problem and arm: test raw, kept check, failures, clearance; the arms' means."""
+    by = {(r["problem"], r["arm"]): r for r in rows if r["status"] == "ok"}
+    problems = sorted({p for p, _ in by})
+    both = [p for p in problems if all((p, a) in by for a in ARMS)]
+    lines = ["| problem | arm | c_max (mm) | kept at | test raw | failures | raw path clearance "
+             "(mm): median, 5 % | data + train (min) |", "|---|---|---|---|---|---|---|---|"]
+    for p in problems:
+        for arm in ARMS:
+            r = by.get((p, arm))
+            if r is None:
+                continue
+            c = r["clearance_mm"]
+            c_max = "–" if r["cost"] is None else f"{1000 * r['cost']['c_max']:.0f}"
+            lines.append(
+                f"| {p} | {arm} | {c_max} | {r['kept']} | {100 * r['test']:.1f}% | "
+                f"{', '.join(f'{k} {v}' for k, v in sorted(r['failures'].items())) or '–'} | "
+                + (f"{np.median(c):.1f}, {np.percentile(c, 5):.1f}" if c else "–")
+                + f" | {(r['seconds']['data'] + r['seconds']['train']) / 60:.1f} |")
+    mean = {arm: float(np.mean([by[(p, arm)]["test"] for p in both])) if both else None
+            for arm in ARMS}
+    lines.append(f"| mean of {len(both)} (both arms) | | | | "
+                 + " / ".join(f"{arm} {100 * v:.1f}%" for arm, v in mean.items()
+                              if v is not None) + " | | | |")
+    return {"problems": both, "test": mean}, "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    capture()
+    torch.set_num_threads(args.threads)
+    command = rerun_command(__file__, argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    problems = [p for p in find_problems(args.folder, args.scenarios, None)
+                if p["name"].endswith(args.number[-4:])]
+    if not args.summary_only:
+        for problem in problems:
+            for arm in ([args.arm] if args.arm else ARMS):
+                file = args.out / f"{problem['name']}-{arm}.json"
+                if file.is_file():
+                    continue
+                row = stamped({**measure(problem, arm, args), "command": command},
+                              {k: getattr(args, k) for k in ("every", "cap", "quantile", "s_min",
+                                                             "test", "seed", "threads")})
+                write_json(file, row)
+                print(f"{problem['name']} {arm}: test {100 * row.get('test', 0):.0f}%",
+                      flush=True)
+    rows = [json.loads(f.read_text()) for f in sorted(args.out.glob("*-*-*.json"))]
+    result, text = summary(rows)
+    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
+    text = (f"# The clearance-aware cost against the length ({len(result['problems'])} MBM "
+            f"problems)\n\nRe-run (the rows came from): `{'`, `'.join(made)}`\n\nTest raw = "
+            f"the kept state's raw certified success on the benchmark's 11 queries and "
+            f"{args.test} more random starts (seed {args.seed}).\n\n" + text)
+    write_json(args.out / "summary.json", stamped({**result, "command": command}, {}))
+    write_atomic(args.out / "summary.md", lambda tmp: tmp.write_text(text))
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
