@@ -36,6 +36,7 @@ from cspace_geodesic.samples.goal_region import GoalRegionConfig
 from cspace_geodesic.training.robot import (
     ROBOT_TRAIN_CONFIG,
     RobotDataConfig,
+    RobotRun,
     default_convergence,
     train_robot,
     with_default_levers,
@@ -281,16 +282,14 @@ def add_slide(row: dict, field_dir: Path) -> dict:
     return {**row, "queries": queries, "slide_seconds_per_query": seconds}
 
 
-def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
-                cache_dir: Path, workers: int = 1, ray: str | None = None) -> dict:
-    """Import (into ``work``), train (banks and data cached in ``cache_dir``) and plan one
-    problem; the row of its JSON. ``workers``, ``ray``: processes for the OMPL queries."""
-    row: dict = {"problem": problem["name"], "scenario": problem["scenario"],
-                 "scene": str(problem["scene"]), "request": str(problem["request"]),
-                 "command": command}
+def train_problem(config: QueryConfig, problem: dict, work: Path, cache_dir: Path
+                  ) -> tuple[RobotRun | None, dict]:
+    """Import (into ``work``) and train one problem as ``run_problem`` does (banks and data
+    cached in ``cache_dir``), saving the field in WORK/field; (the run, {"status": "ok"}), or
+    (None, {"status": why not, "message"}) when the request does not import or has no data."""
     toml, message = import_problem(config, problem, work)
     if toml is None:
-        return {**row, "status": "infeasible", "message": message}
+        return None, {"status": "infeasible", "message": message}
     domain = CSpaceDomain.from_toml(toml)
     data = data_config(config, domain)
     train = ROBOT_TRAIN_CONFIG.replace(
@@ -309,10 +308,24 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
                           validator=validator_for(domain, domain.robot.goal, train),
                           initial=initial)
     except InputError as exc:
-        return {**row, "status": "data_failure", "message": str(exc)}
+        return None, {"status": "data_failure", "message": str(exc)}
     if config.refine_rounds:
         run = refined_run(run, train, RefineConfig(rounds=config.refine_rounds, seed=config.seed))
     run.save(work / "field", data)
+    return run, {"status": "ok"}
+
+
+def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
+                cache_dir: Path, workers: int = 1, ray: str | None = None) -> dict:
+    """Import (into ``work``), train (banks and data cached in ``cache_dir``) and plan one
+    problem; the row of its JSON. ``workers``, ``ray``: processes for the OMPL queries."""
+    row: dict = {"problem": problem["name"], "scenario": problem["scenario"],
+                 "scene": str(problem["scene"]), "request": str(problem["request"]),
+                 "command": command}
+    run, status = train_problem(config, problem, work, cache_dir)
+    if run is None:
+        return {**row, **status}
+    domain = run.field.domain
     goal = run.field.goal
     starts = query_starts(domain, config.queries, config.seed)
     planner = NeuralPlanner(run.field)

@@ -7,8 +7,9 @@ Per problem and arm: import, banks and data paths from the benchmark's cache (WO
 ``--every``; the 'length' arm is ``train``'s default, the 'cost' arm adds
 ``RobotDataConfig.clearance_cost`` (c_max the ``--quantile`` of the free bank's clearance,
 ``--s-min``). The kept state plans the benchmark's 11 queries and ``--test`` more random starts:
-raw certified success, failure reasons, and the raw paths' smallest clearance (median, 5 %).
-One JSON per problem and arm in OUT, so the arms can run as two processes on the two cores.
+raw certified success, failure reasons and how far from the goal they were cut, and the raw
+paths' smallest clearance (median, 5 %). One JSON per problem and arm in OUT (so the arms can
+run as two processes on the two cores); the kept field in WORK/PROBLEM/field-OUT-ARM.
 
 Run (the committed table; seed 0, problem 1 of four scenarios: chosen on the development row):
     .venv/bin/python experiments/mbm/clearance_cost.py --arm length &
@@ -23,10 +24,10 @@ import json
 import time
 from collections import Counter
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import torch
+from dev_problems import add_output_args, add_training_args, check_training_args, dev_problems
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
@@ -41,35 +42,30 @@ from cspace_geodesic.evaluation.problem_queries import (
 )
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.robot.moveit_import import find_problems
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
 
-ROOT = Path(__file__).resolve().parents[2]
 ARMS = ("length", "cost")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--arm", choices=ARMS, help="the arm to run (both: one after the other)")
-    p.add_argument("--scenarios", nargs="+",
-                   default=["box", "bookshelf_small", "table_pick", "cage"])
-    p.add_argument("--number", default="0001", help="problem number of each scenario")
-    p.add_argument("--folder", type=Path, default=ROOT / "benchmarks" / "mbm" / "panda")
-    p.add_argument("--every", type=int, default=500, help="iterations between the checks")
-    p.add_argument("--cap", type=int, default=6000, help="training iterations of each arm")
+    add_training_args(p)
     p.add_argument("--quantile", type=float, default=0.5, help="c_max's clearance quantile")
     p.add_argument("--s-min", type=float, default=0.2, help="the speed at contact")
-    p.add_argument("--test", type=int, default=40, help="more held-out random starts")
     p.add_argument("--seed", type=int, default=0, help="seed of banks, data and training")
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
-    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
-    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm" /
-                   "clearance_cost")
-    p.add_argument("--summary-only", action="store_true", help="tabulate OUT's rows")
+    add_output_args(p, "clearance_cost", threads=1)
     args = p.parse_args(argv)
-    if args.every < 1 or args.cap < args.every or args.test < 0 or args.threads < 1:
-        p.error("--every >= 1, --cap >= --every, --test >= 0 and --threads >= 1 expected")
+    check_training_args(p, args)
     return args
+
+
+def arm_name(arm: str, args: argparse.Namespace) -> str:
+    """'length', 'cost' (the default quantile and speed at contact) or 'cost q0.1 s0.5'."""
+    default = ClearanceCostConfig()
+    if arm == "length" or (args.quantile, args.s_min) == (default.quantile, default.s_min):
+        return arm
+    return f"cost q{args.quantile:g} s{args.s_min:g}"
 
 
 def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:
@@ -88,27 +84,44 @@ def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:
     run = train_robot(domain, data, train, cache_dir=args.work / "cache", progress=False,
                       validator=validator_for(domain, domain.robot.goal, train))
     plans = NeuralPlanner(run.field).plan_batch(query_starts(domain, 10, args.seed, args.test))
-    return {"problem": problem["name"], "scenario": problem["scenario"], "arm": arm,
+    name = arm_name(arm, args)
+    run.save(args.work / problem["name"] / f"field-{args.out.name}-{name.replace(' ', '-')}",
+             data)
+    goal = run.field.goal
+    return {"problem": problem["name"], "scenario": problem["scenario"], "arm": name,
             "status": "ok", "cost": None if run.cost is None else
             {"c_max": run.cost.c_max, "s_min": run.cost.s_min},
             "checks": [list(c) for c in run.result.selection],
             "kept": run.result.selected_iteration, "test_starts": len(plans),
             "test": float(np.mean([r.success for r in plans])),
             "failures": dict(Counter(r.failure.value for r in plans if r.failure)),
+            "cut_goal_distance": {f: [float(np.linalg.norm(r.path[-1] - goal)) for r in plans
+                                      if r.failure and r.failure.value == f]
+                                  for f in ("collision", "local_minimum")},
             "clearance_mm": [1000 * path_clearance(domain, r.path) for r in plans if r.success],
             "lengths": [r.length if r.success else None for r in plans],
             "seconds": run.seconds, "wall_seconds": time.perf_counter() - t0}
+
+
+def failures(row: dict) -> str:
+    """'collision 16 (0.9), local_minimum 30 (1.4)': counts and, where recorded, the median
+    distance (rad) of their cuts from the goal."""
+    cuts = row.get("cut_goal_distance", {})
+    return ", ".join(f"{k} {v}" + (f" ({np.median(cuts[k]):.2f})" if cuts.get(k) else "")
+                     for k, v in sorted(row["failures"].items()))
 
 
 def summary(rows: list[dict]) -> tuple[dict, str]:
     """Per problem and arm: test raw, kept check, failures, clearance; the arms' means."""
     by = {(r["problem"], r["arm"]): r for r in rows if r["status"] == "ok"}
     problems = sorted({p for p, _ in by})
-    both = [p for p in problems if all((p, a) in by for a in ARMS)]
-    lines = ["| problem | arm | c_max (mm) | kept at | test raw | failures | raw path clearance "
-             "(mm): median, 5 % | data + train (min) |", "|---|---|---|---|---|---|---|---|"]
+    arms = sorted({a for _, a in by}, key=lambda a: (a != "length", a))
+    both = [p for p in problems if all((p, a) in by for a in arms)]
+    lines = ["| problem | arm | c_max (mm) | kept at | test raw | failures (median rad from the "
+             "goal) | raw path clearance (mm): median, 5 % | data + train (min) |",
+             "|---|---|---|---|---|---|---|---|"]
     for p in problems:
-        for arm in ARMS:
+        for arm in arms:
             r = by.get((p, arm))
             if r is None:
                 continue
@@ -116,12 +129,12 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
             c_max = "–" if r["cost"] is None else f"{1000 * r['cost']['c_max']:.0f}"
             lines.append(
                 f"| {p} | {arm} | {c_max} | {r['kept']} | {100 * r['test']:.1f}% | "
-                f"{', '.join(f'{k} {v}' for k, v in sorted(r['failures'].items())) or '–'} | "
+                f"{failures(r) or '–'} | "
                 + (f"{np.median(c):.1f}, {np.percentile(c, 5):.1f}" if c else "–")
                 + f" | {(r['seconds']['data'] + r['seconds']['train']) / 60:.1f} |")
     mean = {arm: float(np.mean([by[(p, arm)]["test"] for p in both])) if both else None
-            for arm in ARMS}
-    lines.append(f"| mean of {len(both)} (both arms) | | | | "
+            for arm in arms}
+    lines.append(f"| mean of {len(both)} (every arm) | | | | "
                  + " / ".join(f"{arm} {100 * v:.1f}%" for arm, v in mean.items()
                               if v is not None) + " | | | |")
     return {"problems": both, "test": mean}, "\n".join(lines) + "\n"
@@ -133,12 +146,11 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     command = rerun_command(__file__, argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    problems = [p for p in find_problems(args.folder, args.scenarios, None)
-                if p["name"].endswith(args.number[-4:])]
+    problems = dev_problems(args)
     if not args.summary_only:
         for problem in problems:
             for arm in ([args.arm] if args.arm else ARMS):
-                file = args.out / f"{problem['name']}-{arm}.json"
+                file = args.out / f"{problem['name']}-{arm_name(arm, args).replace(' ', '-')}.json"
                 if file.is_file():
                     continue
                 row = stamped({**measure(problem, arm, args), "command": command},

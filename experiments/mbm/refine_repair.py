@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 import torch
+from dev_problems import add_output_args
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
@@ -32,7 +32,6 @@ from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, TrainingEnd, refine_field
 from cspace_geodesic.training.run_folder import load_run_folder
 
-ROOT = Path(__file__).resolve().parents[2]
 ARMS = ("restart", "continue")
 PROBLEMS = ("box-0001", "bookshelf_thin-0001", "cage-0003", "table_pick-0003",
             "bookshelf_tall-0004")
@@ -46,12 +45,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--rounds", type=int, default=4)
     p.add_argument("--starts", type=int, default=100, help="fresh starts a round")
     p.add_argument("--iterations", type=int, default=1000, help="fine-tuning a round")
-    p.add_argument("--test", type=int, default=40, help="more held-out random starts")
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
-    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
-    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm" /
-                   "refine_repair")
-    p.add_argument("--summary-only", action="store_true", help="tabulate OUT's rows")
+    add_output_args(p, "refine_repair", threads=1)
     args = p.parse_args(argv)
     if min(args.rounds, args.starts, args.iterations, args.threads) < 1 or args.test < 0:
         p.error("--rounds, --starts, --iterations and --threads >= 1, --test >= 0 expected")

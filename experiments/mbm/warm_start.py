@@ -19,10 +19,10 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from dev_problems import add_output_args, add_training_args, check_training_args, dev_problems
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import capture, rerun_command, stamped
@@ -35,31 +35,18 @@ from cspace_geodesic.evaluation.problem_queries import (
 )
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.robot.moveit_import import find_problems
 from cspace_geodesic.training.prior import prior_weights
 from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
 
-ROOT = Path(__file__).resolve().parents[2]
 ARMS = ("cold", "warm")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--scenarios", nargs="+",
-                   default=["box", "bookshelf_small", "table_pick", "cage"])
-    p.add_argument("--number", default="0001", help="problem number of each scenario")
-    p.add_argument("--folder", type=Path, default=ROOT / "benchmarks" / "mbm" / "panda")
-    p.add_argument("--every", type=int, default=500, help="iterations between the checks")
-    p.add_argument("--cap", type=int, default=6000, help="training iterations of each arm")
-    p.add_argument("--test", type=int, default=40, help="more held-out random starts")
-    p.add_argument("--threads", type=int, default=2, help="torch threads")
-    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
-    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm" /
-                   "warm_start")
-    p.add_argument("--summary-only", action="store_true", help="tabulate OUT's rows")
+    add_training_args(p)
+    add_output_args(p, "warm_start", threads=2)
     args = p.parse_args(argv)
-    if args.every < 1 or args.cap < args.every or args.test < 0 or args.threads < 1:
-        p.error("--every >= 1, --cap >= --every, --test >= 0 and --threads >= 1 expected")
+    check_training_args(p, args)
     return args
 
 
@@ -131,8 +118,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     command = rerun_command(__file__, argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    problems = [p for p in find_problems(args.folder, args.scenarios, None)
-                if p["name"].endswith(args.number[-4:])]
+    problems = dev_problems(args)
     if not args.summary_only:
         for problem in problems:
             if (args.out / f"{problem['name']}.json").is_file():

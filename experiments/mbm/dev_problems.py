@@ -1,0 +1,43 @@
+"""What the MotionBenchMaker development scripts share (warm_start.py, clearance_cost.py,
+refine_repair.py): their command-line options and the problems they train on."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cspace_geodesic.robot.moveit_import import find_problems
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def add_output_args(p: argparse.ArgumentParser, out: str, threads: int) -> None:
+    """--test, --threads, --work, --out (experiments/results/mbm/OUT) and --summary-only."""
+    p.add_argument("--test", type=int, default=40, help="more held-out random starts")
+    p.add_argument("--threads", type=int, default=threads, help="torch threads")
+    p.add_argument("--work", type=Path, default=ROOT / "runs" / "mbm")
+    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "mbm" / out)
+    p.add_argument("--summary-only", action="store_true", help="tabulate OUT's rows")
+
+
+def add_training_args(p: argparse.ArgumentParser) -> None:
+    """--scenarios, --number, --folder, --every and --cap: problem 1 of four scenarios (the
+    development row), trained with the descent selection's checks to a cap."""
+    p.add_argument("--scenarios", nargs="+",
+                   default=["box", "bookshelf_small", "table_pick", "cage"])
+    p.add_argument("--number", default="0001", help="problem number of each scenario")
+    p.add_argument("--folder", type=Path, default=ROOT / "benchmarks" / "mbm" / "panda")
+    p.add_argument("--every", type=int, default=500, help="iterations between the checks")
+    p.add_argument("--cap", type=int, default=6000, help="training iterations of each arm")
+
+
+def check_training_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """The parser's error unless the checks, the cap, the test starts and threads make sense."""
+    if args.every < 1 or args.cap < args.every or args.test < 0 or args.threads < 1:
+        p.error("--every >= 1, --cap >= --every, --test >= 0 and --threads >= 1 expected")
+
+
+def dev_problems(args: argparse.Namespace) -> list[dict]:
+    """The problems of ``--scenarios`` numbered ``--number`` under ``--folder``."""
+    return [p for p in find_problems(args.folder, args.scenarios, None)
+            if p["name"].endswith(args.number[-4:])]
