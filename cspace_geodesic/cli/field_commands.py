@@ -63,7 +63,7 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--clearance-cost", default=None, metavar="QUANTILE,S_MIN",
                     help="robot: learn the clearance-aware travel cost ∫ 1/S ds instead of the "
                          "length, S = clip(clearance / c_max, S_MIN, 1), c_max the QUANTILE of "
-                         "the free bank's clearance, e.g. 0.5,0.2 or 'default' (docs/"
+                         "the free bank's clearance, e.g. 0.1,0.5 or 'default' (the same; docs/"
                          "raw-success.md; default: off)")
     tr.add_argument("--refine-rounds", type=int, default=None, metavar="K",
                     help="robot: after training, K rounds of refinement from failures: 100 "

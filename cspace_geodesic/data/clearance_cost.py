@@ -59,10 +59,13 @@ class ClearanceCost:
 class ClearanceCostConfig:
     """How a robot run picks its ``ClearanceCost`` (``RobotDataConfig.clearance_cost``)."""
 
-    quantile: float = 0.5
-    """c_max = this quantile of the free bank's clearance."""
-    s_min: float = 0.2
-    """The speed at contact: a path through contact costs 1/s_min = 5 × its length."""
+    quantile: float = 0.1
+    """c_max = this quantile of the free bank's clearance (0.1: 22–31 mm on the four MBM
+    development problems; chosen there against 0.5, 116–117 mm, experiments/mbm/
+    clearance_cost.py)."""
+    s_min: float = 0.5
+    """The speed at contact: a path through contact costs 1/s_min = 2 × its length (chosen
+    with the quantile, against 0.2)."""
     sample: int = 4000
     """Free bank rows whose clearance gives the quantile (the first ones: the bank is
     shuffled)."""

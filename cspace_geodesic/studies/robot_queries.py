@@ -21,6 +21,7 @@ import torch
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.errors import InputError
 from cspace_geodesic.core.provenance import capture, cli_rerun_command, stamped
+from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
 from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.evaluation.installed_command import run_command
 from cspace_geodesic.evaluation.problem_queries import (
@@ -112,6 +113,9 @@ def problem_key(plan: QueryConfig, problem: dict) -> str:
         settings.pop(k, None)
     if budget != LEGACY_BUDGET:  # the training budget, keyed once it is not every old row's
         settings.update(budget)
+    settings.pop("clearance_cost", None)  # off (None or False): the rows made before it
+    if plan.clearance_cost:  # on: the cost's settings, so that new defaults re-key its rows
+        settings["clearance_cost"] = asdict(ClearanceCostConfig())
     patience = (ROBOT_TRAIN_CONFIG if plan.select_patience is None else plan).select_patience
     if patience:  # keyed only when on: the rows made before it existed stay valid
         settings["select_patience"] = patience

@@ -61,11 +61,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def arm_name(arm: str, args: argparse.Namespace) -> str:
-    """'length', 'cost' (the default quantile and speed at contact) or 'cost q0.1 s0.5'."""
-    default = ClearanceCostConfig()
-    if arm == "length" or (args.quantile, args.s_min) == (default.quantile, default.s_min):
-        return arm
-    return f"cost q{args.quantile:g} s{args.s_min:g}"
+    """'length', or the cost's with its quantile and speed at contact: 'cost q0.1 s0.5'."""
+    return arm if arm == "length" else f"cost q{args.quantile:g} s{args.s_min:g}"
 
 
 def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:

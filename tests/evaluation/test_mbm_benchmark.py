@@ -127,6 +127,14 @@ def test_a_row_made_before_the_default_goal_graph_is_not_reused(monkeypatch):
     assert default == rq.problem_key(QueryConfig(queries=10, select_patience=0), problem)
     assert default != rq.problem_key(QueryConfig(queries=10, select_patience=4), problem)
     assert default != rq.problem_key(QueryConfig(queries=10, warm_start=True), problem)
+    # the clearance-aware cost is keyed with its settings: new defaults make its rows stale
+    cost = rq.problem_key(QueryConfig(queries=10, clearance_cost=True), problem)
+    assert cost != default
+    assert default == rq.problem_key(QueryConfig(queries=10, clearance_cost=False), problem)
+    cost_config = rq.ClearanceCostConfig
+    monkeypatch.setattr(rq, "ClearanceCostConfig", lambda: cost_config(quantile=0.2))
+    assert rq.problem_key(QueryConfig(queries=10, clearance_cost=True), problem) != cost
+    monkeypatch.undo()
     # the default stopping rule is named too: rows made under the paper's default are stale
     assert default != rq.problem_key(QueryConfig(queries=10, convergence="paper"), problem)
     monkeypatch.setattr(rq, "DEFAULT_CONVERGENCE_TAG", "default:paper")
