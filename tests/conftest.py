@@ -19,7 +19,8 @@ def rng() -> np.random.Generator:
 
 
 REPRODUCTION = (
-    "data/test_roadmap_paths.py", "evaluation/test_mplib_baseline.py",
+    "data/test_clearance_cost.py", "data/test_roadmap_paths.py",
+    "evaluation/test_mplib_baseline.py",
     "evaluation/test_paper_rule_unchanged.py", "field/test_data_fit.py",
     "field/test_speed_model.py", "planning/test_batch_planning.py",
     "planning/test_certified_plans.py", "planning/test_planner.py", "planning/test_refine.py",
