@@ -1,6 +1,7 @@
 """The levers of the raw-success studies (issue 15 on): a lever is ``baseline`` or a
 ``+``-joined set of parts (``project``, ``region``, ``shell``, ``margin``, ``pairmargin``,
-``nolimits``, ``dataweight``, ``refine``, ``descents``, ``bellman``, ``graph``, ``rawgraph``;
+``nolimits``, ``dataweight``, ``refine``, ``descents``, ``bellman``, ``graph``, ``rawgraph``,
+``cost``;
 docs/raw-success.md says what each does), turned into the data, training, descent and
 refinement configuration of a field by ``lever_configs`` under the settings of a
 ``LeverConfig``; ``held_out_queries`` are the starts every lever is measured on."""
@@ -16,6 +17,7 @@ from typing import get_type_hints
 import numpy as np
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
 from cspace_geodesic.data.goal_graph import GoalGraphConfig
 from cspace_geodesic.data.goal_paths import PathDataConfig, shell_paths_config
 from cspace_geodesic.domains.cspace import CSpaceDomain
@@ -30,7 +32,7 @@ from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, RobotDataConfig
 LEVERS = ("baseline", "project", "region", "shell", "region+shell", "margin",
           "region+shell+margin")
 PARTS = ("project", "region", "shell", "margin", "pairmargin", "nolimits", "dataweight", "refine",
-         "descents", "bellman", "graph", "rawgraph")
+         "descents", "bellman", "graph", "rawgraph", "cost")
 
 
 def lever_parts(lever: str) -> set[str]:
@@ -179,6 +181,8 @@ def lever_configs(config: LeverConfig, lever: str
             nodes=config.graph_nodes, radius=config.graph_radius, seed=config.train_seed,
             shortcut="rawgraph" not in parts, spread=config.graph_spread,
             space_nodes=config.graph_space_nodes))
+    if "cost" in parts:  # the clearance-aware cost, ClearanceCostConfig's defaults
+        out = replace(out, clearance_cost=ClearanceCostConfig())
     train = ROBOT_TRAIN_CONFIG.replace(seed=config.train_seed, min_iterations=config.iterations,
                                        max_iterations=config.iterations, weight_soner=100.0,
                                        weight_data=config.data_weight if "dataweight" in parts
