@@ -67,8 +67,8 @@ class ClearanceCostConfig:
     """The speed at contact: a path through contact costs 1/s_min = 2 × its length (chosen
     with the quantile, against 0.2)."""
     sample: int = 4000
-    """Free bank rows whose clearance gives the quantile (the first ones: the bank is
-    shuffled)."""
+    """Free bank rows whose clearance gives the quantile (the first ones: the rows are
+    independent uniform samples)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.quantile <= 1:
