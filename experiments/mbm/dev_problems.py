@@ -6,6 +6,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import torch
+
+from cspace_geodesic.core.provenance import capture, rerun_command
 from cspace_geodesic.robot.moveit_import import find_problems
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -41,3 +44,12 @@ def dev_problems(args: argparse.Namespace) -> list[dict]:
     """The problems of ``--scenarios`` numbered ``--number`` under ``--folder``."""
     return [p for p in find_problems(args.folder, args.scenarios, None)
             if p["name"].endswith(args.number[-4:])]
+
+
+def begin(args: argparse.Namespace, script: str, argv: list[str] | None) -> str:
+    """A script's start: provenance captured, ``--threads`` torch threads, ``--out`` made; the
+    command that re-runs it."""
+    capture()
+    torch.set_num_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    return rerun_command(script, argv)

@@ -22,11 +22,10 @@ import argparse
 import json
 
 import numpy as np
-import torch
-from dev_problems import add_output_args
+from dev_problems import add_output_args, begin
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.evaluation.problem_queries import query_starts
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.planning.refine import RefineConfig, TrainingEnd, refine_field
@@ -111,10 +110,7 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    capture()
-    torch.set_num_threads(args.threads)
-    command = rerun_command(__file__, argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    command = begin(args, __file__, argv)
     if not args.summary_only:
         for name in args.problems:
             if (args.out / f"{name}.json").is_file():

@@ -21,11 +21,16 @@ import json
 import time
 
 import numpy as np
-import torch
-from dev_problems import add_output_args, add_training_args, check_training_args, dev_problems
+from dev_problems import (
+    add_output_args,
+    add_training_args,
+    begin,
+    check_training_args,
+    dev_problems,
+)
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
-from cspace_geodesic.core.provenance import capture, rerun_command, stamped
+from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.problem_queries import (
     QueryConfig,
@@ -114,10 +119,7 @@ def summary(rows: list[dict]) -> tuple[dict, str]:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    capture()
-    torch.set_num_threads(args.threads)
-    command = rerun_command(__file__, argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    command = begin(args, __file__, argv)
     problems = dev_problems(args)
     if not args.summary_only:
         for problem in problems:
