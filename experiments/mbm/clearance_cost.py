@@ -32,22 +32,19 @@ from dev_problems import (
     begin,
     check_training_args,
     dev_problems,
+    setup,
 )
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
-from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.path_metrics import path_clearance
 from cspace_geodesic.evaluation.problem_queries import (
-    QueryConfig,
-    data_config,
-    import_problem,
     query_starts,
 )
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
-from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
+from cspace_geodesic.training.robot import train_robot
 
 ARMS = ("length", "cost")
 
@@ -73,15 +70,12 @@ def arm_name(arm: str, args: argparse.Namespace) -> str:
 def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:
     """One arm of one problem: its checks, the kept state's test descents and their paths'
     clearance."""
-    toml, message = import_problem(QueryConfig(), problem, args.work / problem["name"])
-    if toml is None:
-        return {"problem": problem["name"], "arm": arm, "status": message}
-    domain = CSpaceDomain.from_toml(toml)
-    data = data_config(QueryConfig(seed=args.seed), domain)
+    ready = setup(problem, args, args.seed)
+    if isinstance(ready, str):
+        return {"problem": problem["name"], "arm": arm, "status": ready}
+    domain, data, train = ready
     if arm == "cost":
         data = replace(data, clearance_cost=ClearanceCostConfig(args.quantile, args.s_min))
-    train = ROBOT_TRAIN_CONFIG.replace(seed=args.seed, convergence=default_convergence(data),
-                                       select_every=args.every, max_iterations=args.cap)
     t0 = time.perf_counter()
     run = train_robot(domain, data, train, cache_dir=args.work / "cache", progress=False,
                       validator=validator_for(domain, domain.robot.goal, train))

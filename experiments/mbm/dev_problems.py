@@ -9,7 +9,15 @@ from pathlib import Path
 import torch
 
 from cspace_geodesic.core.provenance import capture, rerun_command
+from cspace_geodesic.domains.cspace import CSpaceDomain
+from cspace_geodesic.evaluation.problem_queries import QueryConfig, data_config, import_problem
+from cspace_geodesic.field.config import TrainConfig
 from cspace_geodesic.robot.moveit_import import find_problems
+from cspace_geodesic.training.robot import (
+    ROBOT_TRAIN_CONFIG,
+    RobotDataConfig,
+    default_convergence,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -53,3 +61,18 @@ def begin(args: argparse.Namespace, script: str, argv: list[str] | None) -> str:
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     return rerun_command(script, argv)
+
+
+def setup(problem: dict, args: argparse.Namespace, seed: int = 0
+          ) -> tuple[CSpaceDomain, RobotDataConfig, TrainConfig] | str:
+    """A problem imported into WORK/PROBLEM with ``train``'s default data and training (the
+    descent selection every ``--every`` to ``--cap``) for ``seed``; the importer's message
+    where the request does not import."""
+    toml, message = import_problem(QueryConfig(), problem, args.work / problem["name"])
+    if toml is None:
+        return message
+    domain = CSpaceDomain.from_toml(toml)
+    data = data_config(QueryConfig(seed=seed), domain)
+    train = ROBOT_TRAIN_CONFIG.replace(seed=seed, convergence=default_convergence(data),
+                                       select_every=args.every, max_iterations=args.cap)
+    return domain, data, train

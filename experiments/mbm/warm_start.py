@@ -27,21 +27,18 @@ from dev_problems import (
     begin,
     check_training_args,
     dev_problems,
+    setup,
 )
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import stamped
-from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.problem_queries import (
-    QueryConfig,
-    data_config,
-    import_problem,
     query_starts,
 )
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.training.prior import prior_weights
-from cspace_geodesic.training.robot import ROBOT_TRAIN_CONFIG, default_convergence, train_robot
+from cspace_geodesic.training.robot import train_robot
 
 ARMS = ("cold", "warm")
 
@@ -57,14 +54,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def measure(problem: dict, args: argparse.Namespace) -> dict:
     """Both arms of one problem: their check curves and the test success of the kept states."""
-    work = args.work / problem["name"]
-    toml, message = import_problem(QueryConfig(), problem, work)
-    if toml is None:
-        return {"problem": problem["name"], "status": message}
-    domain = CSpaceDomain.from_toml(toml)
-    data = data_config(QueryConfig(), domain)
-    train = ROBOT_TRAIN_CONFIG.replace(seed=0, convergence=default_convergence(data),
-                                       select_every=args.every, max_iterations=args.cap)
+    ready = setup(problem, args)
+    if isinstance(ready, str):
+        return {"problem": problem["name"], "status": ready}
+    domain, data, train = ready
     prior = prior_weights(domain, train, args.work / "cache", progress=False)
     test = query_starts(domain, 10, 0, args.test)
     row = {"problem": problem["name"], "scenario": problem["scenario"], "status": "ok",
