@@ -139,14 +139,13 @@ def goal_graph(domain: Domain, goal: np.ndarray, config: GoalGraphConfig = GoalG
     return GoalGraph(nodes, distance, label, visible, checked)
 
 
-def segment_cost(a: np.ndarray, b: np.ndarray, rate_a: np.ndarray | float | None = None,
-                 rate_b: np.ndarray | float | None = None) -> np.ndarray:
-    """Cost of the segments a → b ([..., dim] each): their length, times the mean of the cost
-    rates 1/S at their ends where given (the trapezoid rule; None: lengths)."""
-    length = np.linalg.norm(a - b, axis=-1)
-    if rate_a is None or rate_b is None:
-        return length
-    return length * 0.5 * (np.asarray(rate_a) + np.asarray(rate_b))
+def segment_cost(nodes: np.ndarray, a: np.ndarray | int, b: np.ndarray | int,
+                 rate: np.ndarray | None = None) -> np.ndarray:
+    """Cost of the segments between nodes ``a`` and ``b`` (index arrays that broadcast, or a
+    node): their length, times the mean of the nodes' cost rates 1/S [N] at their ends (the
+    trapezoid rule; ``rate`` None: lengths)."""
+    length = np.linalg.norm(nodes[a] - nodes[b], axis=-1)
+    return length if rate is None else length * 0.5 * (rate[a] + rate[b])
 
 
 def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray,
@@ -161,9 +160,7 @@ def lazy_shortest_paths(domain: Domain, nodes: np.ndarray, pairs: np.ndarray,
     None: lengths). Returns distance [N], predecessors [N] (< 0: none) and the number of edges
     checked."""
     n = len(nodes)
-    a, b = pairs[:, 0], pairs[:, 1]
-    length = segment_cost(nodes[a], nodes[b], None if rate is None else rate[a],
-                          None if rate is None else rate[b])
+    length = segment_cost(nodes, pairs[:, 0], pairs[:, 1], rate)
     key = pairs[:, 0] * n + pairs[:, 1]  # ascending: the rows are sorted and unique
     state = np.zeros(len(pairs), dtype=np.int8)  # 0 unchecked, 1 free, -1 refused
     while True:
@@ -186,7 +183,6 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
     """Labels [N] shortened through the ancestors each node sees (module docstring), and the
     number of segments checked. pred: Dijkstra predecessors from node 0 (< 0: none); ``rate``:
     the nodes' cost rates 1/S [N] (``segment_cost``; None: lengths)."""
-    r = np.ones(len(nodes)) if rate is None else rate
     n = len(nodes)
     reach = np.isfinite(distance)
     parent = np.where(pred >= 0, pred, 0)
@@ -200,7 +196,7 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
         ancestors.append(jump)
         jump = jump[jump]
     label = distance.copy()
-    direct = segment_cost(nodes, nodes[0], None if rate is None else r, r[0])
+    direct = segment_cost(nodes, np.arange(n), 0, rate)
     label[visible & reach] = direct[visible & reach]
     tries = np.stack(ancestors, axis=1)  # [N, J]: depths 1, 2, 4, ... above (0: the goal)
     rows = np.nonzero(reach & ~visible)[0]
@@ -220,8 +216,7 @@ def shortcut_labels(domain: Domain, nodes: np.ndarray, distance: np.ndarray, pre
         at = rows[depth[rows] == level]
         if not len(at):
             continue
-        through = np.where(ok[at], segment_cost(
-            nodes[at, None, :], nodes[tries[at]], None if rate is None else r[at, None],
-            None if rate is None else r[tries[at]]) + label[tries[at]], np.inf)
+        through = np.where(ok[at], segment_cost(nodes, at[:, None], tries[at], rate)
+                           + label[tries[at]], np.inf)
         label[at] = np.minimum(label[at], through.min(axis=1))
     return label, extra
