@@ -28,6 +28,7 @@ import torch
 from tqdm.auto import tqdm
 
 from cspace_geodesic.core.errors import InputError
+from cspace_geodesic.data.clearance_cost import ClearanceCost
 from cspace_geodesic.data.sources import DataSource, FixedData
 from cspace_geodesic.domains.base import Domain
 from cspace_geodesic.domains.endpoints import check_endpoint
@@ -135,8 +136,8 @@ class BatchSampler:
         self.speed_target = (
             SpeedTarget(config.speed_s_const, config.speed_d_min, config.speed_d_max)
             if field_method(config.method).uses_speed
-            # the clearance-aware cost: S = clip(c / c_max, s_min, 1), the same form
-            else SpeedTarget(1.0, config.cost_s_min * config.cost_c_max, config.cost_c_max)
+            # the clearance-aware cost: S = clip(c / c_max, s_min, 1), as its labels take it
+            else ClearanceCost(config.cost_c_max, config.cost_s_min).speed
             if config.cost_c_max > 0 else None)
         self.pool = (StepPool(domain, goal, config.bellman_pool, config.bellman_directions,
                               config.bellman_step, config.bellman_refresh, config.seed,
