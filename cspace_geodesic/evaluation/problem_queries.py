@@ -232,14 +232,25 @@ def sliding_planner(planner: NeuralPlanner) -> NeuralPlanner:
     return NeuralPlanner(planner.field, replace(planner.config, slide=True), repairs=planner)
 
 
+def timed_batch(planner: NeuralPlanner, starts: np.ndarray) -> tuple[list[PlanResult], float]:
+    """``planner``'s descents from ``starts`` [Q, dof] and the batch's seconds per query."""
+    t0 = time.perf_counter()
+    results = planner.plan_batch(starts)
+    return results, (time.perf_counter() - t0) / len(starts)
+
+
+def cut_goal_distance(r: PlanResult, goal: np.ndarray) -> float:
+    """How far (rad) a descent's last waypoint is from the goal."""
+    return float(np.linalg.norm(r.path[-1] - goal))
+
+
 def descent_record(domain: CSpaceDomain, r: PlanResult, goal: np.ndarray,
                    limits: TrajectoryLimits) -> dict:
     """A descent's query record: {ok, length, failure, cut_goal_distance (rad, a failure's
     last waypoint to the goal)} and, where certified, its ``path_metrics``."""
     return {"ok": r.success, "length": r.length if r.success else None,
             "failure": r.failure.value if r.failure else None,
-            "cut_goal_distance": None if r.success
-            else float(np.linalg.norm(r.path[-1] - goal)),
+            "cut_goal_distance": None if r.success else cut_goal_distance(r, goal),
             **(path_metrics(domain, r.path, limits) if r.success else {})}
 
 
@@ -248,7 +259,7 @@ def same_descent(record: dict, r: PlanResult, goal: np.ndarray) -> bool:
     (a failure: distance from its cut to the goal) to 1e-9 relative; False where the record
     lacks that number."""
     stored = record.get("length" if r.success else "cut_goal_distance")
-    value = r.length if r.success else float(np.linalg.norm(r.path[-1] - goal))
+    value = r.length if r.success else cut_goal_distance(r, goal)
     return (record["ok"] == r.success and stored is not None
             and bool(np.isclose(value, stored, rtol=1e-9, atol=0.0)))
 
@@ -274,9 +285,7 @@ def add_slide(row: dict, field_dir: Path) -> dict:
         return {**row, "slide_unavailable": f"{field_dir}: the field re-plans {len(differ)} of "
                 f"{len(again)} raw queries otherwise than the row (not its field)"}
     limits = robot_limits(field.domain.robot)
-    t0 = time.perf_counter()
-    slid = sliding_planner(planner).plan_batch(starts)
-    seconds = (time.perf_counter() - t0) / len(starts)
+    slid, seconds = timed_batch(sliding_planner(planner), starts)
     queries = [{**q, "slide": descent_record(field.domain, r, goal, limits)}
                for q, r in zip(row["queries"], slid, strict=True)]
     return {**row, "queries": queries, "slide_seconds_per_query": seconds}
@@ -329,12 +338,8 @@ def run_problem(config: QueryConfig, problem: dict, command: str, work: Path,
     goal = run.field.goal
     starts = query_starts(domain, config.queries, config.seed)
     planner = NeuralPlanner(run.field)
-    t0 = time.perf_counter()
-    raw = planner.plan_batch(starts)
-    raw_seconds = (time.perf_counter() - t0) / len(starts)
-    t0 = time.perf_counter()
-    slid = sliding_planner(planner).plan_batch(starts)
-    slide_seconds = (time.perf_counter() - t0) / len(starts)
+    raw, raw_seconds = timed_batch(planner, starts)
+    slid, slide_seconds = timed_batch(sliding_planner(planner), starts)
     hybrid = None if config.no_hybrid else [
         r if r.success else planner.plan_hybrid(s, raw=r)
         for s, r in zip(tqdm(starts, desc="hybrid", leave=False), raw, strict=True)]

@@ -37,6 +37,7 @@ from cspace_geodesic.evaluation.levers import (
     refine_config,
     row_key,
 )
+from cspace_geodesic.evaluation.problem_queries import cut_goal_distance
 from cspace_geodesic.evaluation.query_summary import median
 from cspace_geodesic.evaluation.robot_metrics import fmm_metrics
 from cspace_geodesic.planning.descent_check import validator_for
@@ -128,7 +129,7 @@ def evaluate(settings: LeverConfig, lever: str, domain: CSpaceDomain, starts: np
     for r in raw:
         if r.failure:
             failures[r.failure.value] = failures.get(r.failure.value, 0) + 1
-            cut.append(float(np.linalg.norm(r.path[-1] - goal)))
+            cut.append(cut_goal_distance(r, goal))
     ratios = [r.length / b for r, b in zip(raw, best, strict=True) if r.success and np.isfinite(b)]
     row = {"lever": lever, "raw_success": float(np.mean([r.success for r in raw])),
            "hybrid_success": None if hybrid is None else float(np.mean([r.success

@@ -75,8 +75,7 @@ class Config:
 
 
 KEYED_WHEN_SET = {"refine_rounds", "goal_graph", "graph_space_nodes", "convergence",
-                  "max_iterations", "select_every", "select_patience", "warm_start",
-                  "clearance_cost"}
+                  "max_iterations", "select_every", "select_patience", "warm_start"}
 """Settings added after rows were recorded: in the key only when set, so that the rows made
 without them stay valid."""
 NOT_KEYED = {"mplib"}

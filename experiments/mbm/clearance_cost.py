@@ -39,9 +39,7 @@ from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
 from cspace_geodesic.evaluation.path_metrics import path_clearance
-from cspace_geodesic.evaluation.problem_queries import (
-    query_starts,
-)
+from cspace_geodesic.evaluation.problem_queries import cut_goal_distance, query_starts
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.training.robot import train_robot
@@ -91,7 +89,7 @@ def measure(problem: dict, arm: str, args: argparse.Namespace) -> dict:
             "kept": run.result.selected_iteration, "test_starts": len(plans),
             "test": float(np.mean([r.success for r in plans])),
             "failures": dict(Counter(r.failure.value for r in plans if r.failure)),
-            "cut_goal_distance": {f: [float(np.linalg.norm(r.path[-1] - goal)) for r in plans
+            "cut_goal_distance": {f: [cut_goal_distance(r, goal) for r in plans
                                       if r.failure and r.failure.value == f]
                                   for f in ("collision", "local_minimum")},
             "clearance_mm": [1000 * path_clearance(domain, r.path) for r in plans if r.success],

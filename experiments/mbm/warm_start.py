@@ -32,9 +32,7 @@ from dev_problems import (
 
 from cspace_geodesic.core.atomic_io import write_atomic, write_json
 from cspace_geodesic.core.provenance import stamped
-from cspace_geodesic.evaluation.problem_queries import (
-    query_starts,
-)
+from cspace_geodesic.evaluation.problem_queries import query_starts
 from cspace_geodesic.planning.descent_check import validator_for
 from cspace_geodesic.planning.planner import NeuralPlanner
 from cspace_geodesic.training.prior import prior_weights
