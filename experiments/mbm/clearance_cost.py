@@ -20,7 +20,6 @@ Run (the committed table; seed 0, problem 1 of four scenarios: chosen on the dev
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections import Counter
 from dataclasses import replace
@@ -32,10 +31,12 @@ from dev_problems import (
     begin,
     check_training_args,
     dev_problems,
+    read_rows,
     setup,
+    write_summary,
 )
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.data.clearance_cost import ClearanceCostConfig
 from cspace_geodesic.evaluation.path_metrics import path_clearance
@@ -150,16 +151,14 @@ def main(argv: list[str] | None = None) -> None:
                 write_json(file, row)
                 print(f"{problem['name']} {arm}: test {100 * row.get('test', 0):.0f}%",
                       flush=True)
-    rows = [json.loads(f.read_text()) for f in sorted(args.out.glob("*-*-*.json"))]
+    rows = read_rows(args.out, "*-*-*.json")
     result, text = summary(rows)
-    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
-    text = (f"# The clearance-aware cost against the length ({len(result['problems'])} MBM "
-            f"problems)\n\nRe-run (the rows came from): `{'`, `'.join(made)}`\n\nTest raw = "
-            f"the kept state's raw certified success on the benchmark's 11 queries and "
-            f"{args.test} more random starts (seed {args.seed}).\n\n" + text)
-    write_json(args.out / "summary.json", stamped({**result, "command": command}, {}))
-    write_atomic(args.out / "summary.md", lambda tmp: tmp.write_text(text))
-    print(text)
+    write_summary(args.out, command, rows,
+                  f"The clearance-aware cost against the length "
+                  f"({len(result['problems'])} MBM problems)",
+                  f"Test raw = the kept state's raw certified success on the benchmark's 11 "
+                  f"queries and {args.test} more random starts (seed {args.seed}).",
+                  result, text, {})
 
 
 if __name__ == "__main__":

@@ -4,11 +4,13 @@ refine_repair.py): their command-line options and the problems they train on."""
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import torch
 
-from cspace_geodesic.core.provenance import capture, rerun_command
+from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.provenance import capture, rerun_command, stamped
 from cspace_geodesic.domains.cspace import CSpaceDomain
 from cspace_geodesic.evaluation.problem_queries import QueryConfig, data_config, import_problem
 from cspace_geodesic.field.config import TrainConfig
@@ -76,3 +78,20 @@ def setup(problem: dict, args: argparse.Namespace, seed: int = 0
     train = ROBOT_TRAIN_CONFIG.replace(seed=seed, convergence=default_convergence(data),
                                        select_every=args.every, max_iterations=args.cap)
     return domain, data, train
+
+
+def read_rows(out: Path, pattern: str) -> list[dict]:
+    """The rows (JSON) in ``out`` whose names match ``pattern``, in name order."""
+    return [json.loads(f.read_text()) for f in sorted(out.glob(pattern))]
+
+
+def write_summary(out: Path, command: str, rows: list[dict], title: str, note: str,
+                  result: dict, table: str, config: dict) -> None:
+    """OUT/summary.md (``title``, the commands the rows came from, ``note``, ``table``) and
+    OUT/summary.json (``result``, stamped with ``config``); the markdown is printed."""
+    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
+    text = (f"# {title}\n\nRe-run (the rows came from): `{'`, `'.join(made)}`\n\n{note}\n\n"
+            + table)
+    write_json(out / "summary.json", stamped({**result, "command": command}, config))
+    write_atomic(out / "summary.md", lambda tmp: tmp.write_text(text))
+    print(text)

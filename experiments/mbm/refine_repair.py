@@ -19,12 +19,11 @@ Run (the committed table; seed 0):
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
-from dev_problems import add_output_args, begin
+from dev_problems import add_output_args, begin, read_rows, write_summary
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.evaluation.problem_queries import query_starts
 from cspace_geodesic.planning.planner import NeuralPlanner
@@ -122,19 +121,16 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{name}: round 0 {100 * row['round_0']:.0f}%; " + "; ".join(
                 f"{arm} " + " ".join(f"{100 * v:.0f}" for v in row[arm]["test"])
                 for arm in ARMS), flush=True)
-    rows = [json.loads(f.read_text()) for f in sorted(args.out.glob("*-*.json"))]
+    rows = read_rows(args.out, "*-*.json")
     result, text = summary(rows)
-    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
-    text = (f"# Refinement from failures: restart against continue ({result['problems']} MBM "
-            f"fields)\n\nRe-run (the rows came from): `{'`, `'.join(made)}`\n\n"
-            f"Raw certified success on the benchmark's 11 queries and {args.test} more random "
-            f"starts after each round ({args.starts} fresh starts and {args.iterations} "
-            f"fine-tuning iterations a round); the last column is the last round's own fresh "
-            f"starts, before its fine-tuning.\n\n" + text)
-    write_json(args.out / "summary.json", stamped({**result, "command": command},
-                                                  {"rounds": args.rounds}))
-    write_atomic(args.out / "summary.md", lambda tmp: tmp.write_text(text))
-    print(text)
+    write_summary(args.out, command, rows,
+                  f"Refinement from failures: restart against continue "
+                  f"({result['problems']} MBM fields)",
+                  f"Raw certified success on the benchmark's 11 queries and {args.test} more "
+                  f"random starts after each round ({args.starts} fresh starts and "
+                  f"{args.iterations} fine-tuning iterations a round); the last column is the "
+                  f"last round's own fresh starts, before its fine-tuning.",
+                  result, text, {"rounds": args.rounds})
 
 
 if __name__ == "__main__":

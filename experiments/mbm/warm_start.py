@@ -17,7 +17,6 @@ Run (the committed table; seed 0, problem 1 of four scenarios: chosen on the dev
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
@@ -27,10 +26,12 @@ from dev_problems import (
     begin,
     check_training_args,
     dev_problems,
+    read_rows,
     setup,
+    write_summary,
 )
 
-from cspace_geodesic.core.atomic_io import write_atomic, write_json
+from cspace_geodesic.core.atomic_io import write_json
 from cspace_geodesic.core.provenance import stamped
 from cspace_geodesic.evaluation.problem_queries import query_starts
 from cspace_geodesic.planning.descent_check import validator_for
@@ -123,19 +124,16 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{row['problem']}: " + ", ".join(
                 f"{arm} test {100 * row[arm]['test']:.0f}%" for arm in ARMS if arm in row),
                 flush=True)
-    rows = [json.loads(f.read_text()) for f in sorted(args.out.glob("*-*.json"))]
+    rows = read_rows(args.out, "*-*.json")
     result, text = summary(rows)
-    made = list(dict.fromkeys(r["command"] for r in rows if "command" in r)) or [command]
-    text = (f"# Warm start from the robot's prior against cold start ({result['problems']} MBM "
-            f"problems)\n\nRe-run (the rows came from): `{'`, `'.join(made)}`\n\n"
-            f"Validation raw = the descent selection's checks (50 fixed random starts) every "
-            f"{args.every} iterations to {args.cap}; test raw = the kept state's raw certified "
-            f"success on the benchmark's 11 queries and {args.test} more random starts.\n\n"
-            + text)
-    write_json(args.out / "summary.json", stamped({**result, "command": command},
-                                                  {"every": args.every, "cap": args.cap}))
-    write_atomic(args.out / "summary.md", lambda tmp: tmp.write_text(text))
-    print(text)
+    write_summary(args.out, command, rows,
+                  f"Warm start from the robot's prior against cold start ({result['problems']} MBM "
+                  f"problems)",
+                  f"Validation raw = the descent selection's checks (50 fixed random starts) every "
+                  f"{args.every} iterations to {args.cap}; test raw = the kept state's raw "
+                  f"certified success on the benchmark's 11 queries and {args.test} more random "
+                  f"starts.",
+                  result, text, {"every": args.every, "cap": args.cap})
 
 
 if __name__ == "__main__":
